@@ -132,12 +132,11 @@ void train_agent(bool quick) {
     if (ended) {
       std::vector<float> final_obs = env.target;  // the next target is as good as any
       env.reset();
-      agent.observe(rewards, terminated, truncated, final_obs);
+      agent.observe(rewards, terminated, truncated, env.target, final_obs);
     } else {
-      agent.observe(rewards, terminated, truncated);
+      agent.observe(rewards, terminated, truncated, env.target);
     }
   }
-  agent.train_pending(env.target);
   const JpAgentStats stats = agent.stats();
 
   const std::string path = "cpp_demo.safetensors";

@@ -132,7 +132,7 @@ static void train(JpAgent *agent, long total_steps) {
   }
   observe_all(envs, &b);
   for (long step = 0; step < total_steps / NUM_ENVS; step++) {
-    check(jp_agent_act(agent, b.obs, sizeof b.obs / sizeof(float), b.masks, sizeof b.masks,
+    check(jp_agent_act(agent, NUM_ENVS, b.obs, sizeof b.obs / sizeof(float), b.masks, sizeof b.masks,
                        b.actions, NUM_ENVS * N_SUB, logp, NUM_ENVS * N_SUB, NULL, 0),
           "jp_agent_act");
     for (int e = 0; e < NUM_ENVS; e++) {
@@ -142,14 +142,12 @@ static void train(JpAgent *agent, long total_steps) {
       env_observe(&envs[e], &final_obs[e * OBS_DIM], unused_mask);
       if (terminated[e] || truncated[e]) env_reset(&envs[e]);
     }
-    check(jp_agent_observe(agent, rewards, terminated, truncated, NUM_ENVS, final_obs,
-                           NUM_ENVS * OBS_DIM),
-          "jp_agent_observe");
+    /* The next observations (new episodes where one ended), which an update bootstraps from. */
     observe_all(envs, &b);
+    check(jp_agent_observe(agent, rewards, terminated, truncated, NUM_ENVS, b.obs,
+                           NUM_ENVS * OBS_DIM, final_obs, NUM_ENVS * OBS_DIM, NULL),
+          "jp_agent_observe");
   }
-  int32_t trained = 0;
-  check(jp_agent_train_pending(agent, b.obs, NUM_ENVS * OBS_DIM, &trained),
-        "jp_agent_train_pending");
 }
 
 /* Fraction of `steps` steps per environment that hit: greedy actions of `agent`, or uniformly
@@ -166,7 +164,7 @@ static double hit_rate(JpAgent *agent, int steps_per_env) {
   for (int t = 0; t < steps_per_env; t++) {
     observe_all(envs, &b);
     if (agent)
-      check(jp_agent_act_greedy(agent, b.obs, NUM_ENVS * OBS_DIM, b.masks, sizeof b.masks,
+      check(jp_agent_act_greedy(agent, NUM_ENVS, b.obs, NUM_ENVS * OBS_DIM, b.masks, sizeof b.masks,
                                 b.actions, NUM_ENVS * N_SUB, NULL, 0, NULL, 0),
             "jp_agent_act_greedy");
     for (int e = 0; e < NUM_ENVS; e++) {
@@ -194,10 +192,10 @@ static int same_greedy_policy(JpAgent *a, JpAgent *b) {
     for (int e = 0; e < NUM_ENVS; e++)
       env_observe(&env, &x.obs[e * OBS_DIM], &x.masks[e * MASK_LEN]);
     y = x;
-    check(jp_agent_act_greedy(a, x.obs, NUM_ENVS * OBS_DIM, x.masks, sizeof x.masks, x.actions,
+    check(jp_agent_act_greedy(a, NUM_ENVS, x.obs, NUM_ENVS * OBS_DIM, x.masks, sizeof x.masks, x.actions,
                               NUM_ENVS * N_SUB, NULL, 0, NULL, 0),
           "jp_agent_act_greedy");
-    check(jp_agent_act_greedy(b, y.obs, NUM_ENVS * OBS_DIM, y.masks, sizeof y.masks, y.actions,
+    check(jp_agent_act_greedy(b, NUM_ENVS, y.obs, NUM_ENVS * OBS_DIM, y.masks, sizeof y.masks, y.actions,
                               NUM_ENVS * N_SUB, NULL, 0, NULL, 0),
           "jp_agent_act_greedy");
     if (memcmp(x.actions, y.actions, sizeof x.actions) != 0) return 0;

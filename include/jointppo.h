@@ -19,8 +19,12 @@
 /**
  * The version of the ABI this header describes; `jp_abi_version()` returns the library's.
  * A library with another value may lay out structs or take arguments differently.
+ * Version 2: `jp_agent_act` and `jp_agent_act_greedy` take a row count, `jp_agent_observe`
+ * takes the next observations and reports whether it trained, `jp_agent_train_pending` is
+ * gone (the update runs inside `jp_agent_observe`), and `jp_agent_save` works between `act`
+ * and `observe`.
  */
-#define JP_ABI_VERSION 1
+#define JP_ABI_VERSION 2
 
 /**
  * Success.
@@ -106,8 +110,7 @@
 #define JP_LOSS_MIX_LOSS 3
 
 /**
- * A PPO agent, opaque to C: only ever seen as a `JpAgent*` handle. The handle is an id, not
- * an address, so a freed one is reported as `JP_ERR_INVALID_HANDLE` instead of being used.
+ * A PPO agent, opaque to C: only ever seen as a `JpAgent*` handle.
  */
 typedef struct JpAgent JpAgent;
 
@@ -355,18 +358,19 @@ int32_t jp_agent_info(const struct JpAgent *agent,
                       struct JpAgentInfo *info_out);
 
 /**
- * Samples an action for every environment.
+ * Samples actions for `rows` observations.
  *
- * - `obs`: `num_envs * obs_dim` floats, row-major.
- * - `masks`: `num_envs * mask_len` bytes, 1 = legal, 0 = masked out (NULL and 0 for
- *   continuous actions); see the action space of the config for the layout.
- * - `actions`: receives `num_envs * n_sub` floats (discrete choices as whole numbers).
- * - `logp`: NULL, or receives the `num_envs * n_sub` log-probabilities of the sub-actions
- *   (0 for inactive ones).
- * - `values`: NULL, or receives the `num_envs` critic values.
+ * - `obs`: `rows * obs_dim` floats, row-major.
+ * - `masks`: `rows * mask_len` bytes, 1 = legal, 0 = masked out (NULL and 0 for continuous
+ *   actions); see the action space of the config for the layout.
+ * - `actions`: receives `rows * n_sub` floats (discrete choices as whole numbers).
+ * - `logp`: NULL, or receives the `rows * n_sub` log-probabilities of the sub-actions (0 for
+ *   inactive ones).
+ * - `values`: NULL, or receives the `rows` critic values.
  *
- * In training mode (the default) the step is recorded and must be followed by
- * `jp_agent_observe`; once `num_steps` steps are observed, this call first runs a PPO update.
+ * In training mode (the default) `rows` must be `num_envs`, and the step is recorded and
+ * must be followed by `jp_agent_observe` (which trains once a rollout is full). Out of
+ * training mode any number of rows is acted on and nothing is recorded.
  * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (a length
  * that does not fit the agent, a mask byte other than 0 or 1), `JP_ERR_NON_FINITE`,
  * `JP_ERR_INVALID_STATE` (act twice without observe). Nothing is written on failure.
@@ -376,6 +380,7 @@ int32_t jp_agent_info(const struct JpAgent *agent,
  * Every non-NULL pointer must point to as many elements as its length says.
  */
 int32_t jp_agent_act(struct JpAgent *agent,
+                     size_t rows,
                      const float *obs,
                      size_t obs_len,
                      const uint8_t *masks,
@@ -389,13 +394,15 @@ int32_t jp_agent_act(struct JpAgent *agent,
 
 /**
  * Like `jp_agent_act`, but takes the most likely action (Gaussian mean, most likely legal
- * choice) and records nothing: for evaluation. Needs no `jp_agent_observe` after it.
+ * choice) for any number of rows and records nothing, in either mode: for evaluation and
+ * play. Needs no `jp_agent_observe` after it.
  * Thread-safe; calls on one agent are serialised (a second caller waits for the first).
  *
  * # Safety
  * As for `jp_agent_act`.
  */
 int32_t jp_agent_act_greedy(struct JpAgent *agent,
+                            size_t rows,
                             const float *obs,
                             size_t obs_len,
                             const uint8_t *masks,
@@ -410,51 +417,45 @@ int32_t jp_agent_act_greedy(struct JpAgent *agent,
 /**
  * Reports the outcome of the last `jp_agent_act`, per environment (`num_envs` of each): the
  * reward, whether the episode terminated (bytes 0/1), whether a time limit truncated it
- * (bytes 0/1). `final_obs`: NULL, or `num_envs * obs_dim` floats, the last observation of the
- * truncated episodes (other rows are ignored), to bootstrap them from. Reset your environments
- * that ended before the next `act`.
+ * (bytes 0/1). `next_obs`: `num_envs * obs_dim` floats, the observations the next `act` will
+ * see (an update that completes a rollout bootstraps from them). `final_obs`: NULL, or
+ * `num_envs * obs_dim` floats, the last observation of the truncated episodes (other rows are
+ * ignored), to bootstrap them from. Reset your environments that ended before the next `act`.
+ *
+ * In training mode, once `num_steps` steps are observed this call runs a PPO update and
+ * writes 1 to `*updated_out` (else 0; `updated_out` may be NULL).
  *
  * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT`,
  * `JP_ERR_NON_FINITE`, `JP_ERR_INVALID_STATE` (no `act` before it, in training mode).
  * Thread-safe; calls on one agent are serialised (a second caller waits for the first).
  *
  * # Safety
- * Every non-NULL pointer must point to as many elements as stated.
+ * Every non-NULL pointer must point to as many elements as stated; a non-NULL
+ * `updated_out` to writable memory.
  */
 int32_t jp_agent_observe(struct JpAgent *agent,
                          const float *rewards,
                          const uint8_t *terminated,
                          const uint8_t *truncated,
                          size_t num_envs,
+                         const float *next_obs,
+                         size_t next_obs_len,
                          const float *final_obs,
-                         size_t final_obs_len);
+                         size_t final_obs_len,
+                         int32_t *updated_out);
 
 /**
- * Runs the PPO update now if a full rollout is waiting, bootstrapping from `next_obs`
- * (`num_envs * obs_dim` floats): ends a run without another `act`. Writes 1 to
- * `*trained_out` if it trained, else 0 (`trained_out` may be NULL).
- * Thread-safe; calls on one agent are serialised (a second caller waits for the first).
- *
- * # Safety
- * `next_obs` must point to `next_obs_len` floats; a non-NULL `trained_out` to writable memory.
- */
-int32_t jp_agent_train_pending(struct JpAgent *agent,
-                               const float *next_obs,
-                               size_t next_obs_len,
-                               int32_t *trained_out);
-
-/**
- * `training` 1 (the default): `act` records experience and trains. 0: the agent only acts
- * (sampling), and `observe` only counts episodes. Any other value is `JP_ERR_INVALID_ARGUMENT`.
+ * `training` 1 (the default): `act` records experience and `observe` trains. 0: the agent
+ * only acts (sampling, on any number of rows), and `observe` only counts episodes. Any other value is `JP_ERR_INVALID_ARGUMENT`.
  * Thread-safe; calls on one agent are serialised (a second caller waits for the first).
  */
 int32_t jp_agent_set_training(struct JpAgent *agent,
                               int32_t training);
 
 /**
- * Saves the agent to `path` (a `.safetensors` file, loadable with `jp_agent_load`).
- * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_IO`, `JP_ERR_INVALID_STATE`
- * (between `act` and `observe`).
+ * Saves the agent to `path` (a `.safetensors` file, loadable with `jp_agent_load`), at any
+ * point between calls (a step awaiting its `observe` is saved with it).
+ * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_IO`.
  * Thread-safe; calls on one agent are serialised (a second caller waits for the first).
  *
  * # Safety

@@ -159,46 +159,48 @@ class Agent {
   /// The C handle, still owned by this object.
   JpAgent *get() const noexcept { return handle_; }
 
-  /// Samples actions (jp_agent_act) into caller arrays; `logp` and `values` may be empty.
-  void act_into(Span<const float> obs, Span<const uint8_t> masks, Span<float> actions,
-                Span<float> logp = {}, Span<float> values = {}) {
-    detail::check(jp_agent_act(handle_, obs.data(), obs.size(), masks.data(), masks.size(),
+  /// Samples actions for `rows` observations (jp_agent_act) into caller arrays; `logp` and
+  /// `values` may be empty. A training agent takes `num_envs` rows and records the step.
+  void act_into(std::size_t rows, Span<const float> obs, Span<const uint8_t> masks,
+                Span<float> actions, Span<float> logp = {}, Span<float> values = {}) {
+    detail::check(jp_agent_act(handle_, rows, obs.data(), obs.size(), masks.data(), masks.size(),
                                actions.data(), actions.size(), logp.data(), logp.size(),
                                values.data(), values.size()));
   }
 
-  /// Samples actions (jp_agent_act); `masks` may be empty for continuous actions.
+  /// Samples actions (jp_agent_act) for `obs.size() / obs_dim` rows; `masks` may be empty for
+  /// continuous actions.
   Step act(Span<const float> obs, Span<const uint8_t> masks = {}) {
-    Step s = empty_step();
-    act_into(obs, masks, s.actions, s.logp, s.values);
+    const std::size_t rows = rows_of(obs);
+    Step s = empty_step(rows);
+    act_into(rows, obs, masks, s.actions, s.logp, s.values);
     return s;
   }
 
-  /// The most likely actions, recording nothing (jp_agent_act_greedy).
+  /// The most likely actions for any number of rows, recording nothing (jp_agent_act_greedy).
   Step act_greedy(Span<const float> obs, Span<const uint8_t> masks = {}) {
-    Step s = empty_step();
-    detail::check(jp_agent_act_greedy(handle_, obs.data(), obs.size(), masks.data(),
+    const std::size_t rows = rows_of(obs);
+    Step s = empty_step(rows);
+    detail::check(jp_agent_act_greedy(handle_, rows, obs.data(), obs.size(), masks.data(),
                                       masks.size(), s.actions.data(), s.actions.size(),
                                       s.logp.data(), s.logp.size(), s.values.data(),
                                       s.values.size()));
     return s;
   }
 
-  /// Reports the last act's outcome (jp_agent_observe); `final_obs` may be empty.
-  void observe(Span<const float> rewards, Span<const uint8_t> terminated,
-               Span<const uint8_t> truncated, Span<const float> final_obs = {}) {
+  /// Reports the last act's outcome and the observations after it (jp_agent_observe);
+  /// `final_obs` may be empty. Returns whether it ran a PPO update (at a rollout's end).
+  bool observe(Span<const float> rewards, Span<const uint8_t> terminated,
+               Span<const uint8_t> truncated, Span<const float> next_obs,
+               Span<const float> final_obs = {}) {
     const char *where = "jointppo::Agent::observe";
     detail::check_size(where, "terminated", terminated.size(), rewards.size());
     detail::check_size(where, "truncated", truncated.size(), rewards.size());
+    int32_t updated = 0;
     detail::check(jp_agent_observe(handle_, rewards.data(), terminated.data(), truncated.data(),
-                                   rewards.size(), final_obs.data(), final_obs.size()));
-  }
-
-  /// Runs a pending PPO update (jp_agent_train_pending); returns whether it did.
-  bool train_pending(Span<const float> next_obs) {
-    int32_t trained = 0;
-    detail::check(jp_agent_train_pending(handle_, next_obs.data(), next_obs.size(), &trained));
-    return trained != 0;
+                                   rewards.size(), next_obs.data(), next_obs.size(),
+                                   final_obs.data(), final_obs.size(), &updated));
+    return updated != 0;
   }
 
   void set_training(bool training) { detail::check(jp_agent_set_training(handle_, training)); }
@@ -221,10 +223,16 @@ class Agent {
     }
   }
 
-  Step empty_step() const {
-    const std::size_t per_sub = info_.num_envs * info_.n_sub;
+  /// Whole rows of `obs`; a partial row is left for the library to refuse (as num_envs rows).
+  std::size_t rows_of(Span<const float> obs) const noexcept {
+    const std::size_t d = info_.obs_dim;
+    return d > 0 && obs.size() > 0 && obs.size() % d == 0 ? obs.size() / d : info_.num_envs;
+  }
+
+  Step empty_step(std::size_t rows) const {
+    const std::size_t per_sub = rows * info_.n_sub;
     return Step{std::vector<float>(per_sub), std::vector<float>(per_sub),
-                std::vector<float>(info_.num_envs)};
+                std::vector<float>(rows)};
   }
 
   JpAgent *handle_ = nullptr;

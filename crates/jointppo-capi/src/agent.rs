@@ -90,8 +90,8 @@ impl From<&jointppo::Stats> for AgentStats {
         let u = &s.last_update;
         let mut sample_by_kind = [0.0; 4];
         let mut element_by_kind = [0.0; 4];
-        for (name, frac) in &u.unclipped_by_kind {
-            if let Some(k) = LossKind::ALL.iter().position(|kind| kind.name() == name) {
+        for (k, kind) in LossKind::ALL.iter().enumerate() {
+            if let Some(frac) = u.unclipped_by_kind.get(kind) {
                 sample_by_kind[k] = frac.sample_frac;
                 element_by_kind[k] = frac.element_frac;
             }
@@ -243,6 +243,7 @@ unsafe fn write_output(name: &str, ptr: *mut f32, values: &[f32]) -> Result<()> 
 
 /// The caller's arrays of one `act` call, each a pointer and its length.
 struct ActArrays {
+    rows: usize,
     obs: *const f32,
     obs_len: usize,
     masks: *const u8,
@@ -269,11 +270,24 @@ unsafe fn act(
         // SAFETY: the caller promises arrays of these lengths.
         let obs = unsafe { args::slice("obs", arrays.obs, arrays.obs_len) }?;
         let masks = unsafe { args::flags("masks", arrays.masks, arrays.masks_len) }?;
-        args::finite("obs", obs)?;
         handle::with_agent(agent, |a| {
             let info = AgentInfo::from(&*a);
-            let (per_sub, per_env) = (info.num_envs * info.n_sub, info.num_envs);
-            let (sub_shape, env_shape) = ("num_envs x n_sub", "num_envs");
+            let rows = arrays.rows;
+            let input = |name: &str, len: usize, width: usize, shape: &str| {
+                let expected = args::product(&format!("rows x {shape}"), rows, width)?;
+                if len == expected {
+                    Ok(())
+                } else {
+                    Err(Error::arg(
+                        &format!("{name}_len"),
+                        format!("is {len}, expected rows x {shape} = {rows} x {width}"),
+                    ))
+                }
+            };
+            input("obs", arrays.obs_len, info.obs_dim, "obs_dim")?;
+            input("masks", arrays.masks_len, info.mask_len, "mask_len")?;
+            let per_sub = args::product("rows x n_sub", rows, info.n_sub)?;
+            let sub_shape = "rows x n_sub";
             check_output(
                 "actions",
                 arrays.actions,
@@ -294,8 +308,8 @@ unsafe fn act(
                 "values",
                 arrays.values,
                 arrays.values_len,
-                per_env,
-                env_shape,
+                rows,
+                "rows",
                 false,
             )?;
             let out = policy(a, obs, masks)?;
@@ -309,18 +323,19 @@ unsafe fn act(
     })
 }
 
-/// Samples an action for every environment.
+/// Samples actions for `rows` observations.
 ///
-/// - `obs`: `num_envs * obs_dim` floats, row-major.
-/// - `masks`: `num_envs * mask_len` bytes, 1 = legal, 0 = masked out (NULL and 0 for
-///   continuous actions); see the action space of the config for the layout.
-/// - `actions`: receives `num_envs * n_sub` floats (discrete choices as whole numbers).
-/// - `logp`: NULL, or receives the `num_envs * n_sub` log-probabilities of the sub-actions
-///   (0 for inactive ones).
-/// - `values`: NULL, or receives the `num_envs` critic values.
+/// - `obs`: `rows * obs_dim` floats, row-major.
+/// - `masks`: `rows * mask_len` bytes, 1 = legal, 0 = masked out (NULL and 0 for continuous
+///   actions); see the action space of the config for the layout.
+/// - `actions`: receives `rows * n_sub` floats (discrete choices as whole numbers).
+/// - `logp`: NULL, or receives the `rows * n_sub` log-probabilities of the sub-actions (0 for
+///   inactive ones).
+/// - `values`: NULL, or receives the `rows` critic values.
 ///
-/// In training mode (the default) the step is recorded and must be followed by
-/// `jp_agent_observe`; once `num_steps` steps are observed, this call first runs a PPO update.
+/// In training mode (the default) `rows` must be `num_envs`, and the step is recorded and
+/// must be followed by `jp_agent_observe` (which trains once a rollout is full). Out of
+/// training mode any number of rows is acted on and nothing is recorded.
 /// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (a length
 /// that does not fit the agent, a mask byte other than 0 or 1), `JP_ERR_NON_FINITE`,
 /// `JP_ERR_INVALID_STATE` (act twice without observe). Nothing is written on failure.
@@ -332,6 +347,7 @@ unsafe fn act(
 #[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn jp_agent_act(
     agent: *mut Agent,
+    rows: usize,
     obs: *const f32,
     obs_len: usize,
     masks: *const u8,
@@ -344,6 +360,7 @@ pub unsafe extern "C" fn jp_agent_act(
     values_len: usize,
 ) -> i32 {
     let arrays = ActArrays {
+        rows,
         obs,
         obs_len,
         masks,
@@ -364,7 +381,8 @@ pub unsafe extern "C" fn jp_agent_act(
 }
 
 /// Like `jp_agent_act`, but takes the most likely action (Gaussian mean, most likely legal
-/// choice) and records nothing: for evaluation. Needs no `jp_agent_observe` after it.
+/// choice) for any number of rows and records nothing, in either mode: for evaluation and
+/// play. Needs no `jp_agent_observe` after it.
 /// Thread-safe; calls on one agent are serialised (a second caller waits for the first).
 ///
 /// # Safety
@@ -373,6 +391,7 @@ pub unsafe extern "C" fn jp_agent_act(
 #[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn jp_agent_act_greedy(
     agent: *mut Agent,
+    rows: usize,
     obs: *const f32,
     obs_len: usize,
     masks: *const u8,
@@ -385,6 +404,7 @@ pub unsafe extern "C" fn jp_agent_act_greedy(
     values_len: usize,
 ) -> i32 {
     let arrays = ActArrays {
+        rows,
         obs,
         obs_len,
         masks,
@@ -406,72 +426,58 @@ pub unsafe extern "C" fn jp_agent_act_greedy(
 
 /// Reports the outcome of the last `jp_agent_act`, per environment (`num_envs` of each): the
 /// reward, whether the episode terminated (bytes 0/1), whether a time limit truncated it
-/// (bytes 0/1). `final_obs`: NULL, or `num_envs * obs_dim` floats, the last observation of the
-/// truncated episodes (other rows are ignored), to bootstrap them from. Reset your environments
-/// that ended before the next `act`.
+/// (bytes 0/1). `next_obs`: `num_envs * obs_dim` floats, the observations the next `act` will
+/// see (an update that completes a rollout bootstraps from them). `final_obs`: NULL, or
+/// `num_envs * obs_dim` floats, the last observation of the truncated episodes (other rows are
+/// ignored), to bootstrap them from. Reset your environments that ended before the next `act`.
+///
+/// In training mode, once `num_steps` steps are observed this call runs a PPO update and
+/// writes 1 to `*updated_out` (else 0; `updated_out` may be NULL).
 ///
 /// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT`,
 /// `JP_ERR_NON_FINITE`, `JP_ERR_INVALID_STATE` (no `act` before it, in training mode).
 /// Thread-safe; calls on one agent are serialised (a second caller waits for the first).
 ///
 /// # Safety
-/// Every non-NULL pointer must point to as many elements as stated.
+/// Every non-NULL pointer must point to as many elements as stated; a non-NULL
+/// `updated_out` to writable memory.
 #[no_mangle]
+#[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn jp_agent_observe(
     agent: *mut Agent,
     rewards: *const f32,
     terminated: *const u8,
     truncated: *const u8,
     num_envs: usize,
+    next_obs: *const f32,
+    next_obs_len: usize,
     final_obs: *const f32,
     final_obs_len: usize,
+    updated_out: *mut i32,
 ) -> i32 {
     guard("jp_agent_observe", || {
         // SAFETY: the caller promises arrays of these lengths.
         let rewards = unsafe { args::slice("rewards", rewards, num_envs) }?;
         let terminated = unsafe { args::flags("terminated", terminated, num_envs) }?;
         let truncated = unsafe { args::flags("truncated", truncated, num_envs) }?;
-        let final_obs = unsafe { args::optional_slice("final_obs", final_obs, final_obs_len) }?;
-        args::finite("rewards", rewards)?;
-        args::finite("final_obs", final_obs.unwrap_or_default())?;
-        handle::with_agent(agent, |a| {
-            Ok(a.observe(rewards, terminated, truncated, final_obs)?)
-        })
-    })
-}
-
-/// Runs the PPO update now if a full rollout is waiting, bootstrapping from `next_obs`
-/// (`num_envs * obs_dim` floats): ends a run without another `act`. Writes 1 to
-/// `*trained_out` if it trained, else 0 (`trained_out` may be NULL).
-/// Thread-safe; calls on one agent are serialised (a second caller waits for the first).
-///
-/// # Safety
-/// `next_obs` must point to `next_obs_len` floats; a non-NULL `trained_out` to writable memory.
-#[no_mangle]
-pub unsafe extern "C" fn jp_agent_train_pending(
-    agent: *mut Agent,
-    next_obs: *const f32,
-    next_obs_len: usize,
-    trained_out: *mut i32,
-) -> i32 {
-    guard("jp_agent_train_pending", || {
-        // SAFETY: the caller promises an array of this length.
         let next_obs = unsafe { args::slice("next_obs", next_obs, next_obs_len) }?;
-        args::finite("next_obs", next_obs)?;
-        if !trained_out.is_null() {
-            args::out("trained_out", trained_out)?;
+        let final_obs = unsafe { args::optional_slice("final_obs", final_obs, final_obs_len) }?;
+        if !updated_out.is_null() {
+            args::out("updated_out", updated_out)?;
         }
-        let trained = handle::with_agent(agent, |a| Ok(a.train_pending(next_obs)?))?;
-        if !trained_out.is_null() {
+        let updated = handle::with_agent(agent, |a| {
+            Ok(a.observe(rewards, terminated, truncated, next_obs, final_obs)?)
+        })?;
+        if !updated_out.is_null() {
             // SAFETY: checked non-NULL and aligned above.
-            unsafe { trained_out.write(trained as i32) };
+            unsafe { updated_out.write(updated as i32) };
         }
         Ok(())
     })
 }
 
-/// `training` 1 (the default): `act` records experience and trains. 0: the agent only acts
-/// (sampling), and `observe` only counts episodes. Any other value is `JP_ERR_INVALID_ARGUMENT`.
+/// `training` 1 (the default): `act` records experience and `observe` trains. 0: the agent
+/// only acts (sampling, on any number of rows), and `observe` only counts episodes. Any other value is `JP_ERR_INVALID_ARGUMENT`.
 /// Thread-safe; calls on one agent are serialised (a second caller waits for the first).
 #[no_mangle]
 pub extern "C" fn jp_agent_set_training(agent: *mut Agent, training: i32) -> i32 {
@@ -484,9 +490,9 @@ pub extern "C" fn jp_agent_set_training(agent: *mut Agent, training: i32) -> i32
     })
 }
 
-/// Saves the agent to `path` (a `.safetensors` file, loadable with `jp_agent_load`).
-/// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_IO`, `JP_ERR_INVALID_STATE`
-/// (between `act` and `observe`).
+/// Saves the agent to `path` (a `.safetensors` file, loadable with `jp_agent_load`), at any
+/// point between calls (a step awaiting its `observe` is saved with it).
+/// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_IO`.
 /// Thread-safe; calls on one agent are serialised (a second caller waits for the first).
 ///
 /// # Safety

@@ -9,9 +9,7 @@ use std::mem::size_of;
 use std::ops::Range;
 use std::path::Path;
 
-use crate::error::{
-    Error, Result, JP_ERR_NON_FINITE, JP_ERR_NULL_POINTER, JP_ERR_SIZE_OVERFLOW, JP_ERR_ZERO_SIZE,
-};
+use crate::error::{Error, Result, JP_ERR_NULL_POINTER, JP_ERR_SIZE_OVERFLOW, JP_ERR_ZERO_SIZE};
 
 /// [`JP_ERR_NULL_POINTER`] for argument `name`.
 pub fn null(name: &str) -> Error {
@@ -194,10 +192,9 @@ pub unsafe fn path<'a>(name: &str, ptr: *const c_char) -> Result<&'a Path> {
     Ok(Path::new(std::ffi::OsStr::from_bytes(s.to_bytes())))
 }
 
-/// Checks that `values` are finite, as [`JP_ERR_NON_FINITE`].
+/// Checks that `values` are finite, as [`JP_ERR_NON_FINITE`] (the core's own check).
 pub fn finite(name: &str, values: &[f32]) -> Result<()> {
-    jointppo::error::check_finite(name, values)
-        .map_err(|e| Error::new(JP_ERR_NON_FINITE, e.to_string()))
+    Ok(jointppo::error::check_finite(name, values)?)
 }
 
 /// The bytes an array occupies, for [`disjoint`].

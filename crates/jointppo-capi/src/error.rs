@@ -1,10 +1,11 @@
 //! Status codes, the thread-local last error, and the guard that every entry point runs its body
 //! in, so that neither a Rust error nor a panic crosses the C boundary unreported.
 
-use std::any::Any;
 use std::cell::RefCell;
 use std::ffi::{c_char, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use jointppo_bridge::panic_message;
 
 /// Success.
 pub const JP_OK: i32 = 0;
@@ -65,6 +66,7 @@ impl From<jointppo::Error> for Error {
         use jointppo::Error as E;
         let code = match &e {
             E::InvalidArgument { .. } => JP_ERR_INVALID_ARGUMENT,
+            E::NonFinite { .. } => JP_ERR_NON_FINITE,
             E::Config { .. } => JP_ERR_INVALID_CONFIG,
             E::Checkpoint { .. } => JP_ERR_CHECKPOINT,
             E::State(_) => JP_ERR_INVALID_STATE,
@@ -86,14 +88,6 @@ fn set_last_error(message: Option<String>) {
     let message = message.map(|m| CString::new(m.replace('\0', "\\0")).unwrap_or_default());
     // `try_with` fails only while the thread is being torn down; nothing can read it then.
     let _ = LAST_ERROR.try_with(|slot| *slot.borrow_mut() = message);
-}
-
-fn panic_message(payload: &(dyn Any + Send)) -> &str {
-    payload
-        .downcast_ref::<&str>()
-        .copied()
-        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
-        .unwrap_or("(no message)")
 }
 
 /// Runs the body of the C function `function`: returns [`JP_OK`], or the error's code with the

@@ -26,7 +26,11 @@ pub use loss::*;
 
 /// The version of the ABI this header describes; `jp_abi_version()` returns the library's.
 /// A library with another value may lay out structs or take arguments differently.
-pub const JP_ABI_VERSION: u32 = 1;
+/// Version 2: `jp_agent_act` and `jp_agent_act_greedy` take a row count, `jp_agent_observe`
+/// takes the next observations and reports whether it trained, `jp_agent_train_pending` is
+/// gone (the update runs inside `jp_agent_observe`), and `jp_agent_save` works between `act`
+/// and `observe`.
+pub const JP_ABI_VERSION: u32 = 2;
 
 /// The ABI version of the loaded library; compare it with `JP_ABI_VERSION`. Thread-safe.
 #[no_mangle]

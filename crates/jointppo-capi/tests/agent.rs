@@ -60,6 +60,7 @@ fn info(agent: *mut Agent) -> AgentInfo {
 
 /// An agent's input and output arrays for one step, sized from its info.
 struct Step {
+    rows: usize,
     obs: Vec<f32>,
     masks: Vec<u8>,
     actions: Vec<f32>,
@@ -71,14 +72,19 @@ const UNWRITTEN: f32 = -777.0;
 
 impl Step {
     fn new(info: AgentInfo, t: usize) -> Self {
+        Self::with_rows(info, info.num_envs, t)
+    }
+
+    fn with_rows(info: AgentInfo, rows: usize, t: usize) -> Self {
         Step {
-            obs: (0..info.num_envs * info.obs_dim)
+            rows,
+            obs: (0..rows * info.obs_dim)
                 .map(|i| ((i + t) % 5) as f32 * 0.3 - 0.5)
                 .collect(),
-            masks: vec![1; info.num_envs * info.mask_len],
-            actions: vec![UNWRITTEN; info.num_envs * info.n_sub],
-            logp: vec![UNWRITTEN; info.num_envs * info.n_sub],
-            values: vec![UNWRITTEN; info.num_envs],
+            masks: vec![1; rows * info.mask_len],
+            actions: vec![UNWRITTEN; rows * info.n_sub],
+            logp: vec![UNWRITTEN; rows * info.n_sub],
+            values: vec![UNWRITTEN; rows],
         }
     }
 
@@ -86,6 +92,7 @@ impl Step {
         &mut self,
         f: unsafe extern "C" fn(
             *mut Agent,
+            usize,
             *const f32,
             usize,
             *const u8,
@@ -103,6 +110,7 @@ impl Step {
         unsafe {
             f(
                 agent,
+                self.rows,
                 self.obs.as_ptr(),
                 self.obs.len(),
                 self.masks.as_ptr(),
@@ -129,9 +137,22 @@ impl Step {
 }
 
 fn observe(agent: *mut Agent, rewards: &[f32], terminated: &[u8], truncated: &[u8]) -> i32 {
-    // SAFETY: owned arrays; the length is that of `rewards`, the others are checked to match.
+    observe_updating(agent, rewards, terminated, truncated, &mut 0)
+}
+
+/// `jp_agent_observe` with next observations of the test config's shape (3 values per env);
+/// writes whether it trained to `updated`.
+fn observe_updating(
+    agent: *mut Agent,
+    rewards: &[f32],
+    terminated: &[u8],
+    truncated: &[u8],
+    updated: &mut i32,
+) -> i32 {
     assert_eq!(rewards.len(), terminated.len());
     assert_eq!(rewards.len(), truncated.len());
+    let next_obs = vec![0.25f32; rewards.len() * 3];
+    // SAFETY: owned arrays; the length is that of `rewards`, the others are checked to match.
     unsafe {
         jp_agent_observe(
             agent,
@@ -139,8 +160,11 @@ fn observe(agent: *mut Agent, rewards: &[f32], terminated: &[u8], truncated: &[u
             terminated.as_ptr(),
             truncated.as_ptr(),
             rewards.len(),
+            next_obs.as_ptr(),
+            next_obs.len(),
             ptr::null(),
             0,
+            updated,
         )
     }
 }
@@ -188,7 +212,14 @@ fn an_agent_trains_saves_and_loads_through_the_c_api() {
         assert!(step.values.iter().all(|v| v.is_finite()));
         let rewards = [step.actions[1], 1.0 - step.actions[3]];
         let ended = (t % 3 == 2) as u8;
-        assert_eq!(observe(agent, &rewards, &[0, ended], &[ended, 0]), JP_OK);
+        let mut updated = -1;
+        let rc = observe_updating(agent, &rewards, &[0, ended], &[ended, 0], &mut updated);
+        assert_eq!(rc, JP_OK, "{}", last_error());
+        assert_eq!(
+            updated,
+            (t % 4 == 3) as i32,
+            "observe trains at a rollout's end"
+        );
     }
     let s = stats(agent);
     assert_eq!((s.global_step, s.updates), (18, 2));
@@ -205,13 +236,6 @@ fn an_agent_trains_saves_and_loads_through_the_c_api() {
         by_kind[JP_LOSS_COMPOUND as usize],
         s.last_update.unclipped_sample_frac
     );
-
-    let mut trained = -1;
-    let next_obs = Step::new(info, 9).obs;
-    // SAFETY: owned arrays of the lengths given, a writable out pointer.
-    let rc =
-        unsafe { jp_agent_train_pending(agent, next_obs.as_ptr(), next_obs.len(), &mut trained) };
-    assert_eq!((rc, trained), (JP_OK, 0), "only 1 of 4 steps is waiting");
 
     let path = temp_path("roundtrip.safetensors");
     let c = c_path(&path);
@@ -239,14 +263,26 @@ fn an_agent_trains_saves_and_loads_through_the_c_api() {
     assert_eq!((a.actions, a.logp, a.values), (b.actions, b.logp, b.values));
 
     assert_eq!(jp_agent_set_training(loaded, 0), JP_OK);
-    let mut evaluation = Step::new(info, 0);
-    assert_eq!(evaluation.act(loaded), JP_OK);
+    for rows in [1, 2, 5] {
+        let mut evaluation = Step::with_rows(info, rows, 0);
+        assert_eq!(
+            evaluation.act(loaded),
+            JP_OK,
+            "{rows} rows: {}",
+            last_error()
+        );
+        assert!(!evaluation.unwritten());
+        let mut greedy = Step::with_rows(info, rows, 0);
+        assert_eq!(greedy.act_with(jp_agent_act_greedy, agent), JP_OK);
+    }
     assert_eq!(
-        evaluation.act(loaded),
-        JP_OK,
+        stats(loaded).global_step,
+        s.global_step,
         "acting only: no observe needed"
     );
-    assert_eq!(stats(loaded).global_step, s.global_step);
+    let mut three = Step::with_rows(info, 3, 0);
+    assert_fails(three.act(agent), JP_ERR_INVALID_ARGUMENT, "num_envs = 2");
+    assert!(three.unwritten());
 
     assert_eq!(jp_agent_free(agent), JP_OK);
     assert_eq!(jp_agent_free(loaded), JP_OK);
@@ -276,9 +312,6 @@ fn null_freed_and_made_up_handles_are_refused() {
             assert_fails(jp_agent_info(handle, &mut info), code, fragment);
             assert_fails(jp_agent_stats(handle, &mut stats), code, fragment);
             assert_fails(jp_agent_save(handle, path.as_ptr()), code, fragment);
-            let obs = [0.0f32; 6];
-            let rc = jp_agent_train_pending(handle, obs.as_ptr(), 6, ptr::null_mut());
-            assert_fails(rc, code, fragment);
         }
         assert_eq!(info, AgentInfo::default());
         assert_eq!(stats, AgentStats::default());
@@ -307,7 +340,7 @@ fn wrong_buffer_sizes_bad_flags_and_non_finite_inputs_are_refused() {
         (
             "obs too short",
             JP_ERR_INVALID_ARGUMENT,
-            "`obs`: has 5 values",
+            "`obs_len`: is 5, expected rows x obs_dim = 2 x 3",
             |s| {
                 s.obs.pop();
             },
@@ -315,13 +348,13 @@ fn wrong_buffer_sizes_bad_flags_and_non_finite_inputs_are_refused() {
         (
             "masks too long",
             JP_ERR_INVALID_ARGUMENT,
-            "`masks`: has 11 entries",
+            "`masks_len`: is 11, expected rows x mask_len = 2 x 5",
             |s| s.masks.push(1),
         ),
         (
             "actions too short",
             JP_ERR_INVALID_ARGUMENT,
-            "`actions_len`: is 3, expected num_envs x n_sub = 4",
+            "`actions_len`: is 3, expected rows x n_sub = 4",
             |s| {
                 s.actions.pop();
             },
@@ -335,7 +368,7 @@ fn wrong_buffer_sizes_bad_flags_and_non_finite_inputs_are_refused() {
         (
             "values too short",
             JP_ERR_INVALID_ARGUMENT,
-            "`values_len`: is 1, expected num_envs = 2",
+            "`values_len`: is 1, expected rows = 2",
             |s| {
                 s.values.pop();
             },
@@ -381,10 +414,28 @@ fn wrong_buffer_sizes_bad_flags_and_non_finite_inputs_are_refused() {
     let mut again = Step::new(info, 1);
     assert_fails(again.act(agent), JP_ERR_INVALID_STATE, "act called twice");
     assert!(again.unwritten());
-    let path = c_path(&temp_path("mid-step.safetensors"));
-    // SAFETY: a NUL-terminated path.
-    let rc = unsafe { jp_agent_save(agent, path.as_ptr()) };
-    assert_fails(rc, JP_ERR_INVALID_STATE, "between act and observe");
+    // A save between act and observe is allowed: the loaded agent awaits that observe too.
+    let path = temp_path("mid-step.safetensors");
+    let c = c_path(&path);
+    let mut loaded = ptr::null_mut();
+    // SAFETY: a NUL-terminated path and a writable out pointer.
+    unsafe {
+        assert_eq!(jp_agent_save(agent, c.as_ptr()), JP_OK, "{}", last_error());
+        assert_eq!(
+            jp_agent_load(c.as_ptr(), &mut loaded),
+            JP_OK,
+            "{}",
+            last_error()
+        );
+    }
+    std::fs::remove_file(&path).unwrap();
+    assert_fails(
+        Step::new(info, 1).act(loaded),
+        JP_ERR_INVALID_STATE,
+        "act called twice",
+    );
+    assert_eq!(observe(loaded, &[1.0, 0.0], &[0; 2], &[0; 2]), JP_OK);
+    assert_eq!(jp_agent_free(loaded), JP_OK);
     assert_fails(
         observe(agent, &[0.0; 3], &[0; 3], &[0; 3]),
         JP_ERR_INVALID_ARGUMENT,
@@ -403,29 +454,35 @@ fn wrong_buffer_sizes_bad_flags_and_non_finite_inputs_are_refused() {
     // SAFETY: owned arrays; the NULL ones come with the lengths that make them refused.
     unsafe {
         let (r, f) = ([0.0f32; 2], [0u8; 2]);
-        let rc = jp_agent_observe(
-            agent,
-            r.as_ptr(),
-            f.as_ptr(),
-            ptr::null(),
-            2,
-            ptr::null(),
-            0,
-        );
+        let next_obs = [0.0f32; 6];
+        let observe_with =
+            |truncated: *const u8, next: (*const f32, usize), last: (*const f32, usize)| {
+                let mut updated = -1;
+                let rc = jp_agent_observe(
+                    agent,
+                    r.as_ptr(),
+                    f.as_ptr(),
+                    truncated,
+                    2,
+                    next.0,
+                    next.1,
+                    last.0,
+                    last.1,
+                    &mut updated,
+                );
+                assert_eq!(updated, -1, "nothing written on failure");
+                rc
+            };
+        let next = (next_obs.as_ptr(), 6);
+        let rc = observe_with(ptr::null(), next, (ptr::null(), 0));
         assert_fails(rc, JP_ERR_NULL_POINTER, "`truncated` is NULL");
         let final_obs = [0.0f32; 5];
-        let rc = jp_agent_observe(
-            agent,
-            r.as_ptr(),
-            f.as_ptr(),
-            f.as_ptr(),
-            2,
-            final_obs.as_ptr(),
-            5,
-        );
+        let rc = observe_with(f.as_ptr(), next, (final_obs.as_ptr(), 5));
         assert_fails(rc, JP_ERR_INVALID_ARGUMENT, "`final_obs`: has 5 elements");
-        let rc = jp_agent_train_pending(agent, final_obs.as_ptr(), 5, ptr::null_mut());
+        let rc = observe_with(f.as_ptr(), (final_obs.as_ptr(), 5), (ptr::null(), 0));
         assert_fails(rc, JP_ERR_INVALID_ARGUMENT, "`next_obs`: has 5 elements");
+        let rc = observe_with(f.as_ptr(), (ptr::null(), 6), (ptr::null(), 0));
+        assert_fails(rc, JP_ERR_NULL_POINTER, "`next_obs` is NULL");
     }
     assert_eq!(
         observe(agent, &[1.0, 0.0], &[0; 2], &[0; 2]),

@@ -1,4 +1,5 @@
-//! The committed `include/jointppo.h` is what cbindgen generates from this crate now.
+//! The committed `include/jointppo.h` is what cbindgen generates from this crate now
+//! (`JOINTPPO_WRITE_HEADER=1` writes it first, to regenerate it).
 
 use std::path::Path;
 
@@ -15,10 +16,13 @@ fn committed_header_matches_the_code() {
         .expect("cbindgen parses the crate")
         .write(&mut generated);
     let header_path = crate_dir.join("../../include/jointppo.h");
+    if std::env::var_os("JOINTPPO_WRITE_HEADER").is_some() {
+        std::fs::write(&header_path, &generated).expect("include/jointppo.h is writable");
+    }
     let committed = std::fs::read(&header_path).expect("include/jointppo.h is readable");
     assert!(
         generated == committed,
         "include/jointppo.h is out of date with crates/jointppo-capi; regenerate it with\n  \
-         cd crates/jointppo-capi && cbindgen --quiet -c cbindgen.toml -o ../../include/jointppo.h ."
+         JOINTPPO_WRITE_HEADER=1 cargo test --release -p jointppo-capi --test header"
     );
 }

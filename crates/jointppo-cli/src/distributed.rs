@@ -15,11 +15,9 @@ use jointppo::asynchronous::trainer::{AsyncUpdate, Trainer};
 use jointppo::{Agent, Config};
 use serde_json::json;
 
+use crate::run_dir::{draw_curve, new_run_dir, open_metrics, CHECKPOINT, FINAL, METRICS};
 use crate::tensorboard::EventWriter;
-use crate::train::{
-    draw_curve, load_config, metrics_line, new_run_dir, open_metrics, progress_bar, CHECKPOINT,
-    FINAL, METRICS,
-};
+use crate::train::{load_config, metrics_line, progress_bar};
 
 /// The serial metrics plus the asynchronous ones (policy lag, segments, drops, throughput).
 fn async_metrics_line(agent: &Agent, update: &AsyncUpdate, elapsed: f64) -> serde_json::Value {

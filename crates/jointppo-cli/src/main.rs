@@ -1,10 +1,13 @@
-//! The `jointppo` command: train an agent on a built-in environment, evaluate a checkpoint.
+//! The `jointppo` command: train (serial, asynchronous in one process, or distributed as a
+//! trainer and samplers around Redis), resume, evaluate, replay MuJoCo rollouts, plot runs and
+//! run whole experiments.
 
 mod distributed;
 mod envs;
 mod experiment;
 mod plot;
 mod rollout;
+mod run_dir;
 mod tensorboard;
 mod train;
 

@@ -26,7 +26,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use anyhow::{Context, Result};
 use serde_json::Value;
 
-use crate::train::METRICS;
+use crate::run_dir::METRICS;
 
 /// How TensorBoard recognises event files (it reads every file whose name contains "tfevents").
 const PREFIX: &str = "events.out.tfevents.";

@@ -1,19 +1,19 @@
 //! The training and evaluation loops of the CLI: `act -> env step -> observe`.
 
 use std::collections::HashMap;
-use std::fs::OpenOptions;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use jointppo::envs::EnvBatch;
 use jointppo::evaluate::episode_returns;
+use jointppo::stats::MetricsLine;
 use jointppo::{Agent, Config};
-use serde_json::json;
 
 use crate::envs::{self, env_config, Envs};
+use crate::run_dir::{self, new_run_dir, open_metrics, CHECKPOINT, FINAL, METRICS};
 use crate::tensorboard::EventWriter;
 
 pub struct Options {
@@ -21,11 +21,6 @@ pub struct Options {
     pub stop_after_updates: Option<u64>,
     pub quiet: bool,
 }
-
-pub const CHECKPOINT: &str = "checkpoint.safetensors";
-pub const FINAL: &str = "final.safetensors";
-pub const METRICS: &str = "metrics.jsonl";
-pub const CURVE: &str = "curve.png";
 
 /// Environments and observations of a run; the environment stream is derived from the seed.
 struct Run {
@@ -60,37 +55,6 @@ pub fn load_config(config: Option<&Path>, overrides: &[String]) -> Result<Config
         .map_err(anyhow::Error::from)
         .and_then(envs::resolve)
         .with_context(|| format!("in {name}"))
-}
-
-/// Creates the output directory of a new run, refusing one that holds a run already.
-pub fn new_run_dir(out: &Path, cfg: &Config) -> Result<()> {
-    if out.join(METRICS).exists() {
-        bail!(
-            "{} already holds a run (metrics.jsonl); use --resume {0} or another --out",
-            out.display()
-        );
-    }
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    std::fs::write(out.join("config.toml"), toml_of(cfg)?)?;
-    Ok(())
-}
-
-/// Appends to a run's metrics.jsonl.
-pub fn open_metrics(out: &Path) -> Result<std::fs::File> {
-    OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(out.join(METRICS))
-        .with_context(|| format!("cannot open {}", out.join(METRICS).display()))
-}
-
-/// Draws DIR/curve.png; a failure is reported, not fatal (the run is saved already).
-pub fn draw_curve(out: &Path) -> PathBuf {
-    let curve = out.join(CURVE);
-    if let Err(e) = crate::plot::plot(&[out.to_path_buf()], "episodic_return_mean", &curve) {
-        eprintln!("warning: no {}: {e:#}", curve.display());
-    }
-    curve
 }
 
 pub fn start(
@@ -134,7 +98,7 @@ pub fn resume(dir: &Path, options: &Options) -> Result<()> {
         .get("elapsed_s")
         .and_then(|s| s.parse().ok())
         .unwrap_or(0.0);
-    truncate_metrics(&dir.join(METRICS), agent.stats().updates)?;
+    run_dir::truncate_metrics(dir, agent.stats().updates)?;
     run(
         Run {
             agent,
@@ -148,35 +112,6 @@ pub fn resume(dir: &Path, options: &Options) -> Result<()> {
     )
 }
 
-fn toml_of(cfg: &Config) -> Result<String> {
-    let value = serde_json::to_value(cfg)?;
-    Ok(format!(
-        "# The resolved config of this run.\n{}",
-        toml::to_string(&value).unwrap_or_else(|e| format!("# not representable as TOML: {e}\n"))
-    ))
-}
-
-/// Drops metric lines written after the checkpoint being resumed, so each update appears once.
-fn truncate_metrics(path: &Path, updates: u64) -> Result<()> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Ok(());
-    };
-    let kept: Vec<&str> = text
-        .lines()
-        .filter(|l| {
-            serde_json::from_str::<serde_json::Value>(l)
-                .ok()
-                .and_then(|v| v["update"].as_u64())
-                .is_some_and(|u| u <= updates)
-        })
-        .collect();
-    std::fs::write(
-        path,
-        kept.iter().map(|l| format!("{l}\n")).collect::<String>(),
-    )?;
-    Ok(())
-}
-
 fn save(run: &Run, path: &Path, elapsed: f64) -> Result<()> {
     let mut extra = HashMap::new();
     extra.insert("env_state".to_string(), run.envs.state().to_string());
@@ -186,50 +121,10 @@ fn save(run: &Run, path: &Path, elapsed: f64) -> Result<()> {
     Ok(())
 }
 
+/// The metrics line of the agent's latest update (the core's `MetricsLine`), as JSON.
 pub fn metrics_line(agent: &Agent, sps: f64, elapsed: f64) -> serde_json::Value {
-    let s = agent.stats();
-    let u = &s.last_update;
-    let finite = |x: f32| {
-        if x.is_finite() {
-            json!(x)
-        } else {
-            serde_json::Value::Null
-        }
-    };
-    let by_kind: serde_json::Map<String, serde_json::Value> = u
-        .unclipped_by_kind
-        .iter()
-        .map(|(k, v)| {
-            (
-                k.clone(),
-                json!({"sample_frac": v.sample_frac, "element_frac": v.element_frac}),
-            )
-        })
-        .collect();
-    json!({
-        "global_step": s.global_step,
-        "update": s.updates,
-        "loss_kind": agent.config().loss.kind.name(),
-        "episodic_return_mean": finite(s.episodic_return_mean),
-        "episodic_length_mean": finite(s.episodic_length_mean),
-        "episodes": s.episodes,
-        "policy_loss": u.policy_loss,
-        "value_loss": u.value_loss,
-        "entropy": u.entropy,
-        "approx_kl": u.approx_kl,
-        "clip_frac": u.clip_frac,
-        "clip_frac_per_sub": u.clip_frac_per_sub,
-        "unclipped_sample_frac": u.unclipped_sample_frac,
-        "unclipped_element_frac": u.unclipped_element_frac,
-        "unclipped_by_kind": by_kind,
-        "explained_variance": finite(u.explained_variance),
-        "grad_norm": u.grad_norm,
-        "epochs": u.epochs,
-        "lr": u.lr,
-        "w": u.w,
-        "sps": sps,
-        "time_s": elapsed,
-    })
+    let line = MetricsLine::new(agent.stats(), agent.config().loss.kind, sps, elapsed);
+    serde_json::to_value(line).expect("statistics serialise to JSON")
 }
 
 /// A progress bar over environment steps (hidden with `quiet`).
@@ -255,57 +150,45 @@ fn run(mut run: Run, options: &Options) -> Result<()> {
     let mut metrics = open_metrics(&run.out)?;
     let started = Instant::now();
     let steps_at_start = run.agent.stats().global_step;
-    let mut seen_updates = run.agent.stats().updates;
-    // A checkpoint falls due at an update, which runs inside `act`; it is written after the
-    // step's `observe`, when the agent can be saved.
-    let mut checkpoint_due = false;
     let elapsed = |started: &Instant, earlier: f64| earlier + started.elapsed().as_secs_f64();
     let stopped_early = loop {
+        // The observe that reaches the total trains on the last rollout.
         if run.agent.stats().global_step >= total {
-            // The last rollout is trained on here; after it there is nothing left to do.
-            if !run.agent.train_pending(&run.obs)? {
-                break false;
-            }
-        } else {
-            let masks = run.envs.masks();
-            let out = run.agent.act(&run.obs, &masks)?;
-            let step = run.envs.step(&out.actions)?;
-            run.agent.observe(
-                &step.rewards,
-                &step.terminated,
-                &step.truncated,
-                Some(&step.final_obs),
-            )?;
-            run.obs = step.obs;
-            bar.set_position(run.agent.stats().global_step);
+            break false;
+        }
+        let masks = run.envs.masks();
+        let out = run.agent.act(&run.obs, &masks)?;
+        let step = run.envs.step(&out.actions)?;
+        let updated = run.agent.observe(
+            &step.rewards,
+            &step.terminated,
+            &step.truncated,
+            &step.obs,
+            Some(&step.final_obs),
+        )?;
+        run.obs = step.obs;
+        bar.set_position(run.agent.stats().global_step);
+        if !updated {
+            continue;
         }
         let updates = run.agent.stats().updates;
-        if updates > seen_updates {
-            seen_updates = updates;
-            let t = elapsed(&started, run.earlier_seconds);
-            let sps = (run.agent.stats().global_step - steps_at_start) as f64
-                / started.elapsed().as_secs_f64().max(1e-9);
-            let line = metrics_line(&run.agent, sps, t);
-            writeln!(metrics, "{line}")?;
-            metrics.flush()?;
-            run.events.write(&line)?;
-            bar.set_message(format!(
-                "return {:.3}",
-                run.agent.stats().episodic_return_mean
-            ));
-            checkpoint_due |= updates.is_multiple_of(options.checkpoint_every);
-        }
+        let t = elapsed(&started, run.earlier_seconds);
+        let sps = (run.agent.stats().global_step - steps_at_start) as f64
+            / started.elapsed().as_secs_f64().max(1e-9);
+        let line = metrics_line(&run.agent, sps, t);
+        writeln!(metrics, "{line}")?;
+        metrics.flush()?;
+        run.events.write(&line)?;
+        bar.set_message(format!(
+            "return {:.3}",
+            run.agent.stats().episodic_return_mean
+        ));
         let stop = options.stop_after_updates.is_some_and(|n| updates >= n);
-        if (checkpoint_due || stop) && !run.agent.awaiting_observe() {
-            save(
-                &run,
-                &run.out.join(CHECKPOINT),
-                elapsed(&started, run.earlier_seconds),
-            )?;
-            checkpoint_due = false;
-            if stop {
-                break true;
-            }
+        if stop || updates.is_multiple_of(options.checkpoint_every) {
+            save(&run, &run.out.join(CHECKPOINT), t)?;
+        }
+        if stop {
+            break true;
         }
     };
     bar.finish_and_clear();
@@ -321,7 +204,7 @@ fn run(mut run: Run, options: &Options) -> Result<()> {
     }
     save(&run, &run.out.join(FINAL), t)?;
     save(&run, &run.out.join(CHECKPOINT), t)?;
-    let curve = draw_curve(&run.out);
+    let curve = run_dir::draw_curve(&run.out);
     let s = run.agent.stats();
     let mut stdout = std::io::stdout();
     // Printing may fail (a closed pipe); the run itself is saved already.

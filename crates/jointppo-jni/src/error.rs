@@ -8,6 +8,7 @@ use std::any::Any;
 use jni::errors::ErrorPolicy;
 use jni::strings::{JNIStr, JNIString};
 use jni::{jni_str, Env};
+use jointppo_bridge::panic_message;
 
 /// The error of a native call.
 #[derive(Debug, thiserror::Error)]
@@ -18,9 +19,9 @@ pub enum BridgeError {
     /// An argument is unusable before the core sees it (null, not representable).
     #[error("invalid argument `{name}`: {reason}")]
     Argument { name: &'static str, reason: String },
-    /// The handle names no live agent (closed, or never created).
-    #[error("agent handle {0} is closed or was never opened")]
-    ClosedHandle(i64),
+    /// The handle names no live agent (closed, or never created), or one a panic left unusable.
+    #[error("agent {0}")]
+    Handle(#[from] jointppo_bridge::HandleError),
     /// A sampler of the asynchronous learner failed.
     #[error("asynchronous training: {0}")]
     Sampler(String),
@@ -45,10 +46,12 @@ fn exception_class(err: &BridgeError) -> &'static JNIStr {
     use jointppo::Error as Core;
     match err {
         BridgeError::Argument { .. }
-        | BridgeError::Core(Core::InvalidArgument { .. } | Core::Config { .. }) => {
+        | BridgeError::Core(
+            Core::InvalidArgument { .. } | Core::NonFinite { .. } | Core::Config { .. },
+        ) => {
             jni_str!("java/lang/IllegalArgumentException")
         }
-        BridgeError::ClosedHandle(_) | BridgeError::Core(Core::State(_)) => {
+        BridgeError::Handle(_) | BridgeError::Core(Core::State(_)) => {
             jni_str!("java/lang/IllegalStateException")
         }
         BridgeError::Core(_) | BridgeError::Sampler(_) | BridgeError::Jni(_) => JOINTPPO_EXCEPTION,
@@ -67,14 +70,6 @@ fn throw(env: &mut Env<'_>, class: &JNIStr, message: String) {
     if env.throw_new(class, &message).is_err() && !env.exception_check() {
         let _ = env.throw_new(jni_str!("java/lang/RuntimeException"), &message);
     }
-}
-
-fn panic_message(payload: &(dyn Any + Send)) -> &str {
-    payload
-        .downcast_ref::<&str>()
-        .copied()
-        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
-        .unwrap_or("(no message)")
 }
 
 /// Maps every failure of a native method to a Java exception and a default return value.

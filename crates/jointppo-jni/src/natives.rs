@@ -9,8 +9,6 @@ use jni::objects::{JBooleanArray, JClass, JFloatArray, JIntArray, JObject, JObje
 use jni::refs::Reference;
 use jni::sys::{jboolean, jint, jlong};
 use jni::{Env, EnvUnowned};
-use jointppo::error::check_finite;
-use jointppo::policy::ActOutput;
 use jointppo::{Agent, Config};
 
 use crate::error::{BridgeError, Result, ThrowJavaException};
@@ -38,7 +36,7 @@ pub extern "system" fn Java_jointppo_Native_create<'local>(
         let text = arrays::string(env, "configToml", &config_toml)?;
         let overrides = arrays::strings(env, "overrides", &overrides)?;
         let cfg = Config::from_toml_with_overrides(&text, &overrides)?;
-        Ok(registry::insert(Agent::new(cfg)?))
+        registry::insert(Agent::new(cfg)?)
     })
 }
 
@@ -67,7 +65,7 @@ pub extern "system" fn Java_jointppo_Native_trainAsync<'local>(
         }
         let cfg = Config::from_toml_with_overrides(&text, &overrides)?;
         let agent = async_training::train(env, cfg, &envs_of_sampler, &on_update)?;
-        Ok(registry::insert(agent))
+        registry::insert(agent)
     })
 }
 
@@ -80,7 +78,7 @@ pub extern "system" fn Java_jointppo_Native_load<'local>(
 ) -> jlong {
     call(&mut env, |env| {
         let path = arrays::string(env, "path", &path)?;
-        Ok(registry::insert(Agent::load(Path::new(&path))?))
+        registry::insert(Agent::load(Path::new(&path))?)
     })
 }
 
@@ -136,9 +134,10 @@ pub extern "system" fn Java_jointppo_Native_shape<'local>(
 }
 
 /// `void act(long handle, float[] obs, boolean[] masks, boolean greedy, float[] actions,
-/// float[] logp, float[] values)`: one step of every environment; fills the three output
-/// arrays (`[rows * n_sub]`, `[rows * n_sub]`, `[rows]`). Sampling acts on `num_envs` rows;
-/// greedy acting, which records nothing, on any number of rows (a bot acts on one).
+/// float[] logp, float[] values)`: acts on `obs.length / obs_dim` rows and fills the three
+/// output arrays (`[rows * n_sub]`, `[rows * n_sub]`, `[rows]`). A training agent samples
+/// `num_envs` rows and records the step; greedy acting, or an agent out of training mode, any
+/// number (a bot acts on one).
 #[unsafe(no_mangle)]
 #[allow(clippy::too_many_arguments)] // the shape of the Java method
 pub extern "system" fn Java_jointppo_Native_act<'local>(
@@ -157,7 +156,7 @@ pub extern "system" fn Java_jointppo_Native_act<'local>(
         let masks = arrays::read(env, "masks", &masks)?;
         let out = with_agent(handle, |agent| {
             Ok(if greedy {
-                act_greedy_rows(agent, &obs, &masks)?
+                agent.act_greedy(&obs, &masks)?
             } else {
                 agent.act(&obs, &masks)?
             })
@@ -168,41 +167,11 @@ pub extern "system" fn Java_jointppo_Native_act<'local>(
     })
 }
 
-/// The most likely legal actions for `obs.len() / obs_dim` observations: `Agent::act_greedy`
-/// takes exactly `num_envs` rows, which a bot acting for one game does not have.
-fn act_greedy_rows(agent: &Agent, obs: &[f32], masks: &[bool]) -> Result<ActOutput> {
-    let obs_dim = agent.obs_dim();
-    if obs.is_empty() || obs.len() % obs_dim != 0 {
-        return Err(BridgeError::argument(
-            "obs",
-            format!(
-                "has {} values, not a whole number of observations of {obs_dim}",
-                obs.len()
-            ),
-        ));
-    }
-    let rows = obs.len() / obs_dim;
-    let mask_len = agent.action_space().mask_len();
-    if masks.len() != rows * mask_len {
-        return Err(BridgeError::argument(
-            "masks",
-            format!(
-                "has {} entries, expected {rows} observations x {mask_len}",
-                masks.len()
-            ),
-        ));
-    }
-    check_finite("obs", obs)?;
-    let mut obs = obs.to_vec();
-    if let Some(norm) = agent.obs_normalizer() {
-        norm.apply(&mut obs);
-    }
-    Ok(agent.policy().act(&obs, masks, None)?)
-}
-
-/// `void observe(long handle, float[] rewards, boolean[] terminated, boolean[] truncated,
-/// float[] finalObs)`; `finalObs` may be null.
+/// `boolean observe(long handle, float[] rewards, boolean[] terminated, boolean[] truncated,
+/// float[] nextObs, float[] finalObs)`; `finalObs` may be null. Returns whether a PPO update
+/// ran (it does once a rollout is full).
 #[unsafe(no_mangle)]
+#[allow(clippy::too_many_arguments)] // the shape of the Java method
 pub extern "system" fn Java_jointppo_Native_observe<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
@@ -210,30 +179,24 @@ pub extern "system" fn Java_jointppo_Native_observe<'local>(
     rewards: JFloatArray<'local>,
     terminated: JBooleanArray<'local>,
     truncated: JBooleanArray<'local>,
+    next_obs: JFloatArray<'local>,
     final_obs: JFloatArray<'local>,
-) {
+) -> jboolean {
     call(&mut env, |env| {
         let rewards = arrays::read(env, "rewards", &rewards)?;
         let terminated = arrays::read(env, "terminated", &terminated)?;
         let truncated = arrays::read(env, "truncated", &truncated)?;
+        let next_obs = arrays::read(env, "nextObs", &next_obs)?;
         let final_obs = arrays::read_optional(env, "finalObs", &final_obs)?;
         with_agent(handle, |agent| {
-            Ok(agent.observe(&rewards, &terminated, &truncated, final_obs.as_deref())?)
+            Ok(agent.observe(
+                &rewards,
+                &terminated,
+                &truncated,
+                &next_obs,
+                final_obs.as_deref(),
+            )?)
         })
-    })
-}
-
-/// `boolean trainPending(long handle, float[] nextObs)`: runs the waiting PPO update, if any.
-#[unsafe(no_mangle)]
-pub extern "system" fn Java_jointppo_Native_trainPending<'local>(
-    mut env: EnvUnowned<'local>,
-    _class: JClass<'local>,
-    handle: jlong,
-    next_obs: JFloatArray<'local>,
-) -> jboolean {
-    call(&mut env, |env| {
-        let next_obs = arrays::read(env, "nextObs", &next_obs)?;
-        with_agent(handle, |agent| Ok(agent.train_pending(&next_obs)?))
     })
 }
 

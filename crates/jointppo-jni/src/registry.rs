@@ -1,60 +1,32 @@
-//! Live agents by handle. Java holds a number, never a pointer: a closed or made-up handle is an
-//! error (`IllegalStateException`), not a use-after-free. Each agent has its own lock, so agents
-//! on different Java threads run in parallel; a lock poisoned by a caught panic is recovered
-//! (the agent's own calls validate everything they are given).
-
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex, MutexGuard, OnceLock, PoisonError};
+//! Live agents by handle, in the registry both bridges share (`jointppo_bridge::Registry`):
+//! Java holds a number, never a pointer, so a closed or made-up handle is an
+//! `IllegalStateException`, not a use-after-free. Each agent has its own lock, so agents on
+//! different Java threads run in parallel; an agent whose call panicked is refused afterwards.
 
 use jointppo::Agent;
+use jointppo_bridge::Registry;
 
 use crate::error::{BridgeError, Result};
 
-type Shared = Arc<Mutex<Agent>>;
-
-struct Registry {
-    next: i64,
-    agents: HashMap<i64, Shared>,
-}
-
-fn registry() -> MutexGuard<'static, Registry> {
-    static REGISTRY: OnceLock<Mutex<Registry>> = OnceLock::new();
-    REGISTRY
-        .get_or_init(|| {
-            Mutex::new(Registry {
-                next: 1,
-                agents: HashMap::new(),
-            })
-        })
-        .lock()
-        .unwrap_or_else(PoisonError::into_inner)
-}
+static AGENTS: Registry<Agent> = Registry::new();
 
 /// Registers `agent`; returns its handle (never 0, never reused).
-pub fn insert(agent: Agent) -> i64 {
-    let mut reg = registry();
-    let handle = reg.next;
-    reg.next += 1;
-    reg.agents.insert(handle, Arc::new(Mutex::new(agent)));
-    handle
+pub fn insert(agent: Agent) -> Result<i64> {
+    let id = AGENTS.insert(agent)?;
+    i64::try_from(id).map_err(|_| BridgeError::Handle(jointppo_bridge::HandleError::Exhausted))
 }
 
 /// Runs `f` on the agent behind `handle`, holding only that agent's lock.
 pub fn with_agent<T>(handle: i64, f: impl FnOnce(&mut Agent) -> Result<T>) -> Result<T> {
-    let agent = registry()
-        .agents
-        .get(&handle)
-        .cloned()
-        .ok_or(BridgeError::ClosedHandle(handle))?;
-    let mut guard = agent.lock().unwrap_or_else(PoisonError::into_inner);
-    f(&mut guard)
+    AGENTS.with(id(handle)?, f)
 }
 
 /// Drops the agent behind `handle` (once a call still running on it has finished).
 pub fn remove(handle: i64) -> Result<()> {
-    registry()
-        .agents
-        .remove(&handle)
-        .map(drop)
-        .ok_or(BridgeError::ClosedHandle(handle))
+    Ok(AGENTS.remove(id(handle)?)?)
+}
+
+fn id(handle: i64) -> Result<u64> {
+    u64::try_from(handle)
+        .map_err(|_| BridgeError::Handle(jointppo_bridge::HandleError::NotLive(handle as u64)))
 }

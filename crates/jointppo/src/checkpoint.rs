@@ -12,9 +12,13 @@ use crate::error::{Error, Result};
 /// Metadata key naming the file format, and its value.
 pub const FORMAT_KEY: &str = "format";
 pub const FORMAT: &str = "jointppo-checkpoint";
-/// Metadata key of the format version, and the version this build writes and reads.
+/// Metadata key of the format version, and the version this build writes.
 pub const VERSION_KEY: &str = "format_version";
-pub const VERSION: &str = "1";
+pub const VERSION: &str = "2";
+/// The versions this build reads. Version 2 agent checkpoints may hold a step awaiting its
+/// `observe` (its action half only) and key `unclipped_by_kind` by loss kind; version 1 files
+/// load as they are.
+pub const READABLE_VERSIONS: [&str; 2] = ["1", "2"];
 
 /// A named `f32` array owned for storing: name, shape, row-major values.
 pub type NamedArray = (String, Vec<usize>, Vec<f32>);
@@ -226,13 +230,14 @@ pub fn from_bytes(bytes: &[u8], format: &str, origin: &Path) -> Result<Checkpoin
         }
     }
     match metadata.get(VERSION_KEY) {
-        Some(v) if v == VERSION => {}
+        Some(v) if READABLE_VERSIONS.contains(&v.as_str()) => {}
         other => {
             return Err(bad(
                 origin,
                 format!(
-                    "format version {:?}; this build reads version {VERSION}",
-                    other.map(String::as_str).unwrap_or("none")
+                    "format version {:?}; this build reads versions {}",
+                    other.map(String::as_str).unwrap_or("none"),
+                    READABLE_VERSIONS.join(" and ")
                 ),
             ))
         }

@@ -3,10 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::asynchronous::AsyncConfig;
 use crate::envs::{EnvConfig, BUILTIN_IDS};
 use crate::error::{Error, Result};
-use crate::loss::{LossConfig, LossKind, Reduction};
+use crate::loss::{LossConfig, LossField, LossKind, Reduction};
 use crate::network::NetworkConfig;
 use crate::space::ActionSpace;
 
@@ -53,27 +52,46 @@ fn d_threads() -> usize {
     1
 }
 
-/// PPO's hyperparameters (CleanRL's names and defaults for continuous control).
+/// PPO's hyperparameters, under CleanRL's names and with the defaults of its
+/// `ppo_continuous_action.py` (each field's default follows its description).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {
+    /// Adam's step size at the first update (3e-4).
     pub learning_rate: f64,
+    /// Anneal the learning rate linearly to 0 over the run's updates (true).
     pub anneal_lr: bool,
+    /// Discount factor, in (0, 1] (0.99).
     pub gamma: f32,
+    /// GAE's lambda, in [0, 1] (0.95).
     pub gae_lambda: f32,
+    /// Minibatches each epoch splits the rollout into (32).
     pub num_minibatches: usize,
+    /// Passes over the rollout per update (10).
     pub update_epochs: usize,
+    /// Normalise advantages per minibatch to mean 0, standard deviation 1 (true).
     pub norm_adv: bool,
+    /// Clip the value loss around the old values with the policy's clip range (true).
     pub clip_vloss: bool,
+    /// Weight of the entropy bonus (0.0).
     pub ent_coef: f64,
+    /// Weight of the value loss (0.5).
     pub vf_coef: f64,
+    /// Clip the global gradient norm to this; 0 = no clipping (0.5).
     pub max_grad_norm: f64,
-    /// Stop an update's epochs early once approx-KL exceeds this; 0 = never.
+    /// Stop an update's epochs early once approx-KL exceeds this; 0 = never (0.0).
     pub target_kl: f64,
+    /// Normalise observations by running mean and variance, as Gymnasium's
+    /// `NormalizeObservation` (true).
     pub norm_obs: bool,
+    /// Clip normalised observations to `±obs_clip` (10.0).
     pub obs_clip: f64,
+    /// Scale rewards by the running standard deviation of the discounted return, as
+    /// Gymnasium's `NormalizeReward` (true).
     pub norm_reward: bool,
+    /// Clip scaled rewards to `±reward_clip` (10.0).
     pub reward_clip: f64,
+    /// Adam's epsilon (1e-5, CleanRL's; PyTorch's default is 1e-8).
     pub adam_eps: f64,
 }
 
@@ -246,6 +264,14 @@ impl Config {
         self.num_envs * self.num_steps
     }
 
+    /// Environment steps per asynchronous update.
+    pub fn async_batch_size(&self) -> usize {
+        match self.asynchronous.batch_size {
+            0 => self.batch_size(),
+            n => n,
+        }
+    }
+
     /// Number of PPO updates in the run.
     pub fn num_updates(&self) -> u64 {
         (self.total_timesteps / self.batch_size().max(1) as u64).max(1)
@@ -308,29 +334,19 @@ impl Config {
             || "must be > 0".into(),
         )?;
         let l = &self.loss;
-        check((0.0..=1.0).contains(&l.w), "loss.w", || {
-            format!("{} is not in [0, 1]", l.w)
-        })?;
         if let Some(end) = l.w_final {
             check((0.0..=1.0).contains(&end), "loss.w_final", || {
                 format!("{end} is not in [0, 1]")
             })?;
         }
-        check(
-            l.clip_coef.is_finite() && l.clip_coef > 0.0,
-            "loss.clip_coef",
-            || format!("{} is not a finite number > 0", l.clip_coef),
-        )?;
-        check(
-            l.dual_clip == 0.0 || (l.dual_clip.is_finite() && l.dual_clip > 1.0 + l.clip_coef),
-            "loss.dual_clip",
-            || {
-                format!(
-                    "{} must be 0 (off) or greater than 1 + clip_coef",
-                    l.dual_clip
-                )
-            },
-        )?;
+        l.to_loss_config().check_ranges().map_err(|e| {
+            let key = match e.field {
+                LossField::W => "loss.w",
+                LossField::ClipEps => "loss.clip_coef",
+                LossField::DualClip => "loss.dual_clip",
+            };
+            Error::config(key, e.reason)
+        })?;
         if let Some(builtin) = self
             .env
             .as_ref()
@@ -388,4 +404,67 @@ fn apply_override(doc: &mut toml::Value, assignment: &str) -> Result<()> {
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
     }
     Ok(())
+}
+
+/// The `[async]` table of a config.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AsyncConfig {
+    /// Sampler threads of `jointppo train --async` (each runs `num_envs` environments).
+    pub samplers: usize,
+    /// Steps per environment in one segment.
+    pub segment_len: usize,
+    /// Environment steps per update; 0 = `num_envs * num_steps`.
+    pub batch_size: usize,
+    /// Segments acted by parameters more than this many versions old are dropped.
+    pub max_policy_lag: u64,
+    /// Segments the store may hold unacknowledged before samplers wait; 0 = twice `samplers`.
+    pub queue_capacity: usize,
+    /// The trainer gives up when no experience arrives for this long (seconds).
+    pub idle_timeout_s: f64,
+}
+
+impl Default for AsyncConfig {
+    fn default() -> Self {
+        AsyncConfig {
+            samplers: 2,
+            segment_len: 64,
+            batch_size: 0,
+            max_policy_lag: 4,
+            queue_capacity: 0,
+            idle_timeout_s: 60.0,
+        }
+    }
+}
+
+impl AsyncConfig {
+    pub fn validate(&self, path: &str) -> Result<()> {
+        if self.samplers == 0 {
+            return Err(Error::config(
+                format!("{path}.samplers"),
+                "must be at least 1",
+            ));
+        }
+        if self.segment_len == 0 {
+            return Err(Error::config(
+                format!("{path}.segment_len"),
+                "must be at least 1",
+            ));
+        }
+        if !(self.idle_timeout_s.is_finite() && self.idle_timeout_s > 0.0) {
+            return Err(Error::config(
+                format!("{path}.idle_timeout_s"),
+                "must be > 0",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The store's backlog at which samplers wait for the trainer.
+    pub fn capacity(&self) -> usize {
+        match self.queue_capacity {
+            0 => 2 * self.samplers,
+            n => n,
+        }
+    }
 }

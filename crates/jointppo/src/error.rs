@@ -8,6 +8,14 @@ pub enum Error {
     /// An argument of a public call is unusable (wrong shape or length, not finite, out of range).
     #[error("invalid argument `{name}`: {reason}")]
     InvalidArgument { name: String, reason: String },
+    /// A floating-point input holds NaN or an infinity: `name` is the argument, `index` the
+    /// first offending element.
+    #[error("invalid argument `{name}`: element {index} is {value} (values must be finite)")]
+    NonFinite {
+        name: String,
+        index: usize,
+        value: f32,
+    },
     /// A configuration value is missing, of the wrong type or out of range; `path` is its key path.
     #[error("config error at `{path}`: {reason}")]
     Config { path: String, reason: String },
@@ -57,10 +65,11 @@ impl Error {
 pub fn check_finite(name: &str, values: &[f32]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {
         None => Ok(()),
-        Some(i) => Err(Error::arg(
-            name,
-            format!("element {i} is {} (values must be finite)", values[i]),
-        )),
+        Some(index) => Err(Error::NonFinite {
+            name: name.to_string(),
+            index,
+            value: values[index],
+        }),
     }
 }
 

@@ -2,6 +2,7 @@
 
 use crate::agent::Agent;
 use crate::envs::EnvBatch;
+use crate::episodes::EpisodeTracker;
 use crate::error::Result;
 
 /// Plays until `episodes` episodes have ended across `envs` and returns their undiscounted
@@ -27,7 +28,7 @@ fn play(
     greedy: bool,
 ) -> Result<Vec<f64>> {
     let mut obs = envs.reset();
-    let mut running = vec![0.0f64; envs.len()];
+    let mut tracker = EpisodeTracker::new(envs.len());
     let mut returns = Vec::with_capacity(episodes);
     while returns.len() < episodes {
         let masks = envs.masks();
@@ -37,13 +38,8 @@ fn play(
             agent.act(&obs, &masks)?
         };
         let step = envs.step(&out.actions)?;
-        for (e, ret) in running.iter_mut().enumerate() {
-            *ret += step.rewards[e] as f64;
-            if step.terminated[e] || step.truncated[e] {
-                returns.push(*ret);
-                *ret = 0.0;
-            }
-        }
+        let ended = tracker.step(&step.rewards, &step.terminated, &step.truncated);
+        returns.extend(ended.iter().map(|e| e.ret));
         obs = step.obs;
     }
     returns.truncate(episodes);

@@ -2,8 +2,6 @@
 //! epochs of shuffled minibatches with advantage normalisation, the configured joint-action
 //! policy loss, (clipped) value loss, entropy bonus, gradient-norm clipping and Adam.
 
-use serde::{Deserialize, Serialize};
-
 use crate::buffer::RolloutBuffer;
 use crate::config::Config;
 use crate::gae::{gae, Trajectory};
@@ -12,32 +10,7 @@ use crate::objective::{minibatch_objective, Coefficients, Minibatch};
 use crate::optim::Adam;
 use crate::policy::Policy;
 use crate::rng::Rng;
-
-/// What one update measured, averaged over its minibatches.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct UpdateStats {
-    pub policy_loss: f32,
-    pub value_loss: f32,
-    pub entropy: f32,
-    pub approx_kl: f32,
-    pub clip_frac: f32,
-    pub unclipped_sample_frac: f32,
-    pub unclipped_element_frac: f32,
-    /// Unclipped fractions under each loss kind (same eps, w, dual clip), keyed by kind name.
-    pub unclipped_by_kind: Vec<(String, Unclipped)>,
-    pub clip_frac_per_sub: Vec<f32>,
-    /// NaN when the returns have no variance.
-    #[serde(with = "crate::nan_as_null")]
-    pub explained_variance: f32,
-    pub grad_norm: f32,
-    pub lr: f64,
-    /// The loss's `w` in this update (it moves with `loss.w_final`); absent from checkpoints
-    /// written before schedules existed.
-    #[serde(default)]
-    pub w: f32,
-    /// Epochs actually run (fewer than configured when `target_kl` stopped them).
-    pub epochs: usize,
-}
+use crate::stats::UpdateStats;
 
 /// Sums of per-minibatch statistics.
 #[derive(Default)]
@@ -239,14 +212,12 @@ pub fn update(
         unclipped_by_kind: LossKind::ALL
             .iter()
             .zip(&acc.by_kind)
-            .map(|(kind, s)| {
-                (
-                    kind.name().to_string(),
-                    Unclipped {
-                        sample_frac: avg(s[0]),
-                        element_frac: avg(s[1]),
-                    },
-                )
+            .map(|(&kind, s)| {
+                let unclipped = Unclipped {
+                    sample_frac: avg(s[0]),
+                    element_frac: avg(s[1]),
+                };
+                (kind, unclipped)
             })
             .collect(),
         clip_frac_per_sub: acc.per_sub.iter().map(|&s| avg(s)).collect(),

@@ -10,6 +10,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod distributions;
 pub mod envs;
+pub mod episodes;
 pub mod error;
 pub mod evaluate;
 pub mod gae;
@@ -23,8 +24,10 @@ pub mod plain_mlp;
 pub mod policy;
 pub mod rng;
 pub mod space;
+pub mod stats;
+pub mod tensors;
 
-pub use agent::{Agent, Stats};
+pub use agent::Agent;
 
 /// Serde for `f32` statistics that may be NaN ("not measured yet"): NaN is written as JSON
 /// `null`, which JSON can hold, and read back as NaN.
@@ -47,3 +50,4 @@ pub use config::Config;
 pub use error::{Error, Result};
 pub use loss::{LossConfig, LossKind, Reduction};
 pub use space::ActionSpace;
+pub use stats::{Stats, UpdateStats};

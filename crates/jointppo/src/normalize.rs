@@ -137,3 +137,14 @@ impl RewardScaler {
             .collect()
     }
 }
+
+/// Row-major observations as a policy that expects `norm`'s statistics sees them: normalised
+/// by `norm`, or as they are without one. Everything that acts on raw observations goes
+/// through here (the agent, the asynchronous sampler and trainer).
+pub fn normalised(norm: Option<&ObsNormalizer>, obs: &[f32]) -> Vec<f32> {
+    let mut obs = obs.to_vec();
+    if let Some(norm) = norm {
+        norm.apply(&mut obs);
+    }
+    obs
+}

@@ -14,8 +14,9 @@ use tch::{Kind, Tensor};
 use crate::distributions::{categorical_entropy, categorical_log_prob, LN_2PI};
 use crate::loss::kernel::{self, LossBatch};
 use crate::loss::{ClipStats, LossConfig};
-use crate::policy::{bool_2d, tensor_2d, to_vec, Policy};
+use crate::policy::Policy;
 use crate::space::ActionSpace;
+use crate::tensors::{bool_2d, tensor_2d, to_vec};
 
 /// One minibatch, row-major, gathered from the rollout.
 pub struct Minibatch<'a> {

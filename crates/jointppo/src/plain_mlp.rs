@@ -7,7 +7,7 @@
 use tch::Tensor;
 
 use crate::network::Activation;
-use crate::policy::to_vec;
+use crate::tensors::to_vec;
 
 /// Rows x parameters above which libtorch's matrix kernels beat these loops.
 const MAX_WORK: usize = 1 << 22;

@@ -13,6 +13,7 @@ use crate::network::{ActorCritic, NetworkConfig};
 use crate::plain_mlp::PlainMlp;
 use crate::rng::Rng;
 use crate::space::ActionSpace;
+use crate::tensors::{shape_of, tensor_2d, to_vec};
 
 /// What acting on a batch of `B` observations gives.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -39,29 +40,6 @@ pub struct Policy {
     plain: Option<PlainMlp>,
     /// The Gaussian's log-std as acting reads it (empty for discrete actions), kept with `plain`.
     log_std: Vec<f32>,
-}
-
-/// A tensor's shape as `usize`s.
-pub fn shape_of(t: &Tensor) -> Vec<usize> {
-    t.size().iter().map(|&d| d as usize).collect()
-}
-
-/// A tensor's values, row-major.
-pub fn to_vec(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.to_kind(Kind::Float).flatten(0, -1)).unwrap_or_default()
-}
-
-/// A `[rows, cols]` float tensor from a row-major slice.
-pub fn tensor_2d(data: &[f32], cols: usize) -> Tensor {
-    Tensor::from_slice(data).view([-1, cols as i64])
-}
-
-/// A `[rows, cols]` bool tensor from a row-major slice.
-pub fn bool_2d(data: &[bool], cols: usize) -> Tensor {
-    let bytes: Vec<u8> = data.iter().map(|&b| b as u8).collect();
-    Tensor::from_slice(&bytes)
-        .view([-1, cols as i64])
-        .to_kind(Kind::Bool)
 }
 
 impl Policy {

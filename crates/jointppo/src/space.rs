@@ -111,6 +111,14 @@ impl DiscreteSpace {
 }
 
 impl ActionSpace {
+    /// Entries of the per-head masks a step records (0 for continuous actions).
+    pub fn n_logits(&self) -> usize {
+        match self {
+            ActionSpace::Discrete(d) => d.n_logits(),
+            ActionSpace::Continuous { .. } => 0,
+        }
+    }
+
     /// Number of sub-actions (action dimensions or heads).
     pub fn n_sub(&self) -> usize {
         match self {

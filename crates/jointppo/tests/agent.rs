@@ -70,6 +70,126 @@ fn checkpoint_round_trip_resumes_bit_identically() {
     }
 }
 
+/// Acting and saving at every kind of point: the update runs in the `observe` that completes a
+/// rollout (and only there), and a save between `act` and `observe` resumes exactly.
+#[test]
+fn the_update_runs_in_observe_and_a_save_between_act_and_observe_resumes_exactly() {
+    let cfg = config(
+        "code-lock",
+        &[
+            "total_timesteps=4096",
+            "num_envs=3",
+            "num_steps=8",
+            "ppo.num_minibatches=2",
+        ],
+    );
+    let dir = tmp("between");
+    let start = || {
+        let envs = VecEnv::from_config(cfg.env.as_ref().unwrap(), cfg.num_envs, cfg.seed).unwrap();
+        (Agent::new(cfg.clone()).unwrap(), envs)
+    };
+    let (mut straight, mut envs) = start();
+    let mut obs = envs.reset();
+    let mut trained_at = Vec::new();
+    for t in 1..=20 {
+        let out = straight.act(&obs, &envs.masks()).unwrap();
+        assert_eq!(
+            straight.stats().updates as usize,
+            (t - 1) / 8,
+            "act never trains"
+        );
+        let step = envs.step(&out.actions);
+        let updated = straight
+            .observe(
+                &step.rewards,
+                &step.terminated,
+                &step.truncated,
+                &step.obs,
+                Some(&step.final_obs),
+            )
+            .unwrap();
+        if updated {
+            trained_at.push(t);
+        }
+        obs = step.obs;
+    }
+    assert_eq!(
+        trained_at,
+        vec![8, 16],
+        "observe trains when a rollout is full"
+    );
+    // The same run, saved after the act of step 13 and loaded before its observe.
+    let (mut agent, mut envs) = start();
+    let mut obs = envs.reset();
+    run(&mut agent, &mut envs, &mut obs, 12);
+    let out = agent.act(&obs, &envs.masks()).unwrap();
+    agent.save(&dir.join("between.safetensors")).unwrap();
+    drop(agent);
+    let mut agent = Agent::load(&dir.join("between.safetensors")).unwrap();
+    assert!(
+        agent.awaiting_observe(),
+        "the loaded agent expects the step's observe"
+    );
+    assert!(matches!(
+        agent.act(&obs, &envs.masks()),
+        Err(Error::State(_))
+    ));
+    let step = envs.step(&out.actions);
+    agent
+        .observe(
+            &step.rewards,
+            &step.terminated,
+            &step.truncated,
+            &step.obs,
+            Some(&step.final_obs),
+        )
+        .unwrap();
+    obs = step.obs;
+    run(&mut agent, &mut envs, &mut obs, 7);
+    straight.save(&dir.join("straight.safetensors")).unwrap();
+    agent.save(&dir.join("resumed.safetensors")).unwrap();
+    assert_eq!(
+        weights(&dir.join("straight.safetensors")),
+        weights(&dir.join("resumed.safetensors")),
+        "a save between act and observe changed the run"
+    );
+    assert_eq!(straight.stats(), agent.stats());
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Out of training mode an agent samples for any number of rows; a training agent acts on its
+/// `num_envs` environments; greedy acting takes any number of rows in either mode.
+#[test]
+fn acting_takes_any_number_of_rows_unless_it_records_the_step() {
+    let cfg = config("code-lock", &["num_envs=2"]);
+    let mut agent = Agent::new(cfg).unwrap();
+    let (d, m, k) = (
+        agent.obs_dim(),
+        agent.action_space().mask_len(),
+        agent.action_space().n_sub(),
+    );
+    for rows in [1, 3] {
+        let (obs, masks) = (vec![0.5; rows * d], vec![true; rows * m]);
+        let greedy = agent.act_greedy(&obs, &masks).unwrap();
+        assert_eq!(
+            (greedy.actions.len(), greedy.values.len()),
+            (rows * k, rows)
+        );
+        let err = agent.act(&obs, &masks).unwrap_err().to_string();
+        assert!(err.contains("num_envs = 2"), "{err}");
+        agent.set_training(false);
+        let sampled = agent.act(&obs, &masks).unwrap();
+        assert_eq!(
+            (sampled.actions.len(), sampled.values.len()),
+            (rows * k, rows)
+        );
+        agent.set_training(true);
+    }
+    assert!(!agent.awaiting_observe(), "nothing was recorded");
+    let err = agent.act(&vec![0.5; d + 1], &[]).unwrap_err().to_string();
+    assert!(err.contains("not a whole number of observations"), "{err}");
+}
+
 #[test]
 fn act_and_observe_check_their_inputs() {
     let cfg = config("code-lock", &["num_envs=2"]);
@@ -77,6 +197,7 @@ fn act_and_observe_check_their_inputs() {
     let envs = VecEnv::from_config(cfg.env.as_ref().unwrap(), 2, 1).unwrap();
     let (d, m) = (agent.obs_dim(), agent.action_space().mask_len());
     let masks = envs.masks();
+    let next = vec![0.0; 2 * d];
     let msg = |e: Error| e.to_string();
     assert!(msg(agent.act(&vec![0.0; d], &masks).unwrap_err()).contains("obs"));
     let mut nan = vec![0.0; 2 * d];
@@ -84,7 +205,7 @@ fn act_and_observe_check_their_inputs() {
     assert!(msg(agent.act(&nan, &masks).unwrap_err()).contains("element 3"));
     assert!(msg(agent.act(&vec![0.0; 2 * d], &vec![true; m]).unwrap_err()).contains("masks"));
     assert!(matches!(
-        agent.observe(&[0.0; 2], &[false; 2], &[false; 2], None),
+        agent.observe(&[0.0; 2], &[false; 2], &[false; 2], &next, None),
         Err(Error::State(_))
     ));
     agent.act(&vec![0.0; 2 * d], &masks).unwrap();
@@ -93,23 +214,24 @@ fn act_and_observe_check_their_inputs() {
         Err(Error::State(_))
     ));
     assert!(msg(agent
-        .observe(&[0.0], &[false; 2], &[false; 2], None)
+        .observe(&[0.0], &[false; 2], &[false; 2], &next, None)
         .unwrap_err())
     .contains("rewards"));
     assert!(msg(agent
-        .observe(&[f32::INFINITY, 0.0], &[false; 2], &[false; 2], None)
+        .observe(&[f32::INFINITY, 0.0], &[false; 2], &[false; 2], &next, None)
         .unwrap_err())
     .contains("rewards"));
-    assert!(matches!(
-        agent.save(&tmp("pending").join("x.safetensors")),
-        Err(Error::State(_))
-    ));
+    assert!(msg(agent
+        .observe(&[0.0; 2], &[false; 2], &[false; 2], &next[1..], None)
+        .unwrap_err())
+    .contains("next_obs"));
     // After the errors the agent still works.
     agent
         .observe(
             &[1.0, 0.0],
             &[false; 2],
             &[true, false],
+            &next,
             Some(&vec![0.0; 2 * d]),
         )
         .unwrap();
@@ -178,7 +300,6 @@ fn train_and_evaluate(cfg: Config) -> (f64, f64) {
         &mut obs,
         (cfg.total_timesteps as usize) / cfg.num_envs,
     );
-    agent.train_pending(&obs).unwrap();
     (before, evaluate(&mut agent))
 }
 
@@ -260,7 +381,7 @@ fn the_microrts_cnn_policy_acts_legally_and_trains() {
             }
         }
         agent
-            .observe(&[1.0, 0.0], &[false, false], &[false, false], None)
+            .observe(&[1.0, 0.0], &[false, false], &[false, false], &obs, None)
             .unwrap();
     }
     assert_eq!(agent.stats().updates, 1, "one PPO update through the CNN");
@@ -287,7 +408,6 @@ fn w_follows_its_schedule_from_the_first_update_to_the_last() {
     let mut ws = Vec::new();
     for _ in 0..5 {
         run(&mut agent, &mut envs, &mut obs, 32);
-        agent.train_pending(&obs).unwrap();
         ws.push(agent.stats().last_update.w);
     }
     assert_eq!(ws, vec![0.0, 0.25, 0.5, 0.75, 1.0]);

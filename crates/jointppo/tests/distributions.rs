@@ -5,9 +5,9 @@ use jointppo::distributions::{
     categorical_entropy, categorical_log_prob, categorical_sample, gaussian_entropy,
     gaussian_log_prob,
 };
-use jointppo::policy::{bool_2d, tensor_2d};
 use jointppo::rng::Rng;
 use jointppo::space::{DiscreteSpace, HeadCondition};
+use jointppo::tensors::{bool_2d, tensor_2d};
 use tch::{Kind, Tensor};
 
 fn space() -> DiscreteSpace {

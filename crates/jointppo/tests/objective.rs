@@ -6,8 +6,9 @@
 use jointppo::loss::tensor::{policy_loss, LossTensors};
 use jointppo::network::NetworkConfig;
 use jointppo::objective::{minibatch_objective, Coefficients, Minibatch};
-use jointppo::policy::{bool_2d, tensor_2d, Policy};
+use jointppo::policy::Policy;
 use jointppo::rng::Rng;
+use jointppo::tensors::{bool_2d, tensor_2d};
 use jointppo::{ActionSpace, Config, LossConfig, LossKind};
 use tch::{Kind, Tensor};
 
@@ -59,7 +60,7 @@ fn gradients(policy: &Policy, objective: Tensor) -> Vec<(String, Vec<f32>)> {
     policy
         .named_parameters()
         .iter()
-        .map(|(name, p)| (name.clone(), jointppo::policy::to_vec(&p.grad())))
+        .map(|(name, p)| (name.clone(), jointppo::tensors::to_vec(&p.grad())))
         .collect()
 }
 

@@ -7,7 +7,8 @@ mod common;
 use common::{config, run};
 use jointppo::distributions::{categorical_log_prob, gaussian_log_prob};
 use jointppo::envs::VecEnv;
-use jointppo::policy::{bool_2d, tensor_2d, to_vec, Policy};
+use jointppo::policy::Policy;
+use jointppo::tensors::{bool_2d, tensor_2d, to_vec};
 use jointppo::{ActionSpace, Agent, Config};
 use tch::{Kind, Tensor};
 

@@ -8,8 +8,9 @@ use super::params;
 use super::segment::Segment;
 use super::store::ExperienceStore;
 use crate::config::Config;
+use crate::episodes::EpisodeTracker;
 use crate::error::{Error, Result};
-use crate::normalize::ObsNormalizer;
+use crate::normalize::{normalised, ObsNormalizer};
 use crate::policy::Policy;
 use crate::rng::Rng;
 
@@ -29,8 +30,8 @@ pub struct Sampler {
     obs: Vec<f32>,
     rng: Rng,
     seq: u64,
-    /// Per environment: return and length of the running episode.
-    running: Vec<(f64, u64)>,
+    /// The running episode of each environment.
+    episodes: EpisodeTracker,
     /// When the previous segment was handed to the store (for the effective sampling rate,
     /// waiting on a full store included).
     previous_push: Option<Instant>,
@@ -55,7 +56,7 @@ impl Sampler {
         let policy = Policy::new(obs_dim, action, &cfg.network, cfg.seed);
         let obs = envs.reset();
         Ok(Sampler {
-            running: vec![(0.0, 0); cfg.num_envs],
+            episodes: EpisodeTracker::new(cfg.num_envs),
             id,
             cfg,
             fingerprint,
@@ -83,7 +84,7 @@ impl Sampler {
         let published = params::decode(&bytes, &format!("parameters version {version}"))?;
         if published.fingerprint != self.fingerprint {
             return Err(Error::State(format!(
-                "the trainer publishes parameters for another config or wire format (fingerprint {}, this sampler's {}): obs_dim, action, network, num_envs, async.segment_len and the jointppo version must match",
+                "the trainer publishes parameters for another config or wire format (fingerprint {}, this sampler's {}): obs_dim, action, network, num_envs, async.segment_len and the wire format version must match",
                 published.fingerprint, self.fingerprint
             )));
         }
@@ -143,27 +144,21 @@ impl Sampler {
             ..Default::default()
         };
         for _ in 0..steps {
-            let mut normalised = self.obs.clone();
-            if let Some(norm) = &self.obs_norm {
-                norm.apply(&mut normalised);
-            }
+            let obs = normalised(self.obs_norm.as_ref(), &self.obs);
             let masks = self.envs.masks();
-            let out = self.policy.act(&normalised, &masks, Some(&mut self.rng))?;
+            let out = self.policy.act(&obs, &masks, Some(&mut self.rng))?;
             let step = self.envs.step(&out.actions)?;
             let d = self.obs.len() / n;
-            for e in 0..n {
-                let (ret, len) = &mut self.running[e];
-                *ret += step.rewards[e] as f64;
-                *len += 1;
-                if step.truncated[e] {
-                    s.final_obs
-                        .extend_from_slice(&step.final_obs[e * d..(e + 1) * d]);
-                }
-                if step.terminated[e] || step.truncated[e] {
-                    s.episode_returns.push(*ret as f32);
-                    s.episode_lengths.push(*len as f32);
-                    self.running[e] = (0.0, 0);
-                }
+            for e in (0..n).filter(|&e| step.truncated[e]) {
+                s.final_obs
+                    .extend_from_slice(&step.final_obs[e * d..(e + 1) * d]);
+            }
+            for episode in self
+                .episodes
+                .step(&step.rewards, &step.terminated, &step.truncated)
+            {
+                s.episode_returns.push(episode.ret as f32);
+                s.episode_lengths.push(episode.length as f32);
             }
             s.obs.extend_from_slice(&self.obs);
             s.actions.extend(out.actions);

@@ -38,7 +38,7 @@ pub struct Entry {
 
 /// Where samplers push segments and the trainer pulls them, and where the trainer publishes
 /// versioned parameters. Implementations: [`super::memory::MemoryStore`] (threads in one
-/// process) and [`super::redis::RedisStore`] (processes on one or several machines).
+/// process) and `redis_store::RedisStore` (processes on one or several machines; the `redis` feature).
 pub trait ExperienceStore: Send + Sync {
     /// Stores one segment; blocks while the store is full (in-process) and fails only when the
     /// store cannot be reached.

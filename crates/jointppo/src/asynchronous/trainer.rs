@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use super::params;
+use super::rollout::train_on_segments;
 use super::segment::{Segment, Shape};
 use super::store::{DropReason, Entry, ExperienceStore};
 use crate::agent::Agent;
@@ -87,10 +88,7 @@ impl Trainer {
         let shape = Shape {
             obs_dim: agent.obs_dim(),
             n_sub: agent.action_space().n_sub(),
-            n_logits: match agent.action_space() {
-                crate::space::ActionSpace::Discrete(d) => d.n_logits(),
-                crate::space::ActionSpace::Continuous { .. } => 0,
-            },
+            n_logits: agent.action_space().n_logits(),
         };
         let steps_at_start = agent.stats().global_step;
         let trainer = Trainer {
@@ -242,7 +240,7 @@ impl Trainer {
         for s in &batch {
             by_sampler.insert(s.sampler.clone(), s.samples_per_s);
         }
-        self.agent.train_on_segments(&batch)?;
+        train_on_segments(&mut self.agent, &batch)?;
         self.accounting.trained += batch.len() as u64;
         self.publish()?;
         self.save_and_ack(&ids)?;

@@ -1,5 +1,6 @@
-//! Environments: the [`Env`] interface the CLI's loop drives, a lockstep [`VecEnv`] with
-//! auto-reset, and two pure-Rust compound-action tasks whose sub-actions are correlated, so
+//! Environments: the [`Env`] interface of one environment, a lockstep [`VecEnv`] with
+//! auto-reset, the [`EnvBatch`] interface that every loop drives (the CLI's, the asynchronous
+//! samplers', evaluation's), and two pure-Rust compound-action tasks whose sub-actions are correlated, so
 //! that the joint-action losses behave differently on them (used by the tests and the smoke run).
 
 mod code_lock;

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 
 /// Which joint-action loss to train with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LossKind {
     /// Clip the compound (joint) ratio `exp(sum_i d_i)`: standard PPO on the whole action.
@@ -82,27 +82,57 @@ impl LossConfig {
         }
     }
 
-    /// Checks the ranges of the configuration's numbers.
+    /// Checks the ranges of the configuration's numbers, naming a bad one by its field here
+    /// (`w`, `clip_eps`, `dual_clip`: the names of the Rust and C APIs).
     pub fn validate(&self) -> Result<()> {
+        self.check_ranges().map_err(|e| {
+            let name = match e.field {
+                LossField::W => "w",
+                LossField::ClipEps => "clip_eps",
+                LossField::DualClip => "dual_clip",
+            };
+            Error::arg(name, e.reason)
+        })
+    }
+
+    /// The range checks themselves, for callers that name the fields their own way (a config
+    /// file says `loss.clip_coef`).
+    pub fn check_ranges(&self) -> std::result::Result<(), OutOfRange> {
+        let bad = |field, reason: String| Err(OutOfRange { field, reason });
         if !(self.w.is_finite() && (0.0..=1.0).contains(&self.w)) {
-            return Err(Error::arg("w", format!("{} is not in [0, 1]", self.w)));
+            return bad(LossField::W, format!("{} is not in [0, 1]", self.w));
         }
         if !(self.clip_eps.is_finite() && self.clip_eps > 0.0) {
-            return Err(Error::arg(
-                "clip_eps",
+            return bad(
+                LossField::ClipEps,
                 format!("{} is not a finite number > 0", self.clip_eps),
-            ));
+            );
         }
         if let Some(c) = self.dual_clip {
             if !(c.is_finite() && c > 1.0 + self.clip_eps) {
-                return Err(Error::arg(
-                    "dual_clip",
-                    format!("{c} must be finite and greater than 1 + clip_eps (or off)"),
-                ));
+                return bad(
+                    LossField::DualClip,
+                    format!("{c} must be off or finite and greater than 1 + the clipping range"),
+                );
             }
         }
         Ok(())
     }
+}
+
+/// The numbers of a [`LossConfig`] that have a range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LossField {
+    W,
+    ClipEps,
+    DualClip,
+}
+
+/// A [`LossConfig`] number outside its range, and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutOfRange {
+    pub field: LossField,
+    pub reason: String,
 }
 
 /// The fraction of samples and of active (sample, sub-action) elements whose gradient is not cut

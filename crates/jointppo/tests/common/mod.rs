@@ -22,6 +22,7 @@ pub fn run(agent: &mut Agent, envs: &mut VecEnv, obs: &mut Vec<f32>, steps: usiz
                 &step.rewards,
                 &step.terminated,
                 &step.truncated,
+                &step.obs,
                 Some(&step.final_obs),
             )
             .unwrap();

@@ -5,17 +5,20 @@ import java.nio.file.Path;
 
 /**
  * A PPO agent of the native library over {@code numEnvs} environments acting in lockstep: the
- * loop is {@code act -> step the environments -> observe}, and training happens inside as the
- * config says (a PPO update after every {@code num_steps} observed steps).
+ * loop is {@code act -> step the environments -> observe}, and training happens inside
+ * {@link #observe}: once {@code num_steps} steps are observed it runs a PPO update (bootstrapping
+ * from the observations after the last step) and returns true. {@link #act} never trains, so
+ * {@link #save} works at any point, also between {@code act} and {@code observe}.
  *
  * <p>Arrays are row-major over the environments: observations {@code [numEnvs * obsDim]},
- * masks {@code [numEnvs * maskLen]}, one reward/flag per environment. Every method checks its
- * arguments in the native library and throws
+ * masks {@code [numEnvs * maskLen]}, one reward/flag per environment. Acting outside training
+ * (greedy, or sampling with {@code setTraining(false)}) takes any number of rows instead.
+ * Every method checks its arguments in the native library and throws
  * <ul>
  *   <li>{@link IllegalArgumentException} for a null or wrong-length array, a non-finite value or a
  *       bad config (the message names the argument or the config key);
  *   <li>{@link IllegalStateException} once the agent is closed, or for a call out of order
- *       ({@code act} twice without {@code observe});
+ *       ({@code act} twice without {@code observe}, {@code observe} without {@code act});
  *   <li>{@link JointPpoException} for anything else (checkpoint, I/O, internal errors).
  * </ul>
  * A call that threw leaves the agent as it was. One agent may be used from one thread at a time
@@ -58,12 +61,13 @@ public final class Agent implements AutoCloseable {
     }
 
     /**
-     * Samples the actions of one step of every environment. In training mode the step is
-     * recorded and must be followed by {@link #observe}; a PPO update runs first when a full
-     * rollout is waiting.
+     * Samples actions for {@code obs.length / obsDim} rows (with as many masks). In training
+     * mode (the default) the rows are the {@code numEnvs} environments, exactly, and the step is
+     * recorded: {@link #observe} must follow. After {@code setTraining(false)} any number of rows
+     * is acted on (a bot acts on one) and nothing is recorded.
      */
     public Action act(float[] obs, boolean[] masks) {
-        return act(obs, masks, false, numEnvs);
+        return act(obs, masks, false);
     }
 
     /**
@@ -71,48 +75,70 @@ public final class Agent implements AutoCloseable {
      * rows, with as many masks), not only {@code numEnvs}; records nothing, whatever the mode.
      */
     public Action actGreedy(float[] obs, boolean[] masks) {
-        boolean wholeRows = obs != null && obs.length > 0 && obs.length % obsDim == 0;
-        return act(obs, masks, true, wholeRows ? obs.length / obsDim : numEnvs);
+        return act(obs, masks, true);
     }
 
-    private Action act(float[] obs, boolean[] masks, boolean greedy, int rows) {
+    private Action act(float[] obs, boolean[] masks, boolean greedy) {
+        // Sized for the rows given; for an unusable obs (null, not whole rows) the native call
+        // throws before it writes anything, so any size does.
+        boolean wholeRows = obs != null && obs.length > 0 && obs.length % obsDim == 0;
+        int rows = wholeRows ? obs.length / obsDim : numEnvs;
         Action out = new Action(new float[rows * numSubActions],
                 new float[rows * numSubActions], new float[rows], numSubActions);
         Native.act(handle, obs, masks, greedy, out.actions(), out.logp(), out.values());
         return out;
     }
 
-    /** The outcome of the last {@link #act}; truncated episodes bootstrap from their last value. */
-    public void observe(float[] rewards, boolean[] terminated, boolean[] truncated) {
-        Native.observe(handle, rewards, terminated, truncated, null);
+    /**
+     * The outcome of the last {@link #act}: per environment the reward and whether the episode
+     * terminated or was truncated (time limit), and {@code nextObs} ({@code [numEnvs * obsDim]}),
+     * the observations after the step, which the next {@code act} will see (after a reset where
+     * an episode ended). Truncated episodes bootstrap from the value of the state they last acted
+     * in.
+     *
+     * @return true when this step completed a rollout ({@code num_steps} steps observed) and a
+     *     PPO update ran, bootstrapping from {@code nextObs}: the time to read {@link #stats}
+     *     and to checkpoint. Always false out of training mode.
+     */
+    public boolean observe(float[] rewards, boolean[] terminated, boolean[] truncated, float[] nextObs) {
+        return Native.observe(handle, rewards, terminated, truncated, nextObs, null);
     }
 
     /**
-     * The outcome of the last {@link #act}, with the observations that truncated episodes ended
-     * in ({@code [numEnvs * obsDim]}, read only for truncated rows) to bootstrap them from.
+     * {@link #observe(float[], boolean[], boolean[], float[])} with the observations that
+     * truncated episodes ended in ({@code finalObs}, {@code [numEnvs * obsDim]}, read only for
+     * truncated rows) to bootstrap them from.
+     *
+     * @return true when a PPO update ran (see the other overload)
      */
-    public void observe(float[] rewards, boolean[] terminated, boolean[] truncated, float[] finalObs) {
+    public boolean observe(float[] rewards, boolean[] terminated, boolean[] truncated, float[] nextObs,
+            float[] finalObs) {
         if (finalObs == null) {
             throw new IllegalArgumentException("invalid argument `finalObs`: is null");
         }
-        Native.observe(handle, rewards, terminated, truncated, finalObs);
+        return Native.observe(handle, rewards, terminated, truncated, nextObs, finalObs);
     }
 
-    /** Runs the PPO update now if a full rollout waits (bootstrapping from {@code nextObs}). */
-    public boolean trainPending(float[] nextObs) {
-        return Native.trainPending(handle, nextObs);
-    }
-
-    /** In training mode (the default) {@code act} records experience and trains. */
+    /**
+     * In training mode (the default) {@code act} records experience and {@code observe} trains;
+     * out of it sampling acts on any number of rows and nothing is recorded or trained.
+     */
     public void setTraining(boolean training) {
         Native.setTraining(handle, training);
     }
 
-    /** Writes a checkpoint ({@code .safetensors}) from which a run continues exactly. */
+    /**
+     * Writes a checkpoint ({@code .safetensors}) from which a run continues exactly, at any point:
+     * saved between {@code act} and {@code observe}, the loaded agent expects that observe.
+     */
     public void save(Path checkpoint) {
         Native.save(handle, checkpoint.toString());
     }
 
+    /**
+     * The counters and the latest update's statistics, parsed from JSON: read it when
+     * {@link #observe} returns true (once per update), not every step.
+     */
     public Stats stats() {
         return Stats.fromJson(Native.statsJson(handle));
     }

@@ -26,13 +26,20 @@ final class Native {
     /** {num_envs, obs_dim, n_sub, mask_len}. */
     static native int[] shape(long handle);
 
+    /**
+     * Acts on {@code obs.length / obsDim} rows, filling {@code actions} and {@code logp}
+     * ({@code [rows * nSub]}) and {@code values} ({@code [rows]}); a training agent sampling
+     * takes exactly {@code numEnvs} rows and records the step.
+     */
     static native void act(long handle, float[] obs, boolean[] masks, boolean greedy,
             float[] actions, float[] logp, float[] values);
 
-    static native void observe(long handle, float[] rewards, boolean[] terminated,
-            boolean[] truncated, float[] finalObs);
-
-    static native boolean trainPending(long handle, float[] nextObs);
+    /**
+     * The outcome of the pending step; {@code nextObs} is required, {@code finalObs} may be null.
+     * Returns whether a PPO update ran (once {@code num_steps} steps are observed).
+     */
+    static native boolean observe(long handle, float[] rewards, boolean[] terminated,
+            boolean[] truncated, float[] nextObs, float[] finalObs);
 
     static native void setTraining(long handle, boolean training);
 

@@ -56,7 +56,24 @@ class AgentTest {
 
     private void step() {
         agent.act(obs(), allLegal());
-        agent.observe(new float[] {1f, 0f}, new boolean[2], new boolean[2]);
+        agent.observe(new float[] {1f, 0f}, new boolean[2], new boolean[2], obs());
+    }
+
+    /** Observations of {@code rows} rows, each {@code [0.1 r, -0.2, 0.3]}. */
+    private static float[] rowsOfObs(int rows) {
+        float[] o = new float[rows * 3];
+        for (int r = 0; r < rows; r++) {
+            o[r * 3] = 0.1f * r;
+            o[r * 3 + 1] = -0.2f;
+            o[r * 3 + 2] = 0.3f;
+        }
+        return o;
+    }
+
+    private static boolean[] allLegal(int rows) {
+        boolean[] m = new boolean[rows * 5];
+        Arrays.fill(m, true);
+        return m;
     }
 
     @Test
@@ -77,7 +94,34 @@ class AgentTest {
         for (int i = 0; i < 20; i++) {
             Action a = agent.act(obs(), masks);
             assertArrayEquals(new float[] {2, 1, 0, 0}, a.actions());
-            agent.observe(new float[2], new boolean[2], new boolean[2]);
+            agent.observe(new float[2], new boolean[2], new boolean[2], obs());
+        }
+    }
+
+    @Test
+    void observeTrainsExactlyWhenARolloutIsFull() {
+        // num_steps = 4: the 4th, 8th and 12th observe run an update, and only they.
+        for (int i = 1; i <= 12; i++) {
+            agent.act(obs(), allLegal());
+            boolean updated = agent.observe(new float[] {1f, 0f}, new boolean[2], new boolean[2], obs());
+            assertEquals(i % 4 == 0, updated, "observe " + i);
+            Stats s = agent.stats();
+            assertEquals(i / 4, s.updates(), "updates after observe " + i);
+            assertEquals(2L * i, s.globalStep());
+        }
+    }
+
+    @Test
+    void statsReadTheUnclippedFractionsByLossKind() {
+        assertTrue(agent.stats().unclippedByKind().isEmpty(), "before any update");
+        for (int i = 0; i < 4; i++) {
+            step();
+        }
+        Stats s = agent.stats();
+        assertEquals(java.util.Set.of("compound", "sub-action", "mix-ratio", "mix-loss"), s.unclippedByKind().keySet());
+        for (Stats.Unclipped u : s.unclippedByKind().values()) {
+            assertTrue(u.sampleFrac() >= 0 && u.sampleFrac() <= 1, s.json());
+            assertTrue(u.elementFrac() >= 0 && u.elementFrac() <= 1, s.json());
         }
     }
 
@@ -116,13 +160,14 @@ class AgentTest {
         assertThrows(IllegalArgumentException.class, () -> agent.actGreedy(new float[4], new boolean[5]));
 
         agent.act(obs(), allLegal());
-        assertThrows(IllegalArgumentException.class, () -> agent.observe(null, new boolean[2], new boolean[2]));
+        assertThrows(IllegalArgumentException.class, () -> agent.observe(null, new boolean[2], new boolean[2], obs()));
         assertThrows(IllegalArgumentException.class,
-                () -> agent.observe(new float[] {Float.POSITIVE_INFINITY, 0}, new boolean[2], new boolean[2]));
-        assertThrows(IllegalArgumentException.class, () -> agent.observe(new float[2], new boolean[1], new boolean[2]));
+                () -> agent.observe(new float[] {Float.POSITIVE_INFINITY, 0}, new boolean[2], new boolean[2], obs()));
         assertThrows(IllegalArgumentException.class,
-                () -> agent.observe(new float[2], new boolean[2], new boolean[2], null));
-        agent.observe(new float[2], new boolean[2], new boolean[2]);
+                () -> agent.observe(new float[2], new boolean[1], new boolean[2], obs()));
+        assertThrows(IllegalArgumentException.class,
+                () -> agent.observe(new float[2], new boolean[2], new boolean[2], obs(), null));
+        agent.observe(new float[2], new boolean[2], new boolean[2], obs());
         step();
         assertEquals(4, agent.stats().globalStep());
     }
@@ -131,8 +176,9 @@ class AgentTest {
     void callsOutOfOrderAreIllegalStates() {
         agent.act(obs(), allLegal());
         assertThrows(IllegalStateException.class, () -> agent.act(obs(), allLegal()));
-        agent.observe(new float[2], new boolean[2], new boolean[2]);
-        assertThrows(IllegalStateException.class, () -> agent.observe(new float[2], new boolean[2], new boolean[2]));
+        agent.observe(new float[2], new boolean[2], new boolean[2], obs());
+        assertThrows(IllegalStateException.class,
+                () -> agent.observe(new float[2], new boolean[2], new boolean[2], obs()));
         step();
     }
 
@@ -142,10 +188,36 @@ class AgentTest {
         other.close();
         other.close(); // idempotent
         var e = assertThrows(IllegalStateException.class, () -> other.act(obs(), allLegal()));
-        assertTrue(e.getMessage().contains("closed"), e.getMessage());
+        // The bridges' shared registry says "not live (already freed, ...)"; it used to say "closed".
+        assertTrue(e.getMessage().contains("closed") || e.getMessage().contains("not live"), e.getMessage());
         assertThrows(IllegalStateException.class, other::stats);
         assertThrows(IllegalStateException.class, () -> other.save(Path.of("x.safetensors")));
         step(); // the other agents are untouched
+    }
+
+    /** The bridge's null check names the Java parameter, the core's checks the Rust one. */
+    private static void assertNamesNextObs(IllegalArgumentException e) {
+        assertTrue(e.getMessage().contains("next_obs") || e.getMessage().contains("nextObs"), e.getMessage());
+    }
+
+    @Test
+    void observeNeedsTheNextObservations() {
+        agent.act(obs(), allLegal());
+        float[] r = new float[2];
+        boolean[] f = new boolean[2];
+        assertNamesNextObs(assertThrows(IllegalArgumentException.class, () -> agent.observe(r, f, f, null)));
+        assertNamesNextObs(assertThrows(IllegalArgumentException.class, () -> agent.observe(r, f, f, null, obs())));
+        var shortRows = assertThrows(IllegalArgumentException.class, () -> agent.observe(r, f, f, new float[5]));
+        assertTrue(shortRows.getMessage().contains("next_obs"), shortRows.getMessage());
+        var oneRow = assertThrows(IllegalArgumentException.class, () -> agent.observe(r, f, f, new float[3], obs()));
+        assertTrue(oneRow.getMessage().contains("next_obs"), oneRow.getMessage());
+        float[] nan = obs();
+        nan[2] = Float.NaN;
+        var e = assertThrows(IllegalArgumentException.class, () -> agent.observe(r, f, f, nan));
+        assertTrue(e.getMessage().contains("next_obs"), e.getMessage());
+        // The step still waits for its observe, and counts once.
+        assertFalse(agent.observe(r, f, f, obs()));
+        assertEquals(2, agent.stats().globalStep());
     }
 
     @Test
@@ -153,7 +225,43 @@ class AgentTest {
         Action one = agent.actGreedy(new float[] {0.5f, 0.5f, 0.5f}, new boolean[] {false, true, false, true, false});
         assertArrayEquals(new float[] {1, 0}, one.actions());
         assertEquals(1, one.values().length);
-        assertFalse(agent.trainPending(obs()));
+        Action three = agent.actGreedy(rowsOfObs(3), allLegal(3));
+        assertEquals(6, three.actions().length);
+        assertEquals(3, three.values().length);
+        // Greedy acting records nothing: there is no step to observe.
+        assertThrows(IllegalStateException.class, () -> agent.observe(new float[2], new boolean[2], new boolean[2], obs()));
+    }
+
+    @Test
+    void outOfTrainingSamplingActsOnAnyNumberOfRows() {
+        agent.setTraining(false);
+        for (int rows : new int[] {1, 3}) {
+            boolean[] masks = allLegal(rows);
+            masks[0] = masks[1] = false; // row 0: head 0 may only take 2
+            Action a = agent.act(rowsOfObs(rows), masks);
+            assertEquals(rows * 2, a.actions().length);
+            assertEquals(rows * 2, a.logp().length);
+            assertEquals(rows, a.values().length);
+            assertEquals(2, a.choice(0, 0));
+            for (int r = 0; r < rows; r++) {
+                assertTrue(a.choice(r, 0) >= 0 && a.choice(r, 0) < 3 && a.choice(r, 1) >= 0 && a.choice(r, 1) < 2);
+                assertTrue(a.logp()[r * 2] <= 0 && Float.isFinite(a.values()[r]));
+            }
+        }
+        assertEquals(0, agent.stats().globalStep(), "nothing recorded");
+        agent.setTraining(true);
+        step();
+        assertEquals(2, agent.stats().globalStep());
+    }
+
+    @Test
+    void aTrainingAgentSamplesItsNumEnvsRowsOnly() {
+        for (int rows : new int[] {1, 3}) {
+            var e = assertThrows(IllegalArgumentException.class, () -> agent.act(rowsOfObs(rows), allLegal(rows)));
+            assertTrue(e.getMessage().contains("num_envs"), e.getMessage());
+        }
+        step(); // nothing was recorded: the agent acts and observes as usual
+        assertEquals(2, agent.stats().globalStep());
     }
 
     @Test
@@ -167,6 +275,49 @@ class AgentTest {
             Action b = loaded.act(obs(), allLegal());
             assertArrayEquals(a.actions(), b.actions());
             assertArrayEquals(a.logp(), b.logp());
+        }
+    }
+
+    /** A reward that depends on the actions, so that the updates have something to learn. */
+    private static float[] rewards(Action a) {
+        return new float[] {a.choice(0, 0) == 0 ? 1f : 0f, a.choice(1, 1) == 1 ? 0.5f : -0.5f};
+    }
+
+    @Test
+    void aCheckpointBetweenActAndObserveResumesExactly(@TempDir Path dir) {
+        for (int i = 0; i < 6; i++) { // into the second rollout
+            step();
+        }
+        Action pending = agent.act(obs(), allLegal());
+        Path ckpt = dir.resolve("mid-step.safetensors");
+        agent.save(ckpt);
+        try (Agent loaded = Agent.load(ckpt)) {
+            assertEquals(agent.stats(), loaded.stats());
+            // The loaded agent waits for the pending step's observe, as the saved one does.
+            assertThrows(IllegalStateException.class, () -> loaded.act(obs(), allLegal()));
+            boolean[] ended = {false, true};
+            float[] rewards = rewards(pending);
+            boolean a = agent.observe(rewards, ended, new boolean[2], obs());
+            boolean b = loaded.observe(rewards, ended, new boolean[2], obs());
+            assertFalse(a);
+            assertEquals(a, b);
+            // Through the end of that rollout (an update) and the whole next one.
+            int updates = 0;
+            for (int t = 0; t < 6; t++) {
+                Action x = agent.act(obs(), allLegal());
+                Action y = loaded.act(obs(), allLegal());
+                assertArrayEquals(x.actions(), y.actions(), "step " + t);
+                assertArrayEquals(x.logp(), y.logp(), "step " + t);
+                assertArrayEquals(x.values(), y.values(), "step " + t);
+                boolean[] truncated = {t % 3 == 2, false};
+                boolean ux = agent.observe(rewards(x), new boolean[2], truncated, obs(), obs());
+                boolean uy = loaded.observe(rewards(x), new boolean[2], truncated, obs(), obs());
+                assertEquals(ux, uy, "step " + t);
+                updates += ux ? 1 : 0;
+            }
+            assertEquals(2, updates);
+            assertEquals(3, loaded.stats().updates());
+            assertEquals(agent.stats().json(), loaded.stats().json());
         }
     }
 

@@ -27,8 +27,10 @@ public final class AgentConfig {
     }
 
     /**
-     * The MLP used instead of the preset's CNN while the core's CNN cannot run: tch 0.26's
-     * orthogonal init returns conv weights flattened to 2-D, so the first conv2d call fails.
+     * Separate 256-256 ReLU MLPs over the 27 one-hot planes, in place of the preset's CNN:
+     * {@link Train}'s default network ({@code --network mlp}; {@code --network cnn} keeps the
+     * preset's CNN), the network of the committed model and of the microRTS experiments, and
+     * what the tests train (cheaper on a CPU).
      */
     public static final String MLP = "network={ kind = \"mlp\", hidden = [256, 256], activation = \"relu\" }";
 

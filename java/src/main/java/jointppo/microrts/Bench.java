@@ -73,7 +73,7 @@ public final class Bench {
                 Action a = agent.act(s.obs(), s.masks());
                 s = env.step(a);
                 if (learn) {
-                    agent.observe(s.rewards(), s.terminated(), s.truncated());
+                    agent.observe(s.rewards(), s.terminated(), s.truncated(), s.obs());
                 }
             }
             double secs = (System.nanoTime() - t0) / 1e9;

@@ -69,11 +69,9 @@ public class JointPPOBot extends AI {
             }
         }
         List<int[]> chosen = new ArrayList<>();
-        // Greedy acting takes one row; sampling acts on num_envs rows, of which row 0 is this
-        // game and the rest stay empty (zero observations, all-false masks: nothing to choose).
-        int rows = greedy ? 1 : agent.numEnvs();
-        float[] obs = new float[rows * obsDim];
-        boolean[] masks = new boolean[rows * agent.maskLen()];
+        // One row, this game: the agent is out of training mode, so sampling takes any row count.
+        float[] obs = new float[obsDim];
+        boolean[] masks = new boolean[agent.maskLen()];
         while (!free.isEmpty()) {
             GameState seen = chosen.isEmpty() ? gs : afterOneCycle(gs, chosen, player);
             ObservationEncoder.encode(seen.getMatrixObservation(player), obs, 0);

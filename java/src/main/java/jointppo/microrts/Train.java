@@ -22,9 +22,10 @@ import jointppo.Stats;
 /**
  * Trains a jointppo agent on Gym-microRTS. With the serial learner this loop owns the
  * environments and calls the native learner once per tick, batched over the envs (act, step,
- * observe); with the asynchronous one the native samplers step the environments from their own
- * threads. Writes {@code metrics.jsonl} (one line per PPO update: the win rate of recent games,
- * the learner's statistics, for async also policy lag and segment accounting),
+ * observe; the observe that completes a rollout runs the PPO update) until the rollout in which
+ * {@code --steps} env steps are reached is trained on; with the asynchronous one the native samplers step the environments from
+ * their own threads. Writes {@code metrics.jsonl} (one line per PPO update: the win rate of
+ * recent games, the learner's statistics, for async also policy lag and segment accounting),
  * {@code checkpoint.safetensors} every few updates (serial), {@code final.safetensors} at the
  * end, and {@code command.txt}, how the run was started.
  */
@@ -85,34 +86,41 @@ public final class Train {
                         + " envs and observations of " + agent.obsDim() + ", the run " + envs + " and " + env.obsDim());
             }
             Step s = env.reset();
-            long updates = agent.stats().updates();
+            // Counted here, not read from the agent every tick: each observe adds one step per env.
+            // Past the budget the loop goes on to the end of the rollout, so that it is trained on.
+            long step = agent.stats().globalStep();
             boolean done = false;
             while (!done) {
                 Action a = agent.act(s.obs(), s.masks());
                 Step next = env.step(a);
-                agent.observe(next.rewards(), next.terminated(), next.truncated());
+                boolean updated = agent.observe(next.rewards(), next.terminated(), next.truncated(), next.obs());
+                step += envs;
                 for (int i = 0; i < envs; i++) {
                     if (next.outcomes()[i] != null) {
                         metrics.record(opponents.get(i), next.outcomes()[i]);
                     }
                 }
                 s = next;
-                // Past the budget, stop at the end of a rollout so that it is trained on, not lost.
-                done = agent.stats().globalStep() >= steps && agent.trainPending(s.obs());
-                Stats stats = agent.stats();
-                if (stats.updates() != updates) {
-                    updates = stats.updates();
+                if (updated) {
+                    Stats stats = agent.stats();
+                    step = stats.globalStep();
+                    done = step >= steps;
                     metrics.update(stats, "");
-                    if (updates % checkpointEvery == 0 && !done) {
-                        agent.save(out.resolve("checkpoint.safetensors"));
-                        Files.copy(out.resolve("checkpoint.safetensors"),
-                                out.resolve(String.format(Locale.ROOT, "checkpoint-%05d.safetensors", updates)),
-                                StandardCopyOption.REPLACE_EXISTING);
+                    if (stats.updates() % checkpointEvery == 0) {
+                        checkpoint(agent, out, stats.updates());
                     }
                 }
             }
             agent.save(out.resolve("final.safetensors"));
         }
+    }
+
+    /** Writes {@code checkpoint.safetensors} and a copy named by the update count. */
+    private static void checkpoint(Agent agent, Path out, long updates) throws IOException {
+        agent.save(out.resolve("checkpoint.safetensors"));
+        Files.copy(out.resolve("checkpoint.safetensors"),
+                out.resolve(String.format(Locale.ROOT, "checkpoint-%05d.safetensors", updates)),
+                StandardCopyOption.REPLACE_EXISTING);
     }
 
     private static void trainAsync(CommandLine cl, Path out, GameMap map, List<Opponent> opponents,

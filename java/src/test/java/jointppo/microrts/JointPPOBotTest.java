@@ -31,11 +31,41 @@ class JointPPOBotTest {
     private static final GameMap MAP = GameMap.BASES_WORKERS_10X10;
 
     private static Path untrainedCheckpoint(Path dir) {
-        Path ckpt = dir.resolve("untrained.safetensors");
-        try (Agent agent = TestAgents.untrained(MAP, 1)) {
+        return untrainedCheckpoint(dir, 1);
+    }
+
+    private static Path untrainedCheckpoint(Path dir, int envs) {
+        Path ckpt = dir.resolve("untrained-" + envs + ".safetensors");
+        try (Agent agent = TestAgents.untrained(MAP, envs)) {
             agent.save(ckpt);
         }
         return ckpt;
+    }
+
+    @Test
+    void aCheckpointOfManyEnvsPlaysOneGameOnOneRow(@TempDir Path dir) throws Exception {
+        // Trained over 5 envs, the bot still acts on the one row of its game, sampling or greedy.
+        UnitTypeTable utt = new UnitTypeTable();
+        Path ckpt = untrainedCheckpoint(dir, 5);
+        for (boolean greedy : new boolean[] {true, false}) {
+            JointPPOBot bot = new JointPPOBot(utt, ckpt, greedy);
+            try {
+                GameState gs = new GameState(PhysicalGameState.load(
+                        MicrortsHome.locate().resolve(MAP.path()).toString(), utt), utt);
+                String start = units(gs);
+                AI passive = new ai.PassiveAI();
+                for (int t = 0; t < 200; t++) {
+                    gs.issueSafe(bot.getAction(0, gs));
+                    gs.issueSafe(passive.getAction(1, gs));
+                    gs.cycle();
+                }
+                if (!greedy) { // an untrained greedy policy may well stand still
+                    assertNotEquals(start, units(gs), bot + " did something");
+                }
+            } finally {
+                bot.close();
+            }
+        }
     }
 
     @Test

@@ -33,8 +33,15 @@ class TrainTest {
         JsonObject last = JsonParser.parseString(lines.get(7)).getAsJsonObject();
         assertEquals(1024, last.get("global_step").getAsLong());
         assertTrue(last.getAsJsonObject("by_opponent").has("workerrush"));
-        assertTrue(last.getAsJsonObject("learner").getAsJsonObject("last_update").has("unclipped_by_kind"));
+        JsonObject byKind = last.getAsJsonObject("learner").getAsJsonObject("last_update")
+                .getAsJsonObject("unclipped_by_kind");
+        assertTrue(byKind.getAsJsonObject("sub-action").has("sample_frac"), byKind.toString());
+        for (int i = 0; i < 8; i++) { // one line per update, in order
+            assertEquals(i + 1, JsonParser.parseString(lines.get(i)).getAsJsonObject().get("update").getAsLong());
+        }
+        // Checkpoints whenever due, the last update's too.
         assertTrue(Files.isRegularFile(out.resolve("checkpoint-00004.safetensors")));
+        assertTrue(Files.isRegularFile(out.resolve("checkpoint-00008.safetensors")));
         try (Agent trained = Agent.load(out.resolve("final.safetensors"))) {
             assertEquals(8, trained.stats().updates());
         }
