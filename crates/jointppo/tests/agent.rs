@@ -5,7 +5,7 @@ mod common;
 
 use std::path::PathBuf;
 
-use common::{config, run};
+use common::{config, run, step};
 use jointppo::envs::VecEnv;
 use jointppo::evaluate::episode_returns;
 use jointppo::{Agent, Config, Error, LossKind};
@@ -92,26 +92,15 @@ fn the_update_runs_in_observe_and_a_save_between_act_and_observe_resumes_exactly
     let mut obs = envs.reset();
     let mut trained_at = Vec::new();
     for t in 1..=20 {
-        let out = straight.act(&obs, &envs.masks()).unwrap();
-        assert_eq!(
-            straight.stats().updates as usize,
-            (t - 1) / 8,
-            "act never trains"
-        );
-        let step = envs.step(&out.actions);
-        let updated = straight
-            .observe(
-                &step.rewards,
-                &step.terminated,
-                &step.truncated,
-                &step.obs,
-                Some(&step.final_obs),
-            )
-            .unwrap();
-        if updated {
+        if step(&mut straight, &mut envs, &mut obs) {
             trained_at.push(t);
         }
-        obs = step.obs;
+        let updates = straight.stats().updates as usize;
+        assert_eq!(
+            updates,
+            t / 8,
+            "only the observe that completes a rollout trains"
+        );
     }
     assert_eq!(
         trained_at,
@@ -134,17 +123,18 @@ fn the_update_runs_in_observe_and_a_save_between_act_and_observe_resumes_exactly
         agent.act(&obs, &envs.masks()),
         Err(Error::State(_))
     ));
-    let step = envs.step(&out.actions);
+    let outcome = envs.step(&out.actions);
+    let (rewards, ends) = (&outcome.rewards, (&outcome.terminated, &outcome.truncated));
     agent
         .observe(
-            &step.rewards,
-            &step.terminated,
-            &step.truncated,
-            &step.obs,
-            Some(&step.final_obs),
+            rewards,
+            ends.0,
+            ends.1,
+            &outcome.obs,
+            Some(&outcome.final_obs),
         )
         .unwrap();
-    obs = step.obs;
+    obs = outcome.obs;
     run(&mut agent, &mut envs, &mut obs, 7);
     straight.save(&dir.join("straight.safetensors")).unwrap();
     agent.save(&dir.join("resumed.safetensors")).unwrap();

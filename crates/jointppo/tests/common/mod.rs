@@ -12,20 +12,26 @@ pub fn config(name: &str, extra: &[&str]) -> Config {
     Config::from_toml_with_overrides(&text, &overrides).unwrap()
 }
 
+/// One step of the act/step/observe loop; returns whether it ran a PPO update.
+pub fn step(agent: &mut Agent, envs: &mut VecEnv, obs: &mut Vec<f32>) -> bool {
+    let out = agent.act(obs, &envs.masks()).unwrap();
+    let step = envs.step(&out.actions);
+    let updated = agent
+        .observe(
+            &step.rewards,
+            &step.terminated,
+            &step.truncated,
+            &step.obs,
+            Some(&step.final_obs),
+        )
+        .unwrap();
+    *obs = step.obs;
+    updated
+}
+
 /// Runs `steps` steps of the act/step/observe loop.
 pub fn run(agent: &mut Agent, envs: &mut VecEnv, obs: &mut Vec<f32>, steps: usize) {
     for _ in 0..steps {
-        let out = agent.act(obs, &envs.masks()).unwrap();
-        let step = envs.step(&out.actions);
-        agent
-            .observe(
-                &step.rewards,
-                &step.terminated,
-                &step.truncated,
-                &step.obs,
-                Some(&step.final_obs),
-            )
-            .unwrap();
-        *obs = step.obs;
+        step(agent, envs, obs);
     }
 }
