@@ -1,8 +1,8 @@
 //! The plumbing both foreign-language bridges of jointppo need, written once: a registry that
-//! hands out handles (ids, never addresses) for live objects, and the text of a caught panic.
-//! `jointppo-capi` and `jointppo-jni` are thin layers over this and the core.
+//! hands out handles (ids, never addresses) for live objects, with one rule for an object whose
+//! call panicked. `jointppo-capi` and `jointppo-jni` are thin layers over this and the core
+//! (whose `error::panic_message` both use to report a caught panic).
 
-use std::any::Any;
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
@@ -105,15 +105,6 @@ impl<T> Registry<T> {
     }
 }
 
-/// The message of a caught panic's payload.
-pub fn panic_message(payload: &(dyn Any + Send)) -> &str {
-    payload
-        .downcast_ref::<&str>()
-        .copied()
-        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
-        .unwrap_or("(no message)")
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -141,7 +132,7 @@ mod tests {
                 panic!("inside")
             })
         }));
-        assert_eq!(panic_message(caught.unwrap_err().as_ref()), "inside");
+        assert!(caught.is_err());
         assert_eq!(
             registry.with(id, |v| Ok::<_, HandleError>(*v)),
             Err(HandleError::Poisoned(id))

@@ -5,7 +5,7 @@ use std::cell::RefCell;
 use std::ffi::{c_char, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use jointppo_bridge::panic_message;
+use jointppo::error::panic_message;
 
 /// Success.
 pub const JP_OK: i32 = 0;

@@ -39,6 +39,25 @@ pub fn read_optional(
     read(env, name, array).map(Some)
 }
 
+/// Checks that the Java output array `out` is there and holds exactly `expected` elements, so
+/// that a call can refuse it before it changes anything.
+pub fn check_output<T: TypeArray>(
+    env: &Env<'_>,
+    name: &'static str,
+    out: &JPrimitiveArray<'_, T>,
+    expected: usize,
+) -> Result<()> {
+    non_null(name, out)?;
+    let len = out.len(env)?;
+    if len != expected {
+        return Err(BridgeError::argument(
+            name,
+            format!("has {len} elements, expected {expected}"),
+        ));
+    }
+    Ok(())
+}
+
 /// Copies `values` into the Java output array `out`, which must have exactly that length.
 pub fn write<T: TypeArray>(
     env: &Env<'_>,
@@ -46,14 +65,7 @@ pub fn write<T: TypeArray>(
     out: &JPrimitiveArray<'_, T>,
     values: &[T],
 ) -> Result<()> {
-    non_null(name, out)?;
-    let len = out.len(env)?;
-    if len != values.len() {
-        return Err(BridgeError::argument(
-            name,
-            format!("has {len} elements, expected {}", values.len()),
-        ));
-    }
+    check_output(env, name, out, values.len())?;
     out.set_region(env, 0, values)?;
     Ok(())
 }

@@ -8,7 +8,7 @@ use std::any::Any;
 use jni::errors::ErrorPolicy;
 use jni::strings::{JNIStr, JNIString};
 use jni::{jni_str, Env};
-use jointppo_bridge::panic_message;
+use jointppo::error::panic_message;
 
 /// The error of a native call.
 #[derive(Debug, thiserror::Error)]

@@ -155,6 +155,16 @@ pub extern "system" fn Java_jointppo_Native_act<'local>(
         let obs = arrays::read(env, "obs", &obs)?;
         let masks = arrays::read(env, "masks", &masks)?;
         let out = with_agent(handle, |agent| {
+            // The outputs are checked first: a training agent records the step it acts, and a
+            // copy that failed afterwards would leave it waiting for an observe.
+            // (Observations that are not whole rows are the core's to refuse, before recording.)
+            let d = agent.obs_dim();
+            if obs.len() % d == 0 {
+                let (rows, k) = (obs.len() / d, agent.action_space().n_sub());
+                arrays::check_output(env, "actions", &actions_out, rows * k)?;
+                arrays::check_output(env, "logp", &logp_out, rows * k)?;
+                arrays::check_output(env, "values", &values_out, rows)?;
+            }
             Ok(if greedy {
                 agent.act_greedy(&obs, &masks)?
             } else {

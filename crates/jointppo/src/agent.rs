@@ -6,6 +6,7 @@
 //! after the step too: the update that completes a rollout bootstraps its values from them.
 
 use std::collections::{BTreeMap, HashMap};
+use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -14,9 +15,9 @@ use crate::buffer::RolloutBuffer;
 use crate::checkpoint::{self, f32_arrays};
 use crate::config::Config;
 use crate::episodes::EpisodeTracker;
-use crate::error::{check_finite, check_len, Error, Result};
+use crate::error::{check_finite, check_len, panic_message, Error, Result};
 use crate::learner::{update, Schedule};
-use crate::normalize::{normalised, ObsNormalizer, RewardScaler};
+use crate::normalize::{normalised, ObsNormalizer, RewardScaler, RunningMeanStd};
 use crate::optim::Adam;
 use crate::policy::{ActOutput, Policy};
 use crate::rng::Rng;
@@ -41,6 +42,95 @@ struct AgentState {
     /// sampler (asynchronous training).
     #[serde(default)]
     stream_returns: BTreeMap<String, Vec<f64>>,
+}
+
+impl AgentState {
+    /// Checks a loaded state against the agent it is loaded into: every length, range and
+    /// finiteness the agent relies on. The reason names the field.
+    fn validate(&self, cfg: &Config, obs_dim: usize) -> std::result::Result<(), String> {
+        let finite = |name: &str, values: &[f64]| match values.iter().position(|v| !v.is_finite()) {
+            Some(i) => Err(format!("state.{name} element {i} is {}", values[i])),
+            None => Ok(()),
+        };
+        let stats_fit = |name: &str, s: &RunningMeanStd, dim: usize| {
+            if s.mean.len() != dim || s.var.len() != dim {
+                return Err(format!(
+                    "state.{name} has {} means and {} variances, expected {dim}",
+                    s.mean.len(),
+                    s.var.len()
+                ));
+            }
+            finite(&format!("{name}.mean"), &s.mean)?;
+            finite(&format!("{name}.var"), &s.var)?;
+            if let Some(i) = s.var.iter().position(|&v| v < 0.0) {
+                return Err(format!("state.{name}.var element {i} is negative"));
+            }
+            if !(s.count.is_finite() && s.count > 0.0) {
+                return Err(format!("state.{name}.count is {} (must be > 0)", s.count));
+            }
+            Ok(())
+        };
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("state.{name} is {v} (must be finite and > 0)"))
+            }
+        };
+        match (&self.obs_norm, cfg.ppo.norm_obs) {
+            (Some(norm), true) => {
+                stats_fit("obs_norm.stats", &norm.stats, obs_dim)?;
+                positive("obs_norm.clip", norm.clip)?;
+            }
+            (None, false) => {}
+            (had, _) => {
+                return Err(format!(
+                    "state.obs_norm is {} but the config's ppo.norm_obs is {}",
+                    if had.is_some() { "present" } else { "missing" },
+                    cfg.ppo.norm_obs
+                ))
+            }
+        }
+        match (&self.reward_scaler, cfg.ppo.norm_reward) {
+            (Some(scaler), true) => {
+                stats_fit("reward_scaler.stats", &scaler.stats, 1)?;
+                if scaler.returns.len() != cfg.num_envs {
+                    return Err(format!(
+                        "state.reward_scaler.returns has {} entries, expected num_envs {}",
+                        scaler.returns.len(),
+                        cfg.num_envs
+                    ));
+                }
+                finite("reward_scaler.returns", &scaler.returns)?;
+                positive("reward_scaler.clip", scaler.clip)?;
+                if !(scaler.gamma > 0.0 && scaler.gamma <= 1.0) {
+                    return Err(format!("state.reward_scaler.gamma is {}", scaler.gamma));
+                }
+            }
+            (None, false) => {}
+            (had, _) => {
+                return Err(format!(
+                    "state.reward_scaler is {} but the config's ppo.norm_reward is {}",
+                    if had.is_some() { "present" } else { "missing" },
+                    cfg.ppo.norm_reward
+                ))
+            }
+        }
+        if !self.episodes.fits(cfg.num_envs) {
+            return Err("its episode counters do not match num_envs (or are not finite)".into());
+        }
+        let returns: Vec<f64> = self.finished.iter().map(|f| f.0).collect();
+        finite("finished", &returns)?;
+        for (sampler, returns) in &self.stream_returns {
+            finite(&format!("stream_returns.{sampler}"), returns)?;
+        }
+        if self.stats.episodic_return_mean.is_infinite()
+            || self.stats.episodic_length_mean.is_infinite()
+        {
+            return Err("state.stats has an infinite episode mean".into());
+        }
+        Ok(())
+    }
 }
 
 /// A PPO agent over `num_envs` environments.
@@ -187,6 +277,7 @@ impl Agent {
                 "act called twice without observe in between".into(),
             ));
         }
+        let before = self.state.clone();
         if let Some(norm) = &mut self.state.obs_norm {
             norm.stats.update(obs);
         }
@@ -194,7 +285,10 @@ impl Agent {
         if self.buffer.complete_steps() >= self.cfg.num_steps {
             // Only a checkpoint written before updates moved into `observe` holds a full
             // rollout: it is trained on here, bootstrapping from these observations, as then.
-            self.train(&obs)?;
+            if let Err(e) = self.train(&obs) {
+                self.state = before;
+                return Err(e);
+            }
         }
         let out = self.policy.act(&obs, masks, Some(&mut self.state.rng))?;
         self.buffer.push_action(&obs, &out);
@@ -240,6 +334,10 @@ impl Agent {
                 "observe called without a preceding act".into(),
             ));
         }
+        // What an update that fails must leave as it was (the rollout is truncated back).
+        let completes_rollout =
+            self.training && self.buffer.complete_steps() + 1 >= self.cfg.num_steps;
+        let before = completes_rollout.then(|| (self.state.clone(), self.buffer.complete_steps()));
         let s = &mut self.state;
         for episode in s.episodes.step(rewards, terminated, truncated) {
             s.finished.push((episode.ret, episode.length));
@@ -271,19 +369,25 @@ impl Agent {
             return Ok(false);
         }
         let next_obs = self.normalised(next_obs);
-        self.train(&next_obs)?;
+        if let Err(e) = self.train(&next_obs) {
+            if let Some((state, complete)) = before {
+                self.state = state;
+                self.buffer.truncate_outcomes(complete);
+            }
+            return Err(e);
+        }
         Ok(true)
     }
 
     fn train(&mut self, next_obs: &[f32]) -> Result<()> {
         let last_values = self.policy.values(next_obs);
-        self.update_on_buffer(&last_values, self.cfg.num_updates());
-        Ok(())
+        self.update_on_buffer(&last_values, self.cfg.num_updates())
     }
 
     /// One PPO update on the full buffer, then the bookkeeping; `num_updates` of the whole run
-    /// sets the learning-rate schedule.
-    fn update_on_buffer(&mut self, last_values: &[f32], num_updates: u64) {
+    /// sets the learning-rate schedule. An update that fails (or panics) leaves the weights,
+    /// the optimiser, the random state and the rollout as they were, and says why.
+    fn update_on_buffer(&mut self, last_values: &[f32], num_updates: u64) -> Result<()> {
         let frac = if self.cfg.ppo.anneal_lr {
             (1.0 - self.state.stats.updates as f64 / num_updates as f64).max(0.0)
         } else {
@@ -296,15 +400,34 @@ impl Agent {
             lr,
             loss: self.cfg.loss.loss_config_at(progress),
         };
-        let stats = update(
-            &self.cfg,
-            &schedule,
-            &self.policy,
-            &mut self.adam,
-            &self.buffer,
-            last_values,
-            &mut self.state.rng,
-        );
+        let (optimiser, rng) = (self.adam.snapshot(), self.state.rng.clone());
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            update(
+                &self.cfg,
+                &schedule,
+                &self.policy,
+                &mut self.adam,
+                &self.buffer,
+                last_values,
+                &mut self.state.rng,
+            )
+        }));
+        let stats = match outcome {
+            Ok(Ok(stats)) => stats,
+            failed => {
+                self.adam.restore(&optimiser);
+                self.state.rng = rng;
+                self.policy.weights_changed();
+                return Err(match failed {
+                    Ok(Err(e)) => e,
+                    Err(panic) => Error::State(format!(
+                        "the update failed inside (panic: {}); the agent is as it was before",
+                        panic_message(panic.as_ref())
+                    )),
+                    Ok(Ok(_)) => unreachable!("handled above"),
+                });
+            }
+        };
         self.policy.weights_changed();
         self.buffer.clear();
         let s = &mut self.state;
@@ -318,6 +441,7 @@ impl Agent {
                 (s.finished.iter().map(|f| f.1 as f64).sum::<f64>() / n) as f32;
             s.finished.clear();
         }
+        Ok(())
     }
 
     /// The policy, e.g. to publish its parameters to samplers.
@@ -375,17 +499,32 @@ impl Agent {
             path: path.to_path_buf(),
             reason: format!("its config is not usable: {e}"),
         })?;
+        let bad = |reason: String| Error::Checkpoint {
+            path: path.to_path_buf(),
+            reason,
+        };
+        state.validate(&agent.cfg, agent.obs_dim).map_err(bad)?;
         agent.policy.load_parameters(&ckpt)?;
-        for (i, (name, _)) in agent.policy.named_parameters().iter().enumerate() {
-            ckpt.copy_into(&format!("optim.m.{name}"), &agent.adam.m[i])?;
-            ckpt.copy_into(&format!("optim.v.{name}"), &agent.adam.v[i])?;
+        for (i, (name, param)) in agent.policy.named_parameters().iter().enumerate() {
+            let (m, v) = (&agent.adam.m[i], &agent.adam.v[i]);
+            ckpt.copy_into(&format!("optim.m.{name}"), m)?;
+            ckpt.copy_into(&format!("optim.v.{name}"), v)?;
+            for (what, t) in [("", param), ("optim.m.", m), ("optim.v.", v)] {
+                if let Some(j) = to_vec(t).iter().position(|x| !x.is_finite()) {
+                    return Err(bad(format!("tensor `{what}{name}` element {j} is not finite")));
+                }
+            }
+            if let Some(j) = to_vec(v).iter().position(|&x| x < 0.0) {
+                return Err(bad(format!("tensor `optim.v.{name}` element {j} is negative")));
+            }
         }
-        agent.buffer.load(&ckpt, path)?;
-        if !state.episodes.fits(agent.cfg.num_envs) {
-            return Err(Error::Checkpoint {
-                path: path.to_path_buf(),
-                reason: "its episode counters do not match num_envs".into(),
-            });
+        agent.buffer.load(&ckpt, path, &agent.space)?;
+        if agent.buffer.complete_steps() > agent.cfg.num_steps {
+            return Err(bad(format!(
+                "its rollout holds {} steps, more than num_steps {}",
+                agent.buffer.complete_steps(),
+                agent.cfg.num_steps
+            )));
         }
         agent.adam.step = state.adam_step;
         agent.state = state;
@@ -468,8 +607,8 @@ impl Agent {
         }
         check_len("last_values", last_values, rollout.n_envs)?;
         self.buffer = rollout;
-        self.update_on_buffer(last_values, num_updates);
+        let outcome = self.update_on_buffer(last_values, num_updates);
         self.buffer = self.empty_rollout(self.cfg.num_envs);
-        Ok(())
+        outcome
     }
 }

@@ -10,6 +10,7 @@ use std::path::Path;
 use crate::checkpoint::{Array, Checkpoint};
 use crate::error::{Error, Result};
 use crate::policy::ActOutput;
+use crate::space::ActionSpace;
 
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RolloutBuffer {
@@ -179,6 +180,15 @@ impl RolloutBuffer {
         self.truncated_values.extend_from_slice(truncated_values);
     }
 
+    /// Drops the outcomes of the steps after the first `steps` (an `observe` taken back).
+    pub fn truncate_outcomes(&mut self, steps: usize) {
+        let rows = steps * self.n_envs;
+        self.rewards.truncate(rows);
+        self.terminated.truncate(rows);
+        self.truncated.truncate(rows);
+        self.truncated_values.truncate(rows);
+    }
+
     pub fn clear(&mut self) {
         let (n, o, k, l) = (self.n_envs, self.obs_dim, self.n_sub, self.n_logits);
         *self = RolloutBuffer::new(n, o, k, l);
@@ -226,6 +236,31 @@ impl RolloutBuffer {
         Ok(())
     }
 
+    /// [`RolloutBuffer::validate`], and that every recorded action is one `space` can take: a
+    /// whole number below its head's size for discrete heads, a log-probability of at most 0
+    /// for them (the continuous ones are finite already).
+    pub fn validate_for(&self, space: &ActionSpace) -> std::result::Result<(), String> {
+        self.validate()?;
+        let ActionSpace::Discrete(d) = space else {
+            return Ok(());
+        };
+        for (j, (&a, &logp)) in self.actions.iter().zip(&self.logp).enumerate() {
+            let size = d.heads[j % self.n_sub] as f32;
+            if !(a.fract() == 0.0 && (0.0..size).contains(&a)) {
+                return Err(format!(
+                    "rollout.actions element {j} is {a}, not a choice of head {} (0..{size})",
+                    j % self.n_sub
+                ));
+            }
+            if logp > 0.0 {
+                return Err(format!(
+                    "rollout.logp element {j} is {logp}, above 0 (not a log-probability)"
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The buffer as checkpoint arrays (`rollout.NAME`, flat).
     pub fn to_arrays(&self) -> Vec<(String, Array<'_>)> {
         let f32s = F32_COLUMNS.iter().zip(self.f32_columns()).map(|(c, data)| {
@@ -249,8 +284,8 @@ impl RolloutBuffer {
     }
 
     /// Reads the `rollout.*` arrays of `ckpt` into an empty buffer of this shape and validates
-    /// them.
-    pub fn load(&mut self, ckpt: &Checkpoint, path: &Path) -> Result<()> {
+    /// them against `space`.
+    pub fn load(&mut self, ckpt: &Checkpoint, path: &Path, space: &ActionSpace) -> Result<()> {
         let mut loaded = self.clone();
         loaded.clear();
         for (c, column) in F32_COLUMNS.iter().zip(loaded.f32_columns_mut()) {
@@ -263,7 +298,7 @@ impl RolloutBuffer {
                 .array(&format!("rollout.{}", c.0))
                 .and_then(|a| a.to_bool(path, c.0))?;
         }
-        loaded.validate().map_err(|reason| Error::Checkpoint {
+        loaded.validate_for(space).map_err(|reason| Error::Checkpoint {
             path: path.to_path_buf(),
             reason,
         })?;

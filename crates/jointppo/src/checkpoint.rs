@@ -1,9 +1,16 @@
 //! Checkpoint files: `.safetensors` (loadable from PyTorch with `safetensors.torch.load_file`)
-//! whose metadata carries the format, the config and the agent's non-tensor state as JSON.
-//! Files are written to a temporary name and renamed, so a failed save never leaves a torn file.
+//! whose metadata carries the format, the config and the agent's non-tensor state as JSON, and
+//! a checksum over all of it, checked on load. A file is written to a temporary file of its own
+//! beside the target (created exclusively, so concurrent saves never share one), synced, then
+//! renamed over the target: a save that fails or is killed never leaves a torn file, and a
+//! failed one leaves no temporary file. Only regular files are read.
 
 use std::collections::HashMap;
+use std::fs::{File, OpenOptions};
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{SystemTime, UNIX_EPOCH};
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
@@ -15,10 +22,15 @@ pub const FORMAT: &str = "jointppo-checkpoint";
 /// Metadata key of the format version, and the version this build writes.
 pub const VERSION_KEY: &str = "format_version";
 pub const VERSION: &str = "2";
-/// The versions this build reads. Version 2 agent checkpoints may hold a step awaiting its
-/// `observe` (its action half only) and key `unclipped_by_kind` by loss kind; version 1 files
-/// load as they are.
+/// The versions this build reads. Version 2 carries a checksum (see [`CHECKSUM_KEY`]), and its
+/// agent checkpoints may hold a step awaiting its `observe` (its action half only) and key
+/// `unclipped_by_kind` by loss kind; version 1 files (no checksum) load as they are.
 pub const READABLE_VERSIONS: [&str; 2] = ["1", "2"];
+/// Metadata key of the checksum: FNV-1a (64 bit) over every tensor (name, dtype, shape, bytes,
+/// in name order) and every other metadata entry (in key order), as `fnv1a64:` and hex.
+pub const CHECKSUM_KEY: &str = "checksum";
+/// The largest file [`read`] accepts (a bound against reading a device or a runaway file).
+pub const MAX_FILE_BYTES: u64 = 64 << 30;
 
 /// A named `f32` array owned for storing: name, shape, row-major values.
 pub type NamedArray = (String, Vec<usize>, Vec<f32>);
@@ -165,6 +177,13 @@ pub fn to_bytes(
             ),
         })
         .collect();
+    let checksum = checksum(
+        owned
+            .iter()
+            .map(|(name, dtype, shape, bytes)| (name.as_str(), *dtype, shape.as_slice(), bytes.as_slice())),
+        &metadata,
+    );
+    metadata.insert(CHECKSUM_KEY.into(), checksum);
     let views = owned
         .iter()
         .map(|(name, dtype, shape, bytes)| {
@@ -176,32 +195,133 @@ pub fn to_bytes(
     safetensors::serialize(views, &Some(metadata)).map_err(|e| bad(origin, e.to_string()))
 }
 
-/// Writes a checkpoint of `arrays` and `metadata` to `path`.
+/// Writes a checkpoint of `arrays` and `metadata` to `path` (see the module doc for how).
 pub fn write(
     path: &Path,
     arrays: Vec<(String, Array)>,
     metadata: HashMap<String, String>,
 ) -> Result<()> {
     let bytes = to_bytes(path, FORMAT, arrays, metadata)?;
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| Error::Io { path, source }
+    };
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        return Err(bad(path, "exists and is not a regular file; not overwriting it"));
+    }
+    let dir = match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => {
+            std::fs::create_dir_all(dir).map_err(io(dir))?;
+            dir
+        }
+        None => Path::new("."),
+    };
+    let (tmp, mut file) = create_temp_beside(path).map_err(io(path))?;
+    let written = file
+        .write_all(&bytes)
+        .and_then(|()| file.sync_all())
+        .and_then(|()| std::fs::rename(&tmp, path));
+    if let Err(source) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::Io {
+            path: tmp,
+            source,
+        });
+    }
+    // The rename itself is made durable by syncing the directory (best effort: some file
+    // systems refuse to open a directory for that).
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// A new temporary file in `target`'s directory, named after it and unique to this process and
+/// call, created exclusively (never an existing file, never one another save is writing).
+fn create_temp_beside(target: &Path) -> std::io::Result<(PathBuf, File)> {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "checkpoint".into());
+    loop {
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let nanos = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        let tmp = target.with_file_name(format!(
+            ".{name}.{}-{n}-{nanos:08x}.partial",
+            std::process::id()
+        ));
+        match OpenOptions::new().write(true).create_new(true).open(&tmp) {
+            Ok(file) => return Ok((tmp, file)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Reads and checks a checkpoint written by [`write`]: a regular file of at most
+/// [`MAX_FILE_BYTES`] (a FIFO, a device or a directory is refused before it is opened).
+pub fn read(path: &Path) -> Result<Checkpoint> {
     let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,
     };
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io)?;
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(bad(
+            path,
+            "is not a regular file (a directory, FIFO, socket or device); checkpoints are files",
+        ));
     }
-    let tmp = path.with_extension("safetensors.partial");
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(bad(
+            path,
+            format!("is {} bytes, more than a checkpoint may be ({MAX_FILE_BYTES})", meta.len()),
+        ));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    File::open(path)
+        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(bad(path, "grew past the size a checkpoint may be while it was read"));
+    }
+    from_bytes(&bytes, FORMAT, path)
 }
 
-/// Reads and checks a checkpoint written by [`write`].
-pub fn read(path: &Path) -> Result<Checkpoint> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    from_bytes(&bytes, FORMAT, path)
+/// The checksum of [`CHECKSUM_KEY`] over `tensors` and `metadata` (which may hold the checksum
+/// itself: it is left out).
+fn checksum<'a>(
+    tensors: impl Iterator<Item = (&'a str, Dtype, &'a [usize], &'a [u8])>,
+    metadata: &HashMap<String, String>,
+) -> String {
+    struct Fnv(u64);
+    impl Fnv {
+        fn eat(&mut self, bytes: &[u8]) {
+            for &b in bytes {
+                self.0 = (self.0 ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+            }
+            // A separator, so that ("ab", "c") and ("a", "bc") differ.
+            self.0 = (self.0 ^ 0xff).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    let mut h = Fnv(0xcbf2_9ce4_8422_2325);
+    let mut tensors: Vec<_> = tensors.collect();
+    tensors.sort_by(|a, b| a.0.cmp(b.0));
+    for (name, dtype, shape, bytes) in tensors {
+        h.eat(name.as_bytes());
+        h.eat(format!("{dtype:?}{shape:?}").as_bytes());
+        h.eat(bytes);
+    }
+    let mut entries: Vec<_> = metadata.iter().filter(|(k, _)| *k != CHECKSUM_KEY).collect();
+    entries.sort();
+    for (k, v) in entries {
+        h.eat(k.as_bytes());
+        h.eat(v.as_bytes());
+    }
+    format!("fnv1a64:{:016x}", h.0)
 }
 
 /// Parses bytes made by [`to_bytes`] with `format`; `origin` names their source in errors.
@@ -248,7 +368,7 @@ pub fn from_bytes(bytes: &[u8], format: &str, origin: &Path) -> Result<Checkpoin
             format!("tensor data unreadable (truncated or corrupted?): {e:?}"),
         )
     })?;
-    let arrays = tensors
+    let arrays: HashMap<String, StoredArray> = tensors
         .tensors()
         .into_iter()
         .map(|(name, view)| {
@@ -260,6 +380,22 @@ pub fn from_bytes(bytes: &[u8], format: &str, origin: &Path) -> Result<Checkpoin
             (name, stored)
         })
         .collect();
+    if metadata.get(VERSION_KEY).is_some_and(|v| v != "1") {
+        let stored = arrays
+            .iter()
+            .map(|(n, a)| (n.as_str(), a.dtype, a.shape.as_slice(), a.bytes.as_slice()));
+        let expected = checksum(stored, &metadata);
+        match metadata.get(CHECKSUM_KEY) {
+            Some(c) if *c == expected => {}
+            Some(c) => {
+                return Err(bad(
+                    origin,
+                    format!("is corrupted: its checksum is {c}, its contents give {expected}"),
+                ))
+            }
+            None => return Err(bad(origin, "has no checksum (a version 2 file must)")),
+        }
+    }
     Ok(Checkpoint {
         path: origin.to_path_buf(),
         arrays,

@@ -84,3 +84,13 @@ pub fn check_len<T>(name: &str, values: &[T], expected: usize) -> Result<()> {
         ))
     }
 }
+
+/// The message of a caught panic's payload (the bridges report panics with it; the agent
+/// reports an update that panicked with it).
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> &str {
+    payload
+        .downcast_ref::<&str>()
+        .copied()
+        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("(no message)")
+}

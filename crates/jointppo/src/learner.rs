@@ -4,6 +4,7 @@
 
 use crate::buffer::RolloutBuffer;
 use crate::config::Config;
+use crate::error::{Error, Result};
 use crate::gae::{gae, Trajectory};
 use crate::loss::{LossConfig, LossKind, Unclipped};
 use crate::objective::{minibatch_objective, Coefficients, Minibatch};
@@ -118,7 +119,9 @@ fn explained_variance(values: &[f32], returns: &[f32]) -> f32 {
 }
 
 /// Runs one PPO update on a full `buffer`; `last_values` are the critic's values of the
-/// observations after the last step.
+/// observations after the last step. Fails, without stepping the optimiser again, when the
+/// advantages or a gradient are not finite (rewards so large that the returns overflow, ratios
+/// beyond f32); the caller restores the parameters it had before (see `Agent`).
 pub fn update(
     cfg: &Config,
     schedule: &Schedule,
@@ -127,7 +130,7 @@ pub fn update(
     buffer: &RolloutBuffer,
     last_values: &[f32],
     rng: &mut Rng,
-) -> UpdateStats {
+) -> Result<UpdateStats> {
     let (lr, loss_cfg) = (schedule.lr, &schedule.loss);
     let p = &cfg.ppo;
     let (adv, returns) = gae(
@@ -143,6 +146,12 @@ pub fn update(
         p.gamma,
         p.gae_lambda,
     );
+    if let Some(i) = adv.iter().chain(&returns).position(|x| !x.is_finite()) {
+        return Err(Error::State(format!(
+            "the update cannot proceed: the advantages or returns of this rollout are not finite \
+             (entry {i}); its rewards are too large for f32 (scale them, or set ppo.norm_reward)"
+        )));
+    }
     let k = buffer.n_sub;
     let batch = buffer.values.len();
     let coef = Coefficients {
@@ -170,10 +179,15 @@ pub fn update(
         let mut epoch_batches = 0;
         for rows in order.chunks(mb_size) {
             gathered.gather(buffer, &adv, &returns, rows, p.norm_adv);
-            let step = minibatch_objective(policy, loss_cfg, coef, &gathered.minibatch());
+            let step = minibatch_objective(policy, loss_cfg, coef, &gathered.minibatch())
+                .map_err(|e| Error::State(format!("the update cannot proceed: {e}")))?;
             adam.zero_grad();
             step.objective.backward();
-            let grad_norm = adam.clipped_step(lr, max_norm);
+            let grad_norm = adam.clipped_step(lr, max_norm).map_err(|norm| {
+                Error::State(format!(
+                    "the update cannot proceed: the gradient norm is {norm} (not finite)"
+                ))
+            })?;
             let stats = step.stats;
 
             acc.n += 1;
@@ -201,7 +215,7 @@ pub fn update(
     }
     let n = acc.n.max(1) as f64;
     let avg = |x: f64| (x / n) as f32;
-    UpdateStats {
+    Ok(UpdateStats {
         policy_loss: avg(acc.policy_loss),
         value_loss: avg(acc.value_loss),
         entropy: avg(acc.entropy),
@@ -226,5 +240,5 @@ pub fn update(
         lr,
         w: loss_cfg.w,
         epochs,
-    }
+    })
 }

@@ -12,6 +12,7 @@
 use tch::{Kind, Tensor};
 
 use crate::distributions::{categorical_entropy, categorical_log_prob, LN_2PI};
+use crate::error::Result;
 use crate::loss::kernel::{self, LossBatch};
 use crate::loss::{ClipStats, LossConfig};
 use crate::policy::Policy;
@@ -99,7 +100,7 @@ pub fn minibatch_objective(
     loss: &LossConfig,
     coef: Coefficients,
     mb: &Minibatch,
-) -> MinibatchObjective {
+) -> Result<MinibatchObjective> {
     let batch = mb.adv.len();
     let k = policy.space.n_sub();
     let obs = tensor_2d(mb.obs, policy.obs_dim);
@@ -108,7 +109,7 @@ pub fn minibatch_objective(
     let (value_loss, value_grad) = value_loss(&values, mb, coef.value_clip);
     let value_grad: Vec<f32> = value_grad.iter().map(|g| g * coef.vf_coef as f32).collect();
     let continuous = matches!(policy.space, ActionSpace::Continuous { .. });
-    let loss_of = |new_logp: &[f32]| {
+    let loss_of = |new_logp: &[f32]| -> Result<(f64, ClipStats, Vec<f32>)> {
         let mut grad = vec![0f32; batch * k];
         let (value, stats) = kernel::policy_loss(
             loss,
@@ -121,9 +122,8 @@ pub fn minibatch_objective(
                 active: (!continuous).then_some(mb.active),
             },
             Some(&mut grad),
-        )
-        .expect("a minibatch of the rollout is a valid loss batch");
-        (value as f64, stats, grad)
+        )?;
+        Ok((value as f64, stats, grad))
     };
     let value_term = weighted_sum(&values_t, &value_grad);
     match &policy.space {
@@ -146,7 +146,7 @@ pub fn minibatch_objective(
                 .enumerate()
                 .map(|(j, z)| (-0.5 * z * z - log_std[j % k] as f64 - 0.5 * LN_2PI) as f32)
                 .collect();
-            let (policy_loss, stats, g) = loss_of(&new_logp);
+            let (policy_loss, stats, g) = loss_of(&new_logp)?;
             // log p = -z^2/2 - log_std - c with z = (a - mean) / std: d/d mean = z / std and
             // d/d log_std = z^2 - 1. The entropy, sum(log_std) + const, adds 1 to the latter.
             let mut mean_grad = vec![0f32; batch * k];
@@ -161,7 +161,7 @@ pub fn minibatch_objective(
                 .iter()
                 .map(|&s| s as f64 + 0.5 * (1.0 + LN_2PI))
                 .sum();
-            MinibatchObjective {
+            Ok(MinibatchObjective {
                 objective: weighted_sum(&out, &mean_grad)
                     + weighted_sum(log_std_t, &log_std_grad)
                     + value_term,
@@ -169,7 +169,7 @@ pub fn minibatch_objective(
                 value_loss,
                 entropy,
                 stats,
-            }
+            })
         }
         ActionSpace::Discrete(space) => {
             let idx: Vec<i64> = mb.actions.iter().map(|&a| a as i64).collect();
@@ -177,7 +177,7 @@ pub fn minibatch_objective(
             let masks = bool_2d(mb.head_masks, space.n_logits());
             let active = bool_2d(mb.active, k).to_kind(Kind::Float);
             let new_logp_t = categorical_log_prob(space, &out, &masks, &idx, &active);
-            let (policy_loss, stats, g) = loss_of(&to_vec(&new_logp_t.detach()));
+            let (policy_loss, stats, g) = loss_of(&to_vec(&new_logp_t.detach()))?;
             let mut objective = weighted_sum(&new_logp_t, &g) + value_term;
             let entropy = if coef.ent_coef != 0.0 {
                 let mean = categorical_entropy(space, &out, &masks, &active).mean(Kind::Float);
@@ -189,13 +189,13 @@ pub fn minibatch_objective(
                     .mean(Kind::Float)
                     .double_value(&[])
             };
-            MinibatchObjective {
+            Ok(MinibatchObjective {
                 objective,
                 policy_loss,
                 value_loss,
                 entropy,
                 stats,
-            }
+            })
         }
     }
 }

@@ -96,11 +96,38 @@ impl Adam {
         flat
     }
 
+    /// A copy of the parameters, the moments and the step count, to [`Adam::restore`] after an
+    /// update that could not finish.
+    pub fn snapshot(&self) -> AdamSnapshot {
+        AdamSnapshot {
+            params: f32_slice(&self.flat_params).to_vec(),
+            m: f32_slice(&self.flat_m).to_vec(),
+            v: f32_slice(&self.flat_v).to_vec(),
+            step: self.step,
+        }
+    }
+
+    /// Puts back what [`Adam::snapshot`] copied (the parameters included).
+    pub fn restore(&mut self, snapshot: &AdamSnapshot) {
+        // SAFETY: the buffers are only written through `&mut self`, which this call holds.
+        unsafe {
+            f32_slice_mut(&mut self.flat_params).copy_from_slice(&snapshot.params);
+            f32_slice_mut(&mut self.flat_m).copy_from_slice(&snapshot.m);
+            f32_slice_mut(&mut self.flat_v).copy_from_slice(&snapshot.v);
+        }
+        self.step = snapshot.step;
+    }
+
     /// One step with learning rate `lr` after the gradients were scaled so their global L2
     /// norm is at most `max_norm` (no clipping if infinite); returns the norm before scaling.
-    pub fn clipped_step(&mut self, lr: f64, max_norm: f64) -> f64 {
+    /// A gradient that is not finite is refused (nothing is changed) and its norm returned as
+    /// the error.
+    pub fn clipped_step(&mut self, lr: f64, max_norm: f64) -> Result<f64, f64> {
         let g = self.flat_grad();
         let norm = g.iter().map(|&x| x as f64 * x as f64).sum::<f64>().sqrt();
+        if !norm.is_finite() {
+            return Err(norm);
+        }
         let scale = (max_norm / (norm + 1e-6)).min(1.0) as f32;
         self.step += 1;
         let bc1 = 1.0 - self.beta1.powi(self.step as i32);
@@ -122,8 +149,16 @@ impl Adam {
             *v = *v * b2 + g * g * (1.0 - b2);
             *p -= step_size * *m / (v.sqrt() / bc2_sqrt + eps);
         }
-        norm
+        Ok(norm)
     }
+}
+
+/// What [`Adam::snapshot`] copies.
+pub struct AdamSnapshot {
+    params: Vec<f32>,
+    m: Vec<f32>,
+    v: Vec<f32>,
+    step: u64,
 }
 
 /// The values of a contiguous f32 CPU tensor.

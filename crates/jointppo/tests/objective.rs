@@ -126,7 +126,7 @@ fn check(policy: &Policy, masks: &[bool], what: &str) {
                 value_clip,
             };
             let case = format!("{what} {kind:?} value_clip {value_clip:?} dual_clip {dual_clip:?}");
-            let ours = minibatch_objective(policy, &loss, coef, &mb);
+            let ours = minibatch_objective(policy, &loss, coef, &mb).unwrap();
             let expected = gradients(policy, textbook_loss(policy, &loss, coef, &mb));
             let got = gradients(policy, ours.objective);
             let mut largest = 0f32;

@@ -25,7 +25,7 @@ fn adam_follows_pytorchs_rule_with_clipping() {
         adam.zero_grad();
         let loss = (a.square() * 3.0).sum(Kind::Float) + b.pow_tensor_scalar(3).sum(Kind::Float);
         loss.backward();
-        let norm = adam.clipped_step(lr, max_norm);
+        let norm = adam.clipped_step(lr, max_norm).unwrap();
 
         let g: Vec<f64> = p
             .iter()

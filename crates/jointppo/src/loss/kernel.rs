@@ -60,10 +60,20 @@ struct Term {
     outside: bool,
 }
 
+/// `a * r`, exactly 0 when the weight `a` is (an advantage of 0, a `w` of 0): a ratio that
+/// overflowed to infinity must not turn a term that carries no weight into NaN.
+fn times(a: f64, r: f64) -> f64 {
+    if a == 0.0 {
+        0.0
+    } else {
+        a * r
+    }
+}
+
 fn term(cfg: &LossConfig, r: f64, a: f64) -> Term {
     let eps = cfg.clip_eps as f64;
     let clipped = r.clamp(1.0 - eps, 1.0 + eps);
-    let mut value = (r * a).min(clipped * a);
+    let mut value = times(a, r).min(clipped * a);
     let mut passes = !((a > 0.0 && r >= 1.0 + eps) || (a < 0.0 && r <= 1.0 - eps));
     if let Some(c) = cfg.dual_clip {
         let c = c as f64;
@@ -165,7 +175,7 @@ pub fn policy_loss(
             terms_outside += joint.outside as usize;
             if joint.passes {
                 for i in (0..k).filter(|&i| batch.is_active(b, i)) {
-                    grad_acc[b * k + i] -= w_joint * a * r_joint;
+                    grad_acc[b * k + i] -= times(w_joint * a, r_joint);
                 }
             }
         }
@@ -175,7 +185,7 @@ pub fn policy_loss(
             sub_active[i] += 1;
             sub_outside[i] += ((r_sub[i] - 1.0).abs() > cfg.clip_eps as f64) as usize;
             let own = term(cfg, r_sub[i], a);
-            let mixed = term(cfg, w * r_joint + (1.0 - w) * r_sub[i], a);
+            let mixed = term(cfg, times(w, r_joint) + times(1.0 - w, r_sub[i]), a);
             let mix_loss = (w > 0.0 && joint.passes) || (w < 1.0 && own.passes);
             let passing = [joint.passes, own.passes, mixed.passes, mix_loss];
             for (c, p) in counts.iter_mut().zip(passing) {
@@ -191,14 +201,14 @@ pub fn policy_loss(
                 terms += 1;
                 terms_outside += t.outside as usize;
                 if t.passes {
-                    let g = w_sub * scale * a;
+                    let g = w_sub * scale;
                     if mix_ratio {
                         for jj in (0..k).filter(|&jj| batch.is_active(b, jj)) {
-                            grad_acc[b * k + jj] -= g * w * r_joint;
+                            grad_acc[b * k + jj] -= times(g * w * a, r_joint);
                         }
-                        grad_acc[b * k + i] -= g * (1.0 - w) * r_sub[i];
+                        grad_acc[b * k + i] -= times(g * (1.0 - w) * a, r_sub[i]);
                     } else {
-                        grad_acc[b * k + i] -= g * r_sub[i];
+                        grad_acc[b * k + i] -= times(g * a, r_sub[i]);
                     }
                 }
             }
@@ -212,6 +222,33 @@ pub fn policy_loss(
     }
 
     let inv_b = 1.0 / n_b as f64;
+    // Log-ratios far from 0 (|d| of about 89 and more) give ratios that f32 cannot hold: the
+    // call fails, naming the sample, rather than return infinities.
+    let overflow = |what: &str, b: usize| {
+        Error::arg(
+            "new_logp",
+            format!(
+                "{what} is not finite in f32: exp(new_logp - old_logp) overflows at sample {b} \
+                 (the new and old log-probabilities are too far apart)"
+            ),
+        )
+    };
+    let finite32 = |x: f64| (x as f32).is_finite();
+    if let Some(j) = grad_acc.iter().position(|&g| !finite32(g * inv_b)) {
+        return Err(overflow("the gradient", j / k));
+    }
+    if !finite32(kl * inv_b) || !finite32(loss * inv_b) {
+        let b = (0..n_b)
+            .find(|&b| {
+                let d: f64 = (0..k)
+                    .filter(|&i| batch.is_active(b, i))
+                    .map(|i| batch.new_logp[b * k + i] as f64 - batch.old_logp[b * k + i] as f64)
+                    .sum();
+                !finite32(d.exp())
+            })
+            .unwrap_or(0);
+        return Err(overflow("the approximate KL or the loss", b));
+    }
     if let Some(g) = grad {
         for (out, acc) in g.iter_mut().zip(&grad_acc) {
             *out = (acc * inv_b) as f32;
