@@ -8,6 +8,9 @@ pub enum Error {
     /// The environment id is not one of [`crate::ENV_IDS`].
     #[error("unknown environment `{id}`; known: {}", crate::ENV_IDS.join(", "))]
     UnknownEnv { id: String },
+    /// Gymnasium registers the id but refuses to build it with this MuJoCo.
+    #[error("environment `{id}` is refused: {reason}")]
+    Refused { id: String, reason: &'static str },
     /// An option is out of range or does not apply to the environment.
     #[error("option `{name}`: {reason}")]
     Option { name: String, reason: String },

@@ -1,4 +1,4 @@
-//! The base of the six environments, as Gymnasium's `mujoco_env.py` and `TimeLimit` are: load a
+//! The base of the environments, as Gymnasium's `mujoco_env.py` and `TimeLimit` are: load a
 //! model, reset to its initial pose plus noise, step it `frame_skip` times per action, and
 //! truncate at the time limit. What differs between environments is a [`Task`].
 
@@ -24,26 +24,68 @@ pub(crate) enum VelocityNoise {
     Normal,
 }
 
+/// The value of [`Task::progress`] before and after one step, `dt` seconds apart.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Progress {
+    pub before: f64,
+    pub after: f64,
+    pub dt: f64,
+}
+
+impl Progress {
+    /// `(after - before) / dt`: the forward velocity, as Gymnasium computes it.
+    pub fn velocity(&self) -> f64 {
+        (self.after - self.before) / self.dt
+    }
+}
+
 /// What one environment adds to the base: its observation, reward and termination.
 pub(crate) trait Task: Send {
     /// Physics steps per environment step.
     fn frame_skip(&self) -> usize;
     /// Scale and kind of the reset noise.
     fn reset_noise(&self) -> (f64, VelocityNoise);
+    /// Perturbs the initial state (`qpos` holds `qpos0`, `qvel` zeros) as Gymnasium's
+    /// `reset_model` does. By default, positions uniform and then velocities as
+    /// [`Task::reset_noise`] says; tasks that also place targets replace this.
+    fn randomise(&self, rng: &mut Rng, qpos: &mut [f64], qvel: &mut [f64]) {
+        let (scale, velocity_noise) = self.reset_noise();
+        add_uniform(rng, scale, qpos);
+        match velocity_noise {
+            VelocityNoise::Uniform => add_uniform(rng, scale, qvel),
+            VelocityNoise::Normal => qvel.iter_mut().for_each(|v| *v += scale * rng.normal()),
+        }
+    }
     /// Whether the task reads `cacc`, `cfrc_int` or `cfrc_ext`. Gymnasium calls
     /// `mj_rnePostConstraint` after every step to fill them; nothing else reads them, so the
     /// tasks that do not pay for it skip it, with the same observations and rewards.
     fn reads_constraint_forces(&self) -> bool {
         false
     }
-    /// The position whose change per `dt` is the forward velocity. Where it comes from body
-    /// positions (Ant, Humanoid), it is, as Gymnasium reads it, from the kinematics MuJoCo
-    /// computed inside the last `mj_step`, which lag the state that step ends in.
-    fn x_position(&self, data: &Data) -> f64;
+    /// The quantity whose values before and after a step the reward compares (0 if none): the
+    /// position whose change per `dt` is the forward velocity, or (`Reacher-v4`, rewarded for
+    /// the state before the step) the reward's distance term. Where it comes from body
+    /// positions (Ant, Humanoid, Reacher), it is, as Gymnasium reads it, from the kinematics
+    /// MuJoCo computed inside the last `mj_step`, which lag the state that step ends in.
+    fn progress(&self, _data: &Data) -> f64 {
+        0.0
+    }
     /// Appends the observation of the current state.
     fn observe(&self, data: &Data, obs: &mut Vec<f64>);
     /// The reward and whether the episode terminated, after a step.
-    fn reward(&self, data: &Data, x_velocity: f64, action: &[f64]) -> (f64, bool);
+    fn reward(&self, data: &Data, progress: Progress, action: &[f64]) -> (f64, bool);
+}
+
+/// Adds uniform noise in `[-scale, scale]` to each value, as numpy's `uniform(-scale, scale)`.
+pub(crate) fn add_uniform(rng: &mut Rng, scale: f64, values: &mut [f64]) {
+    for v in values {
+        *v += uniform(rng, -scale, scale);
+    }
+}
+
+/// Uniform in `[low, high)`.
+pub(crate) fn uniform(rng: &mut Rng, low: f64, high: f64) -> f64 {
+    low + (high - low) * rng.uniform()
 }
 
 /// One environment step at full precision.
@@ -67,10 +109,10 @@ pub struct MujocoEnv {
     obs_dim: usize,
     max_episode_steps: usize,
     elapsed_steps: usize,
-    /// The task's x position after the last reset or step. Kept, not re-read before the next
+    /// The task's progress after the last reset or step. Kept, not re-read before the next
     /// step, so that a restored environment continues exactly: the value can lag the state
-    /// (see [`Task::x_position`]) and cannot be recomputed from it.
-    x_position: f64,
+    /// (see [`Task::progress`]) and cannot be recomputed from it.
+    progress: f64,
 }
 
 /// What [`MujocoEnv::state`] saves: MuJoCo's integration state and the wrapper's counters.
@@ -79,6 +121,7 @@ struct SavedState {
     id: String,
     physics: Vec<f64>,
     elapsed_steps: usize,
+    /// [`MujocoEnv::progress`], under the name it had when it was always an x position.
     x_position: f64,
     rng: Rng,
 }
@@ -98,7 +141,7 @@ impl MujocoEnv {
         let data = MjData::new(model);
         let mut obs = Vec::new();
         task.observe(&data, &mut obs);
-        let x_position = task.x_position(&data);
+        let progress = task.progress(&data);
         MujocoEnv {
             id,
             data,
@@ -108,7 +151,7 @@ impl MujocoEnv {
             obs_dim: obs.len(),
             max_episode_steps,
             elapsed_steps: 0,
-            x_position,
+            progress,
         }
     }
 
@@ -143,25 +186,40 @@ impl MujocoEnv {
     }
 
     /// Starts an episode: MuJoCo's initial state plus the reset noise, as Gymnasium's
-    /// `reset_model` draws it (positions first, then velocities).
+    /// `reset_model` draws it (positions first, then velocities; targets where there are).
     pub fn reset_f64(&mut self) -> Vec<f64> {
         self.data.reset();
-        let (scale, velocity_noise) = self.task.reset_noise();
-        let (low, high) = (-scale, scale);
-        let uniform = |rng: &mut Rng| low + (high - low) * rng.uniform();
-        let qpos0 = self.data.model().qpos0().to_vec();
-        for (q, q0) in self.data.qpos_mut().iter_mut().zip(qpos0) {
-            *q = q0 + uniform(&mut self.rng);
-        }
-        for v in self.data.qvel_mut() {
-            *v = match velocity_noise {
-                VelocityNoise::Uniform => uniform(&mut self.rng),
-                VelocityNoise::Normal => scale * self.rng.normal(),
-            };
-        }
-        self.data.forward();
+        let mut qpos = self.data.model().qpos0().to_vec();
+        let mut qvel = vec![0.0; self.data.qvel().len()];
+        self.task.randomise(&mut self.rng, &mut qpos, &mut qvel);
         self.elapsed_steps = 0;
-        self.x_position = self.task.x_position(&self.data);
+        self.place(&qpos, &qvel)
+    }
+
+    /// Sets the positions and velocities and recomputes what depends on them, as Gymnasium's
+    /// `set_state` (after `reset`, e.g. to start from a recorded state); returns the
+    /// observation. The step counter is left as it is.
+    pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f64>> {
+        let sizes = [
+            ("qpos", qpos, self.data.qpos().len()),
+            ("qvel", qvel, self.data.qvel().len()),
+        ];
+        for (name, values, expected) in sizes {
+            if values.len() != expected {
+                return Err(Error::arg(
+                    name,
+                    format!("has {} elements, expected {expected}", values.len()),
+                ));
+            }
+        }
+        Ok(self.place(qpos, qvel))
+    }
+
+    fn place(&mut self, qpos: &[f64], qvel: &[f64]) -> Vec<f64> {
+        self.data.qpos_mut().copy_from_slice(qpos);
+        self.data.qvel_mut().copy_from_slice(qvel);
+        self.data.forward();
+        self.progress = self.task.progress(&self.data);
         self.observe()
     }
 
@@ -176,9 +234,13 @@ impl MujocoEnv {
         if self.task.reads_constraint_forces() {
             self.data.rne_post_constraint();
         }
-        let before = std::mem::replace(&mut self.x_position, self.task.x_position(&self.data));
-        let x_velocity = (self.x_position - before) / self.dt;
-        let (reward, terminated) = self.task.reward(&self.data, x_velocity, action);
+        let progress = Progress {
+            before: self.progress,
+            after: self.task.progress(&self.data),
+            dt: self.dt,
+        };
+        self.progress = progress.after;
+        let (reward, terminated) = self.task.reward(&self.data, progress, action);
         self.elapsed_steps += 1;
         Ok(StepF64 {
             obs: self.observe(),
@@ -200,7 +262,7 @@ impl MujocoEnv {
             id: self.id.to_string(),
             physics: self.data.state(PHYSICS_STATE).into_vec(),
             elapsed_steps: self.elapsed_steps,
-            x_position: self.x_position,
+            x_position: self.progress,
             rng: self.rng.clone(),
         };
         serde_json::to_value(saved).unwrap_or(serde_json::Value::Null)
@@ -226,7 +288,7 @@ impl MujocoEnv {
             .set_state(&saved.physics, PHYSICS_STATE)
             .map_err(|e| Error::State(e.to_string()))?;
         self.elapsed_steps = saved.elapsed_steps;
-        self.x_position = saved.x_position;
+        self.progress = saved.x_position;
         self.rng = saved.rng;
         Ok(())
     }

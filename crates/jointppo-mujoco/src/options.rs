@@ -1,6 +1,9 @@
-//! The constructor options of the environments: Gymnasium's keyword arguments of the v4 envs,
-//! plus the time limit and where the model files are. Unset options take each environment's
-//! Gymnasium default; setting one that an environment does not have is an error.
+//! The constructor options of the environments: Gymnasium's keyword arguments of the v4 and v5
+//! envs, plus the time limit and where the model files are. Unset options take each
+//! environment's Gymnasium default; setting one that an environment does not have is an error
+//! naming the option and the id. One extension: every id takes `reset_noise_scale = 0`, which
+//! starts each episode from the model's initial state (`qpos0`, zero velocities), also where
+//! Gymnasium's constructor has no `reset_noise_scale` (there, other values are refused).
 
 use std::path::{Path, PathBuf};
 
@@ -26,12 +29,48 @@ pub struct Options {
     pub use_contact_forces: Option<bool>,
     pub contact_cost_weight: Option<f64>,
     pub contact_force_range: Option<[f64; 2]>,
-    /// Ant: the model file, relative to the models directory unless absolute.
+    /// Ant-v4 and every v5: the model file, relative to the models directory unless absolute.
     pub xml_file: Option<String>,
-    /// Steps after which an episode is truncated (Gymnasium's `TimeLimit`; 1000 for all six).
+    /// v5: physics steps per environment step.
+    pub frame_skip: Option<usize>,
+    /// v5: accepted for Gymnasium's sake and without effect (nothing here renders).
+    pub default_camera_config: Option<serde_json::Value>,
+    /// Ant-v5: the body whose x velocity is rewarded, by index or name (default 1, the torso).
+    pub main_body: Option<BodyRef>,
+    /// Ant-v5: observe the clipped contact forces (78 values; default true).
+    /// Humanoid(Standup)-v5: observe `cfrc_ext` (default true).
+    pub include_cfrc_ext_in_observation: Option<bool>,
+    /// Humanoid(Standup)-v5: observe `cinert` (default true).
+    pub include_cinert_in_observation: Option<bool>,
+    /// Humanoid(Standup)-v5: observe `cvel` (default true).
+    pub include_cvel_in_observation: Option<bool>,
+    /// Humanoid(Standup)-v5: observe `qfrc_actuator` (default true).
+    pub include_qfrc_actuator_in_observation: Option<bool>,
+    /// Humanoid-v5: the range the contact cost is clipped to.
+    pub contact_cost_range: Option<[f64; 2]>,
+    /// HumanoidStandup-v5: accepted and, as in Gymnasium 1.2.2, without effect.
+    pub uph_cost_weight: Option<f64>,
+    pub impact_cost_weight: Option<f64>,
+    /// HumanoidStandup-v5: the range the impact cost is clipped to.
+    pub impact_cost_range: Option<[f64; 2]>,
+    /// Reacher-v5, Pusher-v5.
+    pub reward_dist_weight: Option<f64>,
+    pub reward_control_weight: Option<f64>,
+    /// Pusher-v5.
+    pub reward_near_weight: Option<f64>,
+    /// Steps after which an episode is truncated (Gymnasium's `TimeLimit`; its registry's
+    /// value by default: 50 for Reacher, 100 for Pusher, 1000 for the others).
     pub max_episode_steps: Option<usize>,
     /// Directory holding Gymnasium's MuJoCo XML files; see [`Options::models_dir`].
     pub models_dir: Option<PathBuf>,
+}
+
+/// A body, by index or by name (Gymnasium's `int | str`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum BodyRef {
+    Index(usize),
+    Name(String),
 }
 
 /// The environment variable that points at the model files.
@@ -61,12 +100,27 @@ impl Options {
     /// Checks the values, and that every option set is one of `accepted` (the environment's).
     pub(crate) fn check(&self, env_id: &str, accepted: &[&str]) -> Result<()> {
         for name in self.set_names() {
-            if !accepted.contains(&name) {
+            if name == "reset_noise_scale" && !accepted.contains(&name) {
+                if self.reset_noise_scale != Some(0.0) {
+                    return Err(Error::option(
+                        name,
+                        format!(
+                            "{env_id} has no reset_noise_scale in Gymnasium (its reset noise is \
+                             fixed); only 0 is accepted, which starts every episode from the \
+                             model's initial state"
+                        ),
+                    ));
+                }
+            } else if !accepted.contains(&name) {
                 return Err(Error::option(
                     name,
                     format!(
                         "{env_id} has no such option; its options are {}",
-                        accepted.join(", ")
+                        if accepted.is_empty() {
+                            "none (besides reset_noise_scale = 0)".to_string()
+                        } else {
+                            accepted.join(", ")
+                        }
                     ),
                 ));
             }
@@ -76,6 +130,11 @@ impl Options {
             ("ctrl_cost_weight", self.ctrl_cost_weight),
             ("healthy_reward", self.healthy_reward),
             ("contact_cost_weight", self.contact_cost_weight),
+            ("uph_cost_weight", self.uph_cost_weight),
+            ("impact_cost_weight", self.impact_cost_weight),
+            ("reward_dist_weight", self.reward_dist_weight),
+            ("reward_control_weight", self.reward_control_weight),
+            ("reward_near_weight", self.reward_near_weight),
         ];
         for (name, value) in weights {
             if value.is_some_and(|v| !v.is_finite()) {
@@ -96,6 +155,8 @@ impl Options {
             ("healthy_z_range", self.healthy_z_range),
             ("healthy_angle_range", self.healthy_angle_range),
             ("contact_force_range", self.contact_force_range),
+            ("contact_cost_range", self.contact_cost_range),
+            ("impact_cost_range", self.impact_cost_range),
         ];
         for (name, range) in ranges {
             if let Some([low, high]) = range {
@@ -106,6 +167,9 @@ impl Options {
                     ));
                 }
             }
+        }
+        if self.frame_skip == Some(0) {
+            return Err(Error::option("frame_skip", "must be at least 1"));
         }
         if self.max_episode_steps == Some(0) {
             return Err(Error::option("max_episode_steps", "must be at least 1"));
@@ -139,6 +203,38 @@ impl Options {
             ("contact_cost_weight", self.contact_cost_weight.is_some()),
             ("contact_force_range", self.contact_force_range.is_some()),
             ("xml_file", self.xml_file.is_some()),
+            ("frame_skip", self.frame_skip.is_some()),
+            (
+                "default_camera_config",
+                self.default_camera_config.is_some(),
+            ),
+            ("main_body", self.main_body.is_some()),
+            (
+                "include_cfrc_ext_in_observation",
+                self.include_cfrc_ext_in_observation.is_some(),
+            ),
+            (
+                "include_cinert_in_observation",
+                self.include_cinert_in_observation.is_some(),
+            ),
+            (
+                "include_cvel_in_observation",
+                self.include_cvel_in_observation.is_some(),
+            ),
+            (
+                "include_qfrc_actuator_in_observation",
+                self.include_qfrc_actuator_in_observation.is_some(),
+            ),
+            ("contact_cost_range", self.contact_cost_range.is_some()),
+            ("uph_cost_weight", self.uph_cost_weight.is_some()),
+            ("impact_cost_weight", self.impact_cost_weight.is_some()),
+            ("impact_cost_range", self.impact_cost_range.is_some()),
+            ("reward_dist_weight", self.reward_dist_weight.is_some()),
+            (
+                "reward_control_weight",
+                self.reward_control_weight.is_some(),
+            ),
+            ("reward_near_weight", self.reward_near_weight.is_some()),
         ]
         .into_iter()
         .filter_map(|(name, set)| set.then_some(name))

@@ -7,23 +7,23 @@ use std::sync::{Arc, Once};
 use jointppo::ActionSpace;
 use mujoco_rs::prelude::{log_config, set_log_config, MjModel};
 
-use crate::envs::{Registration, REGISTRY};
+use crate::envs::{Registration, REFUSED, REGISTRY};
 use crate::error::{Error, Result};
 use crate::mujoco_env::{action_bounds, MujocoEnv};
 use crate::options::Options;
 
-/// The ids of the environments, as Gymnasium names them.
-pub const ENV_IDS: [&str; 6] = [
-    REGISTRY[0].id,
-    REGISTRY[1].id,
-    REGISTRY[2].id,
-    REGISTRY[3].id,
-    REGISTRY[4].id,
-    REGISTRY[5].id,
-];
-
-/// The time limit of all six environments in Gymnasium's registry.
-const MAX_EPISODE_STEPS: usize = 1000;
+/// The ids of the environments, as Gymnasium names them: the v4 ones, then the v5 ones.
+/// (`Pusher-v4` is not among them: Gymnasium 1.2.2 refuses it on MuJoCo 3, and so does
+/// [`EnvSpec::new`].)
+pub const ENV_IDS: [&str; REGISTRY.len()] = {
+    let mut ids = [""; REGISTRY.len()];
+    let mut i = 0;
+    while i < ids.len() {
+        ids[i] = REGISTRY[i].id;
+        i += 1;
+    }
+    ids
+};
 
 /// How to build environments of one id.
 pub struct EnvSpec {
@@ -37,6 +37,12 @@ pub struct EnvSpec {
 impl EnvSpec {
     /// Checks `options` against the environment `id` and compiles its model.
     pub fn new(id: &str, options: &Options) -> Result<Self> {
+        if let Some(&(id, reason)) = REFUSED.iter().find(|(refused, _)| *refused == id) {
+            return Err(Error::Refused {
+                id: id.to_string(),
+                reason,
+            });
+        }
         let registration = REGISTRY
             .iter()
             .find(|r| r.id == id)
@@ -89,12 +95,15 @@ impl EnvSpec {
 
     /// One environment whose reset noise is drawn from a stream fixed by `seed`.
     pub fn make(&self, seed: u64) -> Result<MujocoEnv> {
-        let task = (self.registration.build)(&self.options, &self.model)?;
+        let registration = self.registration;
+        let task = (registration.build)(&self.options, &self.model, registration.version)?;
         Ok(MujocoEnv::new(
-            self.registration.id,
+            registration.id,
             Arc::clone(&self.model),
             task,
-            self.options.max_episode_steps.unwrap_or(MAX_EPISODE_STEPS),
+            self.options
+                .max_episode_steps
+                .unwrap_or(registration.max_episode_steps),
             seed,
         ))
     }

@@ -2,7 +2,7 @@
 //! state/restore continuing a trajectory bit for bit.
 
 use jointppo::envs::Env;
-use jointppo_mujoco::{make, EnvSpec, Error, MujocoEnv, Options, ENV_IDS};
+use jointppo_mujoco::{make, BodyRef, EnvSpec, Error, MujocoEnv, Options, ENV_IDS};
 
 fn env(id: &str, options: &Options, seed: u64) -> MujocoEnv {
     EnvSpec::new(id, options).unwrap().make(seed).unwrap()
@@ -24,9 +24,25 @@ fn spaces_are_gymnasiums() {
         ("Ant-v4", 27, 8),
         ("Swimmer-v4", 8, 2),
         ("Humanoid-v4", 376, 17),
+        ("InvertedPendulum-v4", 4, 1),
+        ("InvertedDoublePendulum-v4", 11, 1),
+        ("Reacher-v4", 11, 2),
+        ("HumanoidStandup-v4", 376, 17),
+        ("HalfCheetah-v5", 17, 6),
+        ("Hopper-v5", 11, 3),
+        ("Walker2d-v5", 17, 6),
+        ("Ant-v5", 105, 8),
+        ("Swimmer-v5", 8, 2),
+        ("Humanoid-v5", 348, 17),
+        ("InvertedPendulum-v5", 4, 1),
+        ("InvertedDoublePendulum-v5", 9, 1),
+        ("Reacher-v5", 10, 2),
+        ("Pusher-v5", 23, 7),
+        ("HumanoidStandup-v5", 348, 17),
     ];
     assert_eq!(ENV_IDS.len(), expected.len());
     for (id, obs_dim, action_dim) in expected {
+        assert!(ENV_IDS.contains(&id), "{id}");
         let mut env = make(id, &Options::default(), 0).unwrap();
         assert_eq!(env.obs_dim(), obs_dim, "{id}");
         assert_eq!(env.reset().len(), obs_dim, "{id}");
@@ -48,6 +64,29 @@ fn spaces_are_gymnasiums() {
         ..contact
     };
     assert_eq!(with(positions), 113);
+    let v5 = |id: &str, options: Options| EnvSpec::new(id, &options).unwrap().obs_dim();
+    let no_contact = Options {
+        include_cfrc_ext_in_observation: Some(false),
+        ..Options::default()
+    };
+    assert_eq!(v5("Ant-v5", no_contact.clone()), 27);
+    assert_eq!(v5("Humanoid-v5", no_contact.clone()), 348 - 78);
+    assert_eq!(v5("HumanoidStandup-v5", no_contact), 348 - 78);
+}
+
+#[test]
+fn time_limits_are_gymnasiums() {
+    let limit = |id: &str| {
+        let mut env = env(id, &Options::default(), 0);
+        env.reset_f64();
+        let dim = env.action_dim();
+        (1..)
+            .find(|_: &usize| env.try_step(&vec![0.0; dim]).unwrap().truncated)
+            .unwrap()
+    };
+    assert_eq!(limit("Reacher-v5"), 50);
+    assert_eq!(limit("Pusher-v5"), 100);
+    assert_eq!(limit("Swimmer-v5"), 1000);
 }
 
 #[test]
@@ -64,9 +103,79 @@ fn action_bounds_are_the_control_ranges() {
 
 #[test]
 fn unknown_ids_and_options_are_errors() {
-    let err = make("Hopper-v5", &Options::default(), 0).err().unwrap();
+    let err = make("Hopper-v3", &Options::default(), 0).err().unwrap();
     assert!(matches!(err, Error::UnknownEnv { .. }));
     assert!(err.to_string().contains("Walker2d-v4"), "{err}");
+    assert!(err.to_string().contains("Pusher-v5"), "{err}");
+
+    let err = make("Pusher-v4", &Options::default(), 0).err().unwrap();
+    assert!(matches!(err, Error::Refused { .. }), "{err}");
+    assert!(err.to_string().contains("mujoco<3"), "{err}");
+
+    // Options of the other version name the option and the id.
+    let wrong_version = [
+        (
+            "HalfCheetah-v4",
+            "frame_skip",
+            Options {
+                frame_skip: Some(2),
+                ..Options::default()
+            },
+        ),
+        (
+            "Ant-v5",
+            "use_contact_forces",
+            Options {
+                use_contact_forces: Some(true),
+                ..Options::default()
+            },
+        ),
+        (
+            "Humanoid-v4",
+            "include_cvel_in_observation",
+            Options {
+                include_cvel_in_observation: Some(false),
+                ..Options::default()
+            },
+        ),
+        (
+            "Reacher-v4",
+            "reward_dist_weight",
+            Options {
+                reward_dist_weight: Some(2.0),
+                ..Options::default()
+            },
+        ),
+    ];
+    for (id, name, options) in wrong_version {
+        let err = make(id, &options, 0).err().unwrap().to_string();
+        assert!(err.contains(name) && err.contains(id), "{err}");
+    }
+
+    // reset_noise_scale = 0 is everyone's; other values only where Gymnasium has the option.
+    let noise = |scale| Options {
+        reset_noise_scale: Some(scale),
+        ..Options::default()
+    };
+    for id in ENV_IDS {
+        assert!(make(id, &noise(0.0), 0).is_ok(), "{id}");
+    }
+    let err = make("Reacher-v5", &noise(0.1), 0)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("reset_noise_scale") && err.contains("Reacher-v5"),
+        "{err}"
+    );
+    assert!(make("InvertedPendulum-v5", &noise(0.1), 0).is_ok());
+
+    let bad_body = Options {
+        main_body: Some(BodyRef::Name("tail".into())),
+        ..Options::default()
+    };
+    let err = make("Ant-v5", &bad_body, 0).err().unwrap().to_string();
+    assert!(err.contains("main_body") && err.contains("tail"), "{err}");
 
     let contact = Options {
         use_contact_forces: Some(true),
@@ -95,9 +204,13 @@ fn unknown_ids_and_options_are_errors() {
             max_episode_steps: Some(0),
             ..Options::default()
         },
+        Options {
+            frame_skip: Some(0),
+            ..Options::default()
+        },
     ];
     for options in bad {
-        let err = make("Walker2d-v4", &options, 0).err().unwrap();
+        let err = make("Walker2d-v5", &options, 0).err().unwrap();
         assert!(matches!(err, Error::Option { .. }), "{err}");
     }
 }
@@ -177,6 +290,9 @@ fn restore_continues_bit_for_bit() {
         ("Ant-v4", contact),
         ("Humanoid-v4", Options::default()),
         ("Hopper-v4", Options::default()),
+        ("Reacher-v4", Options::default()),
+        ("Ant-v5", Options::default()),
+        ("InvertedDoublePendulum-v5", Options::default()),
     ];
     for (id, options) in cases {
         let run = |env: &mut MujocoEnv, from: usize| -> Vec<(Vec<f64>, f64, bool)> {
@@ -213,4 +329,45 @@ fn restore_refuses_another_environments_state() {
     let err = walker.restore(&saved).unwrap_err().to_string();
     assert!(err.contains("Hopper-v4"), "{err}");
     assert!(walker.restore(&serde_json::json!({"id": 3})).is_err());
+}
+
+/// Reacher's target is uniform in the disk of radius 0.2, Pusher's cylinder in its rectangle
+/// but away from the goal; with `reset_noise_scale = 0` both start where the model puts them.
+#[test]
+fn targets_are_drawn_as_gymnasium_draws_them() {
+    let noiseless = Options {
+        reset_noise_scale: Some(0.0),
+        ..Options::default()
+    };
+    for id in ["Reacher-v4", "Reacher-v5", "Pusher-v5"] {
+        let spec = EnvSpec::new(id, &noiseless).unwrap();
+        let mut env = spec.make(3).unwrap();
+        env.reset_f64();
+        let initial = env.state();
+        env.reset_f64();
+        assert_eq!(env.state()["physics"], initial["physics"], "{id}");
+    }
+    let mut reacher = env("Reacher-v5", &Options::default(), 1);
+    let mut in_outer_ring = 0;
+    for _ in 0..500 {
+        let obs = reacher.reset_f64();
+        let (x, y) = (obs[4], obs[5]);
+        let r = x.hypot(y);
+        assert!(r < 0.2, "target at radius {r}");
+        in_outer_ring += usize::from(r > 0.1);
+        // Joint velocities within 0.005, the target's zero.
+        assert!(obs[6].abs() <= 0.005 && obs[7].abs() <= 0.005, "{obs:?}");
+    }
+    // Uniform in the disk: three quarters of the area lies beyond radius 0.1.
+    assert!((325..425).contains(&in_outer_ring), "{in_outer_ring}");
+
+    let mut pusher = env("Pusher-v5", &Options::default(), 1);
+    let goal = pusher.reset_f64()[20..23].to_vec();
+    for _ in 0..200 {
+        let obs = pusher.reset_f64();
+        assert_eq!(obs[..7], [0.0; 7], "the arm starts from its initial pose");
+        assert_eq!(obs[20..23], goal[..], "the goal does not move");
+        let (dx, dy) = (obs[17] - goal[0], obs[18] - goal[1]);
+        assert!(dx.hypot(dy) > 0.17, "cylinder {dx}, {dy} from the goal");
+    }
 }

@@ -1,6 +1,8 @@
 //! Parity with Gymnasium 1.2.2: every fixture of tests/fixtures/mujoco (recorded by its
 //! generate.py on the same libmujoco) replayed here gives the same observations, rewards,
-//! terminations and truncations, within 1e-9.
+//! terminations and truncations, within 1e-9. Each starts from the model's initial state
+//! (`reset_noise_scale = 0`), or from a state Gymnasium reset to at random (targets included),
+//! set after the reset as Gymnasium's `set_state` does.
 
 use std::path::PathBuf;
 
@@ -14,12 +16,20 @@ struct Fixture {
     env: String,
     options: Options,
     max_episode_steps: usize,
+    /// The state to set after the reset, if not the reset's own.
+    set_state: Option<State>,
     actions: Vec<Vec<f64>>,
     /// `(step, observation)`; step 0 is the reset observation.
     obs: Vec<(usize, Vec<f64>)>,
     reward: Vec<f64>,
     terminated: Vec<bool>,
     truncated: Vec<bool>,
+}
+
+#[derive(Deserialize)]
+struct State {
+    qpos: Vec<f64>,
+    qvel: Vec<f64>,
 }
 
 fn fixtures() -> Vec<(String, Fixture)> {
@@ -52,7 +62,7 @@ fn assert_close(case: &str, what: &str, ours: &[f64], theirs: &[f64]) {
 }
 
 #[test]
-fn all_six_environments_have_fixtures() {
+fn every_environment_has_fixtures() {
     let cases = fixtures();
     for id in jointppo_mujoco::ENV_IDS {
         assert!(
@@ -78,7 +88,11 @@ fn environments_match_gymnasium() {
                 assert_close(&case, &format!("obs after step {t}"), obs, expected);
             }
         };
-        check_obs(0, &env.reset_f64());
+        let mut obs = env.reset_f64();
+        if let Some(state) = &fixture.set_state {
+            obs = env.set_state(&state.qpos, &state.qvel).unwrap();
+        }
+        check_obs(0, &obs);
         for (t, action) in fixture.actions.iter().enumerate() {
             let step = env.try_step(action).unwrap();
             let what = format!("step {}", t + 1);

@@ -1,27 +1,32 @@
-//! `HalfCheetah-v4`: a planar cheetah; 6 actuators, 17 observations (18 with the x position).
+//! `HalfCheetah-v4` and `-v5`: a planar cheetah; 6 actuators, 17 observations (18 with the x
+//! position). The two versions behave the same; v5 adds `xml_file` and `frame_skip`.
 
 use mujoco_rs::prelude::MjModel;
 
-use super::{skipped_positions, Registration, Runner};
+use super::{frame_skip, runner, skipped_positions, Registration, Runner, Version};
 use crate::error::Result;
 use crate::mujoco_env::{Task, VelocityNoise};
 use crate::options::Options;
 
-pub(crate) const REGISTRATION: Registration = Registration {
+pub(crate) const V4: Registration = Registration {
     id: "HalfCheetah-v4",
+    version: Version::V4,
     xml_file: "half_cheetah.xml",
-    options: &[
-        "forward_reward_weight",
-        "ctrl_cost_weight",
-        "reset_noise_scale",
-        "exclude_current_positions_from_observation",
-    ],
+    max_episode_steps: 1000,
+    options: runner::V4_OPTIONS,
     build,
 };
 
-fn build(options: &Options, _model: &MjModel) -> Result<Box<dyn Task>> {
+pub(crate) const V5: Registration = Registration {
+    id: "HalfCheetah-v5",
+    version: Version::V5,
+    options: runner::V5_OPTIONS,
+    ..V4
+};
+
+fn build(options: &Options, _model: &MjModel, _version: Version) -> Result<Box<dyn Task>> {
     Ok(Box::new(Runner {
-        frame_skip: 5,
+        frame_skip: frame_skip(options, 5),
         reset_noise: (
             options.reset_noise_scale.unwrap_or(0.1),
             VelocityNoise::Normal,

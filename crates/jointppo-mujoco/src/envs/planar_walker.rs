@@ -3,9 +3,10 @@
 //! Its observation clips the velocities to `±10`.
 
 use super::{control_cost, inside, push_joint_state, Health};
-use crate::mujoco_env::{Data, Task, VelocityNoise};
+use crate::mujoco_env::{Data, Progress, Task, VelocityNoise};
 
 pub(crate) struct PlanarWalker {
+    pub frame_skip: usize,
     pub reset_noise_scale: f64,
     pub skipped_positions: usize,
     pub forward_reward_weight: f64,
@@ -36,14 +37,14 @@ impl PlanarWalker {
 
 impl Task for PlanarWalker {
     fn frame_skip(&self) -> usize {
-        4
+        self.frame_skip
     }
 
     fn reset_noise(&self) -> (f64, VelocityNoise) {
         (self.reset_noise_scale, VelocityNoise::Uniform)
     }
 
-    fn x_position(&self, data: &Data) -> f64 {
+    fn progress(&self, data: &Data) -> f64 {
         data.qpos()[0]
     }
 
@@ -51,9 +52,9 @@ impl Task for PlanarWalker {
         push_joint_state(data, self.skipped_positions, Some(10.0), obs);
     }
 
-    fn reward(&self, data: &Data, x_velocity: f64, action: &[f64]) -> (f64, bool) {
+    fn reward(&self, data: &Data, progress: Progress, action: &[f64]) -> (f64, bool) {
         let (healthy_reward, terminated) = self.health.outcome(self.is_healthy(data));
-        let rewards = self.forward_reward_weight * x_velocity + healthy_reward;
+        let rewards = self.forward_reward_weight * progress.velocity() + healthy_reward;
         (
             rewards - control_cost(self.ctrl_cost_weight, action),
             terminated,

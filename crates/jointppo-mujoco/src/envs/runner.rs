@@ -2,7 +2,26 @@
 //! (HalfCheetah, Swimmer).
 
 use super::{control_cost, push_joint_state};
-use crate::mujoco_env::{Data, Task, VelocityNoise};
+use crate::mujoco_env::{Data, Progress, Task, VelocityNoise};
+
+/// The options of a runner: Gymnasium's HalfCheetah and Swimmer keyword arguments.
+pub(crate) const V4_OPTIONS: &[&str] = &[
+    "forward_reward_weight",
+    "ctrl_cost_weight",
+    "reset_noise_scale",
+    "exclude_current_positions_from_observation",
+];
+
+/// v4's options, and the v5 ones of every environment.
+pub(crate) const V5_OPTIONS: &[&str] = &[
+    "xml_file",
+    "frame_skip",
+    "default_camera_config",
+    "forward_reward_weight",
+    "ctrl_cost_weight",
+    "reset_noise_scale",
+    "exclude_current_positions_from_observation",
+];
 
 pub(crate) struct Runner {
     pub frame_skip: usize,
@@ -21,7 +40,7 @@ impl Task for Runner {
         self.reset_noise
     }
 
-    fn x_position(&self, data: &Data) -> f64 {
+    fn progress(&self, data: &Data) -> f64 {
         data.qpos()[0]
     }
 
@@ -29,8 +48,8 @@ impl Task for Runner {
         push_joint_state(data, self.skipped_positions, None, obs);
     }
 
-    fn reward(&self, _data: &Data, x_velocity: f64, action: &[f64]) -> (f64, bool) {
-        let forward = self.forward_reward_weight * x_velocity;
+    fn reward(&self, _data: &Data, progress: Progress, action: &[f64]) -> (f64, bool) {
+        let forward = self.forward_reward_weight * progress.velocity();
         (forward - control_cost(self.ctrl_cost_weight, action), false)
     }
 }

@@ -1,28 +1,33 @@
-//! `Swimmer-v4`: a three-link swimmer in a viscous fluid; 2 actuators, 8 observations (10 with
-//! the x and y position).
+//! `Swimmer-v4` and `-v5`: a three-link swimmer in a viscous fluid; 2 actuators, 8
+//! observations (10 with the x and y position). The two versions behave the same; v5 adds
+//! `xml_file` and `frame_skip`.
 
 use mujoco_rs::prelude::MjModel;
 
-use super::{skipped_positions, Registration, Runner};
+use super::{frame_skip, runner, skipped_positions, Registration, Runner, Version};
 use crate::error::Result;
 use crate::mujoco_env::{Task, VelocityNoise};
 use crate::options::Options;
 
-pub(crate) const REGISTRATION: Registration = Registration {
+pub(crate) const V4: Registration = Registration {
     id: "Swimmer-v4",
+    version: Version::V4,
     xml_file: "swimmer.xml",
-    options: &[
-        "forward_reward_weight",
-        "ctrl_cost_weight",
-        "reset_noise_scale",
-        "exclude_current_positions_from_observation",
-    ],
+    max_episode_steps: 1000,
+    options: runner::V4_OPTIONS,
     build,
 };
 
-fn build(options: &Options, _model: &MjModel) -> Result<Box<dyn Task>> {
+pub(crate) const V5: Registration = Registration {
+    id: "Swimmer-v5",
+    version: Version::V5,
+    options: runner::V5_OPTIONS,
+    ..V4
+};
+
+fn build(options: &Options, _model: &MjModel, _version: Version) -> Result<Box<dyn Task>> {
     Ok(Box::new(Runner {
-        frame_skip: 4,
+        frame_skip: frame_skip(options, 4),
         reset_noise: (
             options.reset_noise_scale.unwrap_or(0.1),
             VelocityNoise::Uniform,
