@@ -176,6 +176,21 @@ fn unknown_ids_and_options_are_errors() {
     };
     let err = make("Ant-v5", &bad_body, 0).err().unwrap().to_string();
     assert!(err.contains("main_body") && err.contains("tail"), "{err}");
+    let body = |body| Options {
+        main_body: Some(body),
+        ..Options::default()
+    };
+    let err = make("Ant-v5", &body(BodyRef::Index(99)), 0).err().unwrap();
+    assert!(err.to_string().contains("body 99 does not exist"), "{err}");
+    // Body 1 is the torso, by index or by name.
+    let run = |options: &Options| {
+        let mut env = env("Ant-v5", options, 4);
+        env.reset_f64();
+        env.try_step(&action(0, 8)).unwrap()
+    };
+    let by_index = run(&body(BodyRef::Index(1)));
+    assert_eq!(by_index, run(&body(BodyRef::Name("torso".into()))));
+    assert_eq!(by_index, run(&Options::default()));
 
     let contact = Options {
         use_contact_forces: Some(true),

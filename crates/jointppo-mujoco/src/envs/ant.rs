@@ -85,18 +85,23 @@ struct Ant {
 }
 
 fn build(options: &Options, model: &MjModel, version: Version) -> Result<Box<dyn Task>> {
-    let main_body = match &options.main_body {
-        None => body(model, "torso", "xml_file")?,
-        Some(BodyRef::Name(name)) => body(model, name, "main_body")?,
-        Some(BodyRef::Index(i)) if *i < model.ffi().nbody as usize => *i,
-        Some(BodyRef::Index(i)) => {
+    // v4 tracks the body named `torso`; v5 `main_body`, by default body 1 (the torso of
+    // Gymnasium's model, whatever another `xml_file` calls it).
+    let nbody = model.ffi().nbody as usize;
+    let main_body = match (options.main_body.as_ref(), version) {
+        (None, Version::V4) => body(model, "torso", "xml_file")?,
+        (None, Version::V5) if nbody > 1 => 1,
+        (Some(BodyRef::Name(name)), _) => body(model, name, "main_body")?,
+        (Some(&BodyRef::Index(i)), _) if i < nbody => i,
+        (main_body, _) => {
+            let i = match main_body {
+                Some(&BodyRef::Index(i)) => i,
+                _ => 1,
+            };
             return Err(Error::option(
                 "main_body",
-                format!(
-                    "body {i} does not exist (the model has {})",
-                    model.ffi().nbody
-                ),
-            ))
+                format!("body {i} does not exist (the model has {nbody})"),
+            ));
         }
     };
     let contact_forces = |observed_from| ContactForces {
