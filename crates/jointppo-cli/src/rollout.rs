@@ -10,19 +10,24 @@ use serde_json::json;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Environment id: HalfCheetah-v4, Hopper-v4, Walker2d-v4, Ant-v4, Swimmer-v4, Humanoid-v4.
+    /// Environment id: any of Gymnasium 1.2.2's MuJoCo ids in v4 or v5 (HalfCheetah, Hopper,
+    /// Walker2d, Ant, Swimmer, Humanoid, InvertedPendulum, InvertedDoublePendulum, Reacher,
+    /// HumanoidStandup; Pusher-v5), e.g. Reacher-v5.
     #[arg(long)]
     env: String,
     /// JSON file holding an array of actions, each an array of numbers (one per actuator).
     #[arg(long)]
     actions: PathBuf,
-    /// Scale of the reset noise (default: the environment's, as in Gymnasium).
+    /// Scale of the reset noise (default: the environment's, as in Gymnasium). 0 starts from
+    /// the model's initial state (qpos0, zero velocities, targets where the model puts them)
+    /// for every id, also those whose Gymnasium constructor has no reset_noise_scale.
     #[arg(long, allow_hyphen_values = true)]
     reset_noise_scale: Option<f64>,
     /// Seed of the reset noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Another constructor option, e.g. --option use_contact_forces=true (value in JSON).
+    /// Another constructor option under Gymnasium's name, e.g. --option frame_skip=2 or
+    /// --option main_body=torso (value in JSON; anything else is a string).
     #[arg(long = "option", value_name = "KEY=VALUE")]
     options: Vec<String>,
     /// Directory of Gymnasium's MuJoCo XML models (default: $JOINTPPO_MUJOCO_MODELS, else the

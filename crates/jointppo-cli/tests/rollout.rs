@@ -40,29 +40,39 @@ fn assert_clear_error(out: &Output, expected: &[&str]) {
     }
 }
 
-#[test]
-fn reproduces_the_gymnasium_hopper_fixture() {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/mujoco/hopper.json");
+/// Replays the Gymnasium fixture `name` (one that starts from the model's initial state)
+/// through `rollout`, its options given as `--option`s, and checks every recorded value.
+fn reproduces_fixture(name: &str) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../../tests/fixtures/mujoco/{name}.json"));
     let fixture: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let dir = tmp("fixture");
+    let dir = tmp(name);
     let actions = fixture["actions"].to_string();
-    let out = rollout(
-        &dir,
-        "Hopper-v4",
-        &actions,
-        &["--reset-noise-scale", "0", "--seed", "3"],
-    );
+    let mut options = vec![format!(
+        "max_episode_steps={}",
+        fixture["max_episode_steps"]
+    )];
+    for (key, value) in fixture["options"].as_object().unwrap() {
+        if key != "reset_noise_scale" {
+            options.push(format!("{key}={value}"));
+        }
+    }
+    let mut extra = vec!["--reset-noise-scale", "0", "--seed", "3"];
+    for option in &options {
+        extra.extend(["--option", option]);
+    }
+    let env = fixture["env"].as_str().unwrap();
+    let out = rollout(&dir, env, &actions, &extra);
     assert!(
         out.status.success(),
-        "{}",
+        "{name}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     let traj = trajectory(&dir);
     let steps = fixture["reward"].as_array().unwrap().len();
-    assert_eq!(traj["obs"].as_array().unwrap().len(), steps + 1);
-    assert_eq!(traj["terminated"], fixture["terminated"]);
-    assert_eq!(traj["truncated"], fixture["truncated"]);
+    assert_eq!(traj["obs"].as_array().unwrap().len(), steps + 1, "{name}");
+    assert_eq!(traj["terminated"], fixture["terminated"], "{name}");
+    assert_eq!(traj["truncated"], fixture["truncated"], "{name}");
     let close = |a: &Value, b: &Value| (a.as_f64().unwrap() - b.as_f64().unwrap()).abs() <= 1e-9;
     for (ours, theirs) in traj["reward"]
         .as_array()
@@ -70,15 +80,62 @@ fn reproduces_the_gymnasium_hopper_fixture() {
         .iter()
         .zip(fixture["reward"].as_array().unwrap())
     {
-        assert!(close(ours, theirs), "reward {ours} vs {theirs}");
+        assert!(close(ours, theirs), "{name}: reward {ours} vs {theirs}");
     }
     for recorded in fixture["obs"].as_array().unwrap() {
         let t = recorded[0].as_u64().unwrap() as usize;
         let ours = traj["obs"][t].as_array().unwrap();
-        for (a, b) in ours.iter().zip(recorded[1].as_array().unwrap()) {
-            assert!(close(a, b), "obs {t}: {a} vs {b}");
+        let theirs = recorded[1].as_array().unwrap();
+        assert_eq!(ours.len(), theirs.len(), "{name}: obs {t}");
+        for (a, b) in ours.iter().zip(theirs) {
+            assert!(close(a, b), "{name}: obs {t}: {a} vs {b}");
         }
     }
+}
+
+#[test]
+fn reproduces_the_gymnasium_hopper_fixture() {
+    reproduces_fixture("hopper");
+}
+
+/// New ids and v5 options through the command line, from the model's initial state also where
+/// Gymnasium's constructor has no reset_noise_scale (Reacher, Pusher, the v4 pendulums).
+#[test]
+fn reproduces_v5_and_new_task_fixtures() {
+    for name in [
+        "reacher_v5",
+        "pusher_v5",
+        "inverted_double_pendulum",
+        "humanoid_standup_v5_options",
+        "ant_v5_options",
+    ] {
+        reproduces_fixture(name);
+    }
+}
+
+#[test]
+fn trains_on_reacher_v5() {
+    let dir = tmp("train-reacher");
+    let out = Command::new(env!("CARGO_BIN_EXE_jointppo"))
+        .args(["train", "--quiet", "--env", "Reacher-v5", "--steps", "256"])
+        .args(["--seed", "1", "--set", "num_steps=128"])
+        .args([
+            "--set",
+            "ppo.num_minibatches=2",
+            "--set",
+            "ppo.update_epochs=1",
+        ])
+        .arg("--out")
+        .arg(dir.join("run"))
+        .output()
+        .expect("the binary runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let metrics = std::fs::read_to_string(dir.join("run/metrics.jsonl")).unwrap();
+    let last: Value = serde_json::from_str(metrics.lines().last().unwrap()).unwrap();
+    assert_eq!(last["global_step"], 256, "{last}");
+    // Reacher's 50-step episodes end within the run.
+    assert!(last["episodes"].as_u64().unwrap() > 0, "{last}");
 }
 
 #[test]
@@ -159,4 +216,35 @@ fn bad_options_are_refused() {
         &["--reset-noise-scale", "-1"],
     );
     assert_clear_error(&out, &["reset_noise_scale", "at least 0"]);
+}
+
+#[test]
+fn options_of_the_other_version_are_refused() {
+    let out = rollout(
+        &tmp("v4-frame-skip"),
+        "HalfCheetah-v4",
+        "[]",
+        &["--option", "frame_skip=2"],
+    );
+    assert_clear_error(&out, &["frame_skip", "HalfCheetah-v4 has no such option"]);
+    let out = rollout(
+        &tmp("v5-contact"),
+        "Ant-v5",
+        "[]",
+        &["--option", "use_contact_forces=true"],
+    );
+    assert_clear_error(&out, &["use_contact_forces", "Ant-v5 has no such option"]);
+    let out = rollout(
+        &tmp("reacher-noise"),
+        "Reacher-v5",
+        "[]",
+        &["--reset-noise-scale", "0.1"],
+    );
+    assert_clear_error(&out, &["reset_noise_scale", "Reacher-v5", "only 0"]);
+}
+
+#[test]
+fn pusher_v4_is_refused_as_gymnasium_refuses_it() {
+    let out = rollout(&tmp("pusher-v4"), "Pusher-v4", "[]", &[]);
+    assert_clear_error(&out, &["Pusher-v4", "mujoco<3", "Pusher-v5"]);
 }
