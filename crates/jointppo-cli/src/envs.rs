@@ -75,6 +75,12 @@ fn known(env: &EnvConfig) -> Result<()> {
     if !BUILTIN_IDS.contains(&env.id.as_str())
         && !jointppo_mujoco::ENV_IDS.contains(&env.id.as_str())
     {
+        // An id Gymnasium registers but refuses here (Pusher-v4) says why.
+        if let Err(refused @ jointppo_mujoco::Error::Refused { .. }) =
+            EnvSpec::new(&env.id, &Options::default())
+        {
+            return Err(refused.into());
+        }
         bail!(
             "unknown env `{}`: built in are {}; MuJoCo ones are {}",
             env.id,

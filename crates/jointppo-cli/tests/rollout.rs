@@ -247,4 +247,11 @@ fn options_of_the_other_version_are_refused() {
 fn pusher_v4_is_refused_as_gymnasium_refuses_it() {
     let out = rollout(&tmp("pusher-v4"), "Pusher-v4", "[]", &[]);
     assert_clear_error(&out, &["Pusher-v4", "mujoco<3", "Pusher-v5"]);
+    let dir = tmp("train-pusher-v4");
+    let out = Command::new(env!("CARGO_BIN_EXE_jointppo"))
+        .args(["train", "--quiet", "--env", "Pusher-v4", "--out"])
+        .arg(dir.join("run"))
+        .output()
+        .expect("the binary runs");
+    assert_clear_error(&out, &["Pusher-v4", "mujoco<3", "Pusher-v5"]);
 }
