@@ -46,8 +46,9 @@ pub(crate) trait Task: Send {
     /// Scale and kind of the reset noise.
     fn reset_noise(&self) -> (f64, VelocityNoise);
     /// Perturbs the initial state (`qpos` holds `qpos0`, `qvel` zeros) as Gymnasium's
-    /// `reset_model` does. By default, positions uniform and then velocities as
-    /// [`Task::reset_noise`] says; tasks that also place targets replace this.
+    /// `reset_model` does (not called under `reset_noise_scale = 0`). By default, positions
+    /// uniform and then velocities as [`Task::reset_noise`] says; tasks that also place targets
+    /// replace this.
     fn randomise(&self, rng: &mut Rng, qpos: &mut [f64], qvel: &mut [f64]) {
         let (scale, velocity_noise) = self.reset_noise();
         add_uniform(rng, scale, qpos);
@@ -83,9 +84,32 @@ pub(crate) fn add_uniform(rng: &mut Rng, scale: f64, values: &mut [f64]) {
     }
 }
 
+/// Adds uniform noise in `±0.005` to the velocities but the last `still` ones (Reacher's and
+/// Pusher's targets stand still at reset).
+pub(crate) fn jitter_velocities(rng: &mut Rng, qvel: &mut [f64], still: usize) {
+    add_uniform(rng, 0.005, qvel);
+    let n = qvel.len();
+    qvel[n - still..].fill(0.0);
+}
+
 /// Uniform in `[low, high)`.
 pub(crate) fn uniform(rng: &mut Rng, low: f64, high: f64) -> f64 {
     low + (high - low) * rng.uniform()
+}
+
+/// A point uniform in the rectangle `x` by `y` (each `[low, high]`), drawn again until
+/// `accept` takes it (Reacher's target, Pusher's cylinder).
+pub(crate) fn uniform_point(
+    rng: &mut Rng,
+    [x, y]: [[f64; 2]; 2],
+    accept: impl Fn(&[f64; 2]) -> bool,
+) -> [f64; 2] {
+    loop {
+        let point = [uniform(rng, x[0], x[1]), uniform(rng, y[0], y[1])];
+        if accept(&point) {
+            return point;
+        }
+    }
 }
 
 /// One environment step at full precision.
@@ -104,6 +128,8 @@ pub struct MujocoEnv {
     id: &'static str,
     data: Data,
     task: Box<dyn Task>,
+    /// Whether resets randomise the initial state (all but `reset_noise_scale = 0`).
+    random_start: bool,
     rng: Rng,
     dt: f64,
     obs_dim: usize,
@@ -134,6 +160,7 @@ impl MujocoEnv {
         id: &'static str,
         model: Arc<MjModel>,
         task: Box<dyn Task>,
+        random_start: bool,
         max_episode_steps: usize,
         seed: u64,
     ) -> Self {
@@ -146,6 +173,7 @@ impl MujocoEnv {
             id,
             data,
             task,
+            random_start,
             rng: Rng::new(seed),
             dt,
             obs_dim: obs.len(),
@@ -186,12 +214,15 @@ impl MujocoEnv {
     }
 
     /// Starts an episode: MuJoCo's initial state plus the reset noise, as Gymnasium's
-    /// `reset_model` draws it (positions first, then velocities; targets where there are).
+    /// `reset_model` draws it (positions first, then velocities; targets where there are), or
+    /// under `reset_noise_scale = 0` the initial state itself.
     pub fn reset_f64(&mut self) -> Vec<f64> {
         self.data.reset();
         let mut qpos = self.data.model().qpos0().to_vec();
         let mut qvel = vec![0.0; self.data.qvel().len()];
-        self.task.randomise(&mut self.rng, &mut qpos, &mut qvel);
+        if self.random_start {
+            self.task.randomise(&mut self.rng, &mut qpos, &mut qvel);
+        }
         self.elapsed_steps = 0;
         self.place(&qpos, &qvel)
     }

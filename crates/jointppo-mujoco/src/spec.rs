@@ -47,7 +47,7 @@ impl EnvSpec {
             .iter()
             .find(|r| r.id == id)
             .ok_or_else(|| Error::UnknownEnv { id: id.to_string() })?;
-        options.check(registration.id, registration.options)?;
+        options.check(registration.id, &registration.all_options())?;
         let (dir, source_of_dir) = options.models_dir();
         let model_path = dir.join(options.xml_file.as_deref().unwrap_or(registration.xml_file));
         if !model_path.is_file() {
@@ -101,6 +101,7 @@ impl EnvSpec {
             registration.id,
             Arc::clone(&self.model),
             task,
+            self.options.reset_noise_scale != Some(0.0),
             self.options
                 .max_episode_steps
                 .unwrap_or(registration.max_episode_steps),

@@ -46,9 +46,6 @@ pub(crate) const V5: Registration = Registration {
     id: "Ant-v5",
     version: Version::V5,
     options: &[
-        "xml_file",
-        "frame_skip",
-        "default_camera_config",
         "forward_reward_weight",
         "ctrl_cost_weight",
         "contact_cost_weight",

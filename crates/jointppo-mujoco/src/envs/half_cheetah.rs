@@ -13,14 +13,13 @@ pub(crate) const V4: Registration = Registration {
     version: Version::V4,
     xml_file: "half_cheetah.xml",
     max_episode_steps: 1000,
-    options: runner::V4_OPTIONS,
+    options: runner::OPTIONS,
     build,
 };
 
 pub(crate) const V5: Registration = Registration {
     id: "HalfCheetah-v5",
     version: Version::V5,
-    options: runner::V5_OPTIONS,
     ..V4
 };
 

@@ -32,20 +32,6 @@ pub(crate) const V4: Registration = Registration {
 pub(crate) const V5: Registration = Registration {
     id: "Hopper-v5",
     version: Version::V5,
-    options: &[
-        "xml_file",
-        "frame_skip",
-        "default_camera_config",
-        "forward_reward_weight",
-        "ctrl_cost_weight",
-        "healthy_reward",
-        "terminate_when_unhealthy",
-        "healthy_state_range",
-        "healthy_z_range",
-        "healthy_angle_range",
-        "reset_noise_scale",
-        "exclude_current_positions_from_observation",
-    ],
     ..V4
 };
 

@@ -1,10 +1,10 @@
-//! `Humanoid-v4` and `-v5`: a 3D humanoid; 17 actuators. The observation is the joint state,
-//! then the bodies' com-based inertia and velocity, the actuator forces and the external
-//! contact forces: 376 values in v4 (378 with the x and y position); v5 leaves out the world
-//! body's rows and the free joint's actuator forces (348), and each part can be left out
-//! (`include_*_in_observation`). v5 also charges the contact forces (`contact_cost_weight`,
-//! the cost clipped to `contact_cost_range`) and pays no healthy reward on the step that ends
-//! the episode.
+//! `Humanoid-v4` and `-v5`: a 3D humanoid; 17 actuators. Its body and observation are also
+//! HumanoidStandup's. The observation is the joint state, then the bodies' com-based inertia
+//! and velocity, the actuator forces and the external contact forces: 376 values in v4 (378
+//! with the x and y position); v5 leaves out the world body's rows and the free joint's
+//! actuator forces (348), and each part can be left out (`include_*_in_observation`). v5 also
+//! charges the contact forces (`contact_cost_weight`, the cost clipped to
+//! `contact_cost_range`) and pays no healthy reward on the step that ends the episode.
 //!
 //! The forward speed is that of the mass centre, from the body centres of mass computed inside
 //! the last physics substep, lagging the final state (as Gymnasium reads `data.xipos`). Healthy
@@ -41,9 +41,6 @@ pub(crate) const V5: Registration = Registration {
     id: "Humanoid-v5",
     version: Version::V5,
     options: &[
-        "xml_file",
-        "frame_skip",
-        "default_camera_config",
         "forward_reward_weight",
         "ctrl_cost_weight",
         "contact_cost_weight",
@@ -105,21 +102,34 @@ impl BodyObservation {
 
 /// `weight * sum(cfrc_ext^2)` over every body, clipped to `[low, high]` (Humanoid-v5's contact
 /// cost, HumanoidStandup's impact cost).
-pub(crate) fn contact_cost(data: &Data, weight: f64, [low, high]: [f64; 2]) -> f64 {
+fn contact_cost(data: &Data, weight: f64, [low, high]: [f64; 2]) -> f64 {
     let squares: f64 = data.cfrc_ext().iter().flatten().map(|f| f * f).sum();
     (weight * squares).clamp(low, high)
 }
 
-struct Humanoid {
-    frame_skip: usize,
-    reset_noise_scale: f64,
-    observation: BodyObservation,
-    forward_reward_weight: f64,
-    ctrl_cost_weight: f64,
-    /// v5's weight and range of the contact cost.
-    contact_cost: Option<(f64, [f64; 2])>,
-    health: Health,
-    healthy_z_range: [f64; 2],
+/// The humanoid body, walking or standing up.
+pub(crate) struct Humanoid {
+    pub frame_skip: usize,
+    pub reset_noise_scale: f64,
+    pub observation: BodyObservation,
+    /// The control cost's weight; the cost is of `data.ctrl`, as Gymnasium computes it.
+    pub ctrl_cost_weight: f64,
+    pub goal: Goal,
+}
+
+/// What the humanoid is rewarded for.
+pub(crate) enum Goal {
+    /// Humanoid: forward speed of the mass centre, while healthy.
+    Walk {
+        forward_reward_weight: f64,
+        /// v5's weight and range of the contact cost.
+        contact_cost: Option<(f64, [f64; 2])>,
+        health: Health,
+        healthy_z_range: [f64; 2],
+    },
+    /// HumanoidStandup: the torso's height over the physics timestep, minus the impact cost
+    /// (weight and range), plus 1; never terminates.
+    StandUp { impact_cost: (f64, [f64; 2]) },
 }
 
 fn build(options: &Options, _model: &MjModel, version: Version) -> Result<Box<dyn Task>> {
@@ -135,11 +145,13 @@ fn build(options: &Options, _model: &MjModel, version: Version) -> Result<Box<dy
         frame_skip: frame_skip(options, 5),
         reset_noise_scale: options.reset_noise_scale.unwrap_or(1e-2),
         observation: BodyObservation::new(options, version),
-        forward_reward_weight: options.forward_reward_weight.unwrap_or(1.25),
         ctrl_cost_weight: options.ctrl_cost_weight.unwrap_or(0.1),
-        contact_cost,
-        health: Health::new(options, 5.0, version),
-        healthy_z_range: options.healthy_z_range.unwrap_or([1.0, 2.0]),
+        goal: Goal::Walk {
+            forward_reward_weight: options.forward_reward_weight.unwrap_or(1.25),
+            contact_cost,
+            health: Health::new(options, 5.0, version),
+            healthy_z_range: options.healthy_z_range.unwrap_or([1.0, 2.0]),
+        },
     }))
 }
 
@@ -156,8 +168,11 @@ impl Task for Humanoid {
         true
     }
 
-    /// The x coordinate of the mass centre.
+    /// Walking: the x coordinate of the mass centre.
     fn progress(&self, data: &Data) -> f64 {
+        if let Goal::StandUp { .. } = self.goal {
+            return 0.0;
+        }
         let mass = data.model().body_mass();
         let moment: f64 = mass.iter().zip(data.xipos()).map(|(m, p)| m * p[0]).sum();
         moment / mass.iter().sum::<f64>()
@@ -167,15 +182,31 @@ impl Task for Humanoid {
         self.observation.push(data, obs);
     }
 
-    /// The control cost is of `data.ctrl`, as Gymnasium's Humanoid computes it.
     fn reward(&self, data: &Data, progress: Progress, _action: &[f64]) -> (f64, bool) {
-        let healthy = inside(self.healthy_z_range, data.qpos()[2]);
-        let (healthy_reward, terminated) = self.health.outcome(healthy);
-        let rewards = self.forward_reward_weight * progress.velocity() + healthy_reward;
-        let mut costs = control_cost(self.ctrl_cost_weight, data.ctrl());
-        if let Some((weight, range)) = self.contact_cost {
-            costs += contact_cost(data, weight, range);
+        let ctrl_cost = control_cost(self.ctrl_cost_weight, data.ctrl());
+        match &self.goal {
+            Goal::Walk {
+                forward_reward_weight,
+                contact_cost: contact,
+                health,
+                healthy_z_range,
+            } => {
+                let healthy = inside(*healthy_z_range, data.qpos()[2]);
+                let (healthy_reward, terminated) = health.outcome(healthy);
+                let rewards = forward_reward_weight * progress.velocity() + healthy_reward;
+                let mut costs = ctrl_cost;
+                if let Some((weight, range)) = *contact {
+                    costs += contact_cost(data, weight, range);
+                }
+                (rewards - costs, terminated)
+            }
+            Goal::StandUp {
+                impact_cost: (weight, range),
+            } => {
+                let uph = data.qpos()[2] / data.model().opt().timestep;
+                let impact = contact_cost(data, *weight, *range);
+                (uph - ctrl_cost - impact + 1.0, false)
+            }
         }
-        (rewards - costs, terminated)
     }
 }

@@ -8,10 +8,10 @@
 
 use mujoco_rs::prelude::MjModel;
 
-use super::humanoid::{contact_cost, BodyObservation};
+use super::humanoid::{BodyObservation, Goal, Humanoid};
 use super::{frame_skip, Registration, Version};
 use crate::error::Result;
-use crate::mujoco_env::{Data, Progress, Task, VelocityNoise};
+use crate::mujoco_env::Task;
 use crate::options::Options;
 
 pub(crate) const V4: Registration = Registration {
@@ -27,9 +27,6 @@ pub(crate) const V5: Registration = Registration {
     id: "HumanoidStandup-v5",
     version: Version::V5,
     options: &[
-        "xml_file",
-        "frame_skip",
-        "default_camera_config",
         "uph_cost_weight",
         "ctrl_cost_weight",
         "impact_cost_weight",
@@ -44,49 +41,19 @@ pub(crate) const V5: Registration = Registration {
     ..V4
 };
 
-struct HumanoidStandup {
-    frame_skip: usize,
-    reset_noise_scale: f64,
-    observation: BodyObservation,
-    ctrl_cost_weight: f64,
-    impact_cost_weight: f64,
-    impact_cost_range: [f64; 2],
-}
-
 fn build(options: &Options, _model: &MjModel, version: Version) -> Result<Box<dyn Task>> {
-    Ok(Box::new(HumanoidStandup {
+    Ok(Box::new(Humanoid {
         frame_skip: frame_skip(options, 5),
         reset_noise_scale: options.reset_noise_scale.unwrap_or(1e-2),
         observation: BodyObservation::new(options, version),
         ctrl_cost_weight: options.ctrl_cost_weight.unwrap_or(0.1),
-        impact_cost_weight: options.impact_cost_weight.unwrap_or(5e-7),
-        impact_cost_range: options
-            .impact_cost_range
-            .unwrap_or([f64::NEG_INFINITY, 10.0]),
+        goal: Goal::StandUp {
+            impact_cost: (
+                options.impact_cost_weight.unwrap_or(5e-7),
+                options
+                    .impact_cost_range
+                    .unwrap_or([f64::NEG_INFINITY, 10.0]),
+            ),
+        },
     }))
-}
-
-impl Task for HumanoidStandup {
-    fn frame_skip(&self) -> usize {
-        self.frame_skip
-    }
-
-    fn reset_noise(&self) -> (f64, VelocityNoise) {
-        (self.reset_noise_scale, VelocityNoise::Uniform)
-    }
-
-    fn reads_constraint_forces(&self) -> bool {
-        true
-    }
-
-    fn observe(&self, data: &Data, obs: &mut Vec<f64>) {
-        self.observation.push(data, obs);
-    }
-
-    fn reward(&self, data: &Data, _progress: Progress, _action: &[f64]) -> (f64, bool) {
-        let uph = data.qpos()[2] / data.model().opt().timestep;
-        let ctrl: f64 = data.ctrl().iter().map(|c| c * c).sum();
-        let impact = contact_cost(data, self.impact_cost_weight, self.impact_cost_range);
-        (uph - self.ctrl_cost_weight * ctrl - impact + 1.0, false)
-    }
 }

@@ -27,13 +27,7 @@ pub(crate) const V4: Registration = Registration {
 pub(crate) const V5: Registration = Registration {
     id: "InvertedDoublePendulum-v5",
     version: Version::V5,
-    options: &[
-        "xml_file",
-        "frame_skip",
-        "default_camera_config",
-        "healthy_reward",
-        "reset_noise_scale",
-    ],
+    options: &["healthy_reward", "reset_noise_scale"],
     ..V4
 };
 

@@ -22,12 +22,7 @@ pub(crate) const V4: Registration = Registration {
 pub(crate) const V5: Registration = Registration {
     id: "InvertedPendulum-v5",
     version: Version::V5,
-    options: &[
-        "xml_file",
-        "frame_skip",
-        "default_camera_config",
-        "reset_noise_scale",
-    ],
+    options: &["reset_noise_scale"],
     ..V4
 };
 

@@ -42,9 +42,25 @@ pub(crate) struct Registration {
     pub xml_file: &'static str,
     /// Gymnasium's time limit (`max_episode_steps` of its registry).
     pub max_episode_steps: usize,
-    /// The options the environment has (Gymnasium's keyword arguments).
+    /// The options of the environment's own (Gymnasium's keyword arguments), besides
+    /// [`V5_OPTIONS`] for a v5 one.
     pub options: &'static [&'static str],
     pub build: fn(&Options, &MjModel, Version) -> Result<Box<dyn Task>>,
+}
+
+/// The options of every v5 environment (`default_camera_config` is accepted and has no
+/// effect: nothing here renders).
+const V5_OPTIONS: [&str; 3] = ["xml_file", "frame_skip", "default_camera_config"];
+
+impl Registration {
+    /// All the options the environment has.
+    pub fn all_options(&self) -> Vec<&'static str> {
+        let common = match self.version {
+            Version::V4 => &[][..],
+            Version::V5 => &V5_OPTIONS[..],
+        };
+        common.iter().chain(self.options).copied().collect()
+    }
 }
 
 pub(crate) const REGISTRY: [Registration; 21] = [

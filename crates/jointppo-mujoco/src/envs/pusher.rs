@@ -18,7 +18,7 @@ use mujoco_rs::prelude::MjModel;
 use super::reacher::norm;
 use super::{body, control_cost, frame_skip, Registration, Version};
 use crate::error::Result;
-use crate::mujoco_env::{add_uniform, uniform, Data, Progress, Task, VelocityNoise};
+use crate::mujoco_env::{jitter_velocities, uniform_point, Data, Progress, Task, VelocityNoise};
 use crate::options::Options;
 
 /// Gymnasium's reason for refusing `Pusher-v4`.
@@ -34,9 +34,6 @@ pub(crate) const V5: Registration = Registration {
     xml_file: "pusher_v5.xml",
     max_episode_steps: 100,
     options: &[
-        "xml_file",
-        "frame_skip",
-        "default_camera_config",
         "reward_near_weight",
         "reward_dist_weight",
         "reward_control_weight",
@@ -49,7 +46,6 @@ struct Pusher {
     tips_arm: usize,
     object: usize,
     goal: usize,
-    random_start: bool,
     reward_near_weight: f64,
     reward_dist_weight: f64,
     reward_control_weight: f64,
@@ -61,7 +57,6 @@ fn build(options: &Options, model: &MjModel, _version: Version) -> Result<Box<dy
         tips_arm: body(model, "tips_arm", "xml_file")?,
         object: body(model, "object", "xml_file")?,
         goal: body(model, "goal", "xml_file")?,
-        random_start: options.reset_noise_scale != Some(0.0),
         reward_near_weight: options.reward_near_weight.unwrap_or(0.5),
         reward_dist_weight: options.reward_dist_weight.unwrap_or(1.0),
         reward_control_weight: options.reward_control_weight.unwrap_or(0.1),
@@ -86,21 +81,11 @@ impl Task for Pusher {
     }
 
     fn randomise(&self, rng: &mut Rng, qpos: &mut [f64], qvel: &mut [f64]) {
-        if !self.random_start {
-            return;
-        }
-        let cylinder = loop {
-            let cylinder = [uniform(rng, -0.3, 0.0), uniform(rng, -0.2, 0.2)];
-            if norm(&cylinder) > 0.17 {
-                break cylinder;
-            }
-        };
+        let cylinder = uniform_point(rng, [[-0.3, 0.0], [-0.2, 0.2]], |c| norm(c) > 0.17);
         let n = qpos.len();
         qpos[n - 4..n - 2].copy_from_slice(&cylinder);
         qpos[n - 2..].fill(0.0);
-        add_uniform(rng, 0.005, qvel);
-        let n = qvel.len();
-        qvel[n - 4..].fill(0.0);
+        jitter_velocities(rng, qvel, 4);
     }
 
     fn observe(&self, data: &Data, obs: &mut Vec<f64>) {

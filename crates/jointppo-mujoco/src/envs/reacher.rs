@@ -15,7 +15,9 @@ use mujoco_rs::prelude::MjModel;
 
 use super::{body, control_cost, frame_skip, Registration, Version};
 use crate::error::Result;
-use crate::mujoco_env::{add_uniform, uniform, Data, Progress, Task, VelocityNoise};
+use crate::mujoco_env::{
+    add_uniform, jitter_velocities, uniform_point, Data, Progress, Task, VelocityNoise,
+};
 use crate::options::Options;
 use jointppo::rng::Rng;
 
@@ -31,13 +33,7 @@ pub(crate) const V4: Registration = Registration {
 pub(crate) const V5: Registration = Registration {
     id: "Reacher-v5",
     version: Version::V5,
-    options: &[
-        "xml_file",
-        "frame_skip",
-        "default_camera_config",
-        "reward_dist_weight",
-        "reward_control_weight",
-    ],
+    options: &["reward_dist_weight", "reward_control_weight"],
     ..V4
 };
 
@@ -45,7 +41,6 @@ struct Reacher {
     frame_skip: usize,
     fingertip: usize,
     target: usize,
-    random_start: bool,
     reward_dist_weight: f64,
     reward_control_weight: f64,
     version: Version,
@@ -56,7 +51,6 @@ fn build(options: &Options, model: &MjModel, version: Version) -> Result<Box<dyn
         frame_skip: frame_skip(options, 2),
         fingertip: body(model, "fingertip", "xml_file")?,
         target: body(model, "target", "xml_file")?,
-        random_start: options.reset_noise_scale != Some(0.0),
         reward_dist_weight: options.reward_dist_weight.unwrap_or(1.0),
         reward_control_weight: options.reward_control_weight.unwrap_or(1.0),
         version,
@@ -86,21 +80,11 @@ impl Task for Reacher {
     }
 
     fn randomise(&self, rng: &mut Rng, qpos: &mut [f64], qvel: &mut [f64]) {
-        if !self.random_start {
-            return;
-        }
         add_uniform(rng, 0.1, qpos);
-        let goal = loop {
-            let goal = [uniform(rng, -0.2, 0.2), uniform(rng, -0.2, 0.2)];
-            if norm(&goal) < 0.2 {
-                break goal;
-            }
-        };
+        let goal = uniform_point(rng, [[-0.2, 0.2]; 2], |goal| norm(goal) < 0.2);
         let n = qpos.len();
         qpos[n - 2..].copy_from_slice(&goal);
-        add_uniform(rng, 0.005, qvel);
-        let n = qvel.len();
-        qvel[n - 2..].fill(0.0);
+        jitter_velocities(rng, qvel, 2);
     }
 
     /// v4 rewards the distance before the step: the reward's distance term, kept from the end

@@ -5,18 +5,7 @@ use super::{control_cost, push_joint_state};
 use crate::mujoco_env::{Data, Progress, Task, VelocityNoise};
 
 /// The options of a runner: Gymnasium's HalfCheetah and Swimmer keyword arguments.
-pub(crate) const V4_OPTIONS: &[&str] = &[
-    "forward_reward_weight",
-    "ctrl_cost_weight",
-    "reset_noise_scale",
-    "exclude_current_positions_from_observation",
-];
-
-/// v4's options, and the v5 ones of every environment.
-pub(crate) const V5_OPTIONS: &[&str] = &[
-    "xml_file",
-    "frame_skip",
-    "default_camera_config",
+pub(crate) const OPTIONS: &[&str] = &[
     "forward_reward_weight",
     "ctrl_cost_weight",
     "reset_noise_scale",

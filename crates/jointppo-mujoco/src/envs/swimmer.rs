@@ -14,14 +14,13 @@ pub(crate) const V4: Registration = Registration {
     version: Version::V4,
     xml_file: "swimmer.xml",
     max_episode_steps: 1000,
-    options: runner::V4_OPTIONS,
+    options: runner::OPTIONS,
     build,
 };
 
 pub(crate) const V5: Registration = Registration {
     id: "Swimmer-v5",
     version: Version::V5,
-    options: runner::V5_OPTIONS,
     ..V4
 };
 
