@@ -47,7 +47,9 @@ impl EnvSpec {
             .iter()
             .find(|r| r.id == id)
             .ok_or_else(|| Error::UnknownEnv { id: id.to_string() })?;
-        options.check(registration.id, &registration.all_options())?;
+        options
+            .check(registration.id, &registration.all_options())
+            .map_err(|e| with_other_version(e, registration))?;
         let (dir, source_of_dir) = options.models_dir();
         let model_path = dir.join(options.xml_file.as_deref().unwrap_or(registration.xml_file));
         if !model_path.is_file() {
@@ -108,6 +110,29 @@ impl EnvSpec {
             seed,
         ))
     }
+}
+
+/// An option refused for one version says so if the task's other version has it.
+fn with_other_version(error: Error, registration: &Registration) -> Error {
+    let Error::Option { name, reason } = error else {
+        return error;
+    };
+    let task = registration
+        .id
+        .rsplit_once('-')
+        .map_or("", |(task, _)| task);
+    let other = REGISTRY.iter().find(|r| {
+        r.id != registration.id
+            && r.id.rsplit_once('-').is_some_and(|(t, _)| t == task)
+            && r.all_options().contains(&name.as_str())
+    });
+    let reason = match other {
+        Some(other) if reason.contains("no such option") => {
+            format!("{reason} ({name} is an option of {})", other.id)
+        }
+        _ => reason,
+    };
+    Error::Option { name, reason }
 }
 
 /// Compiles the model file at `path`.

@@ -147,10 +147,16 @@ fn unknown_ids_and_options_are_errors() {
             },
         ),
     ];
-    for (id, name, options) in wrong_version {
-        let err = make(id, &options, 0).err().unwrap().to_string();
+    for (id, name, options) in &wrong_version {
+        let err = make(id, options, 0).err().unwrap().to_string();
         assert!(err.contains(name) && err.contains(id), "{err}");
     }
+    let (id, _, options) = &wrong_version[0];
+    let err = make(id, options, 0).err().unwrap().to_string();
+    assert!(
+        err.contains("(frame_skip is an option of HalfCheetah-v5)"),
+        "{err}"
+    );
 
     // reset_noise_scale = 0 is everyone's; other values only where Gymnasium has the option.
     let noise = |scale| Options {
