@@ -29,7 +29,8 @@ pub struct Options {
     pub use_contact_forces: Option<bool>,
     pub contact_cost_weight: Option<f64>,
     pub contact_force_range: Option<[f64; 2]>,
-    /// Ant-v4 and every v5: the model file, relative to the models directory unless absolute.
+    /// Ant-v4 and every v5: the model file, in the models directory unless it starts with `.`
+    /// or `/` (then as it is) or `~` (the home directory), as Gymnasium resolves it.
     pub xml_file: Option<String>,
     /// v5: physics steps per environment step.
     pub frame_skip: Option<usize>,

@@ -51,7 +51,7 @@ impl EnvSpec {
             .check(registration.id, &registration.all_options())
             .map_err(|e| with_other_version(e, registration))?;
         let (dir, source_of_dir) = options.models_dir();
-        let model_path = dir.join(options.xml_file.as_deref().unwrap_or(registration.xml_file));
+        let model_path = model_file(&dir, options.xml_file.as_deref(), registration.xml_file);
         if !model_path.is_file() {
             return Err(Error::MissingAsset {
                 path: model_path,
@@ -110,6 +110,21 @@ impl EnvSpec {
             seed,
         ))
     }
+}
+
+/// Where the model file is, as Gymnasium resolves `xml_file`: a path starting with `.` or `/`
+/// as it is, one starting with `~` in the home directory, any other in the models directory.
+fn model_file(dir: &Path, xml_file: Option<&str>, default: &str) -> PathBuf {
+    let Some(xml_file) = xml_file else {
+        return dir.join(default);
+    };
+    if xml_file.starts_with('.') || xml_file.starts_with('/') {
+        return PathBuf::from(xml_file);
+    }
+    if let (Some(rest), Some(home)) = (xml_file.strip_prefix('~'), std::env::var_os("HOME")) {
+        return PathBuf::from(home).join(rest.trim_start_matches('/'));
+    }
+    dir.join(xml_file)
 }
 
 /// An option refused for one version says so if the task's other version has it.

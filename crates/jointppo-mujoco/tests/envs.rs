@@ -237,6 +237,33 @@ fn unknown_ids_and_options_are_errors() {
 }
 
 #[test]
+fn xml_file_is_found_as_gymnasium_finds_it() {
+    let models = EnvSpec::new("Walker2d-v5", &Options::default())
+        .unwrap()
+        .model_path()
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let xml = |path: &str| Options {
+        xml_file: Some(path.into()),
+        ..Options::default()
+    };
+    let spec = EnvSpec::new("Walker2d-v5", &xml("walker2d.xml")).unwrap();
+    assert_eq!(spec.model_path(), models.join("walker2d.xml"));
+    let absolute = models.join("walker2d.xml");
+    let spec = EnvSpec::new("Walker2d-v5", &xml(absolute.to_str().unwrap())).unwrap();
+    assert_eq!(spec.model_path(), absolute);
+    let err = make("Walker2d-v5", &xml("./no/such/walker.xml"), 0)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("MuJoCo model ./no/such/walker.xml not found"),
+        "{err}"
+    );
+}
+
+#[test]
 fn missing_models_are_a_clear_error() {
     let options = Options {
         models_dir: Some("/nonexistent/models".into()),
