@@ -11,7 +11,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
-/// Options of [`crate::make`], named as Gymnasium names its keyword arguments.
+/// Options of [`crate::make`], named as Gymnasium names its keyword arguments. Which ids take
+/// which is listed in the error for an option an id does not take.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Options {
@@ -23,10 +24,13 @@ pub struct Options {
     pub healthy_state_range: Option<[f64; 2]>,
     pub healthy_z_range: Option<[f64; 2]>,
     pub healthy_angle_range: Option<[f64; 2]>,
+    /// Every id takes 0 (start from the model's initial state); other values only the ids
+    /// whose Gymnasium constructor has the option.
     pub reset_noise_scale: Option<f64>,
     pub exclude_current_positions_from_observation: Option<bool>,
-    /// Ant: append the clipped external contact forces (84 values; the paper's 111-dim Ant).
+    /// Ant-v4: append the clipped external contact forces (84 values; the paper's 111-dim Ant).
     pub use_contact_forces: Option<bool>,
+    /// Ant (v4 with `use_contact_forces`, v5 always) and Humanoid-v5.
     pub contact_cost_weight: Option<f64>,
     pub contact_force_range: Option<[f64; 2]>,
     /// Ant-v4 and every v5: the model file, in the models directory unless it starts with `.`
