@@ -208,6 +208,16 @@ impl MujocoEnv {
         self.task.frame_skip()
     }
 
+    /// The joint positions of the current state.
+    pub fn qpos(&self) -> &[f64] {
+        self.data.qpos()
+    }
+
+    /// The joint velocities of the current state.
+    pub fn qvel(&self) -> &[f64] {
+        self.data.qvel()
+    }
+
     /// Seconds of simulated time per step (`timestep * frame_skip`).
     pub fn dt(&self) -> f64 {
         self.dt

@@ -419,3 +419,92 @@ fn targets_are_drawn_as_gymnasium_draws_them() {
         assert!(dx.hypot(dy) > 0.17, "cylinder {dx}, {dy} from the goal");
     }
 }
+
+/// The reset noise of every id has Gymnasium's default scale and distribution: positions
+/// uniform in `±scale`, velocities uniform in `±scale` or `scale` times a standard normal
+/// (Reacher: its joints' positions `±0.1` and velocities `±0.005`, the target's none; Pusher:
+/// its arm's velocities `±0.005`, no position noise).
+#[test]
+fn reset_noise_has_gymnasiums_scales() {
+    enum Velocity {
+        Uniform(f64),
+        Normal(f64),
+    }
+    use Velocity::{Normal, Uniform};
+    // id, how many leading qpos/qvel entries are noisy (all if None), position scale, velocity
+    let expected = [
+        ("HalfCheetah-v4", None, 0.1, Normal(0.1)),
+        ("Hopper-v4", None, 5e-3, Uniform(5e-3)),
+        ("Walker2d-v4", None, 5e-3, Uniform(5e-3)),
+        ("Ant-v4", None, 0.1, Normal(0.1)),
+        ("Swimmer-v4", None, 0.1, Uniform(0.1)),
+        ("Humanoid-v4", None, 1e-2, Uniform(1e-2)),
+        ("HalfCheetah-v5", None, 0.1, Normal(0.1)),
+        ("Hopper-v5", None, 5e-3, Uniform(5e-3)),
+        ("Walker2d-v5", None, 5e-3, Uniform(5e-3)),
+        ("Ant-v5", None, 0.1, Normal(0.1)),
+        ("Swimmer-v5", None, 0.1, Uniform(0.1)),
+        ("Humanoid-v5", None, 1e-2, Uniform(1e-2)),
+        ("InvertedPendulum-v4", None, 0.01, Uniform(0.01)),
+        ("InvertedPendulum-v5", None, 0.01, Uniform(0.01)),
+        ("InvertedDoublePendulum-v4", None, 0.1, Normal(0.1)),
+        ("InvertedDoublePendulum-v5", None, 0.1, Normal(0.1)),
+        ("HumanoidStandup-v4", None, 1e-2, Uniform(1e-2)),
+        ("HumanoidStandup-v5", None, 1e-2, Uniform(1e-2)),
+        ("Reacher-v4", Some(2), 0.1, Uniform(0.005)),
+        ("Reacher-v5", Some(2), 0.1, Uniform(0.005)),
+        ("Pusher-v5", Some(7), 0.0, Uniform(0.005)),
+    ];
+    let resets = 400;
+    for (id, noisy, pos_scale, velocity) in expected {
+        let mut env = env(id, &Options::default(), 11);
+        let qpos0 = EnvSpec::new(id, &Options::default())
+            .unwrap()
+            .make(0)
+            .unwrap()
+            .qpos()
+            .to_vec();
+        let (mut pos_max, mut vel_max, mut vel_squares, mut n) = (0.0f64, 0.0f64, 0.0, 0);
+        for _ in 0..resets {
+            env.reset_f64();
+            let k = noisy.unwrap_or(qpos0.len());
+            for (q, q0) in env.qpos()[..k].iter().zip(&qpos0) {
+                pos_max = pos_max.max((q - q0).abs());
+            }
+            let k = noisy.unwrap_or(env.qvel().len());
+            for v in &env.qvel()[..k] {
+                vel_max = vel_max.max(v.abs());
+                vel_squares += v * v;
+                n += 1;
+            }
+            let (qpos, qvel) = (env.qpos().to_vec(), env.qvel().to_vec());
+            if id.starts_with("Reacher") {
+                assert_eq!(qvel[2..], [0.0; 2], "{id}: the target stands still");
+            }
+            if id.starts_with("Pusher") {
+                assert_eq!(qpos[..7], qpos0[..7], "{id}: the arm starts at rest pose");
+                assert_eq!(qvel[7..], [0.0; 4], "{id}: cylinder and goal stand still");
+            }
+        }
+        assert!(
+            pos_max <= pos_scale,
+            "{id}: position noise {pos_max} > {pos_scale}"
+        );
+        assert!(
+            pos_max >= 0.95 * pos_scale,
+            "{id}: position noise {pos_max}"
+        );
+        let rms = (vel_squares / n as f64).sqrt();
+        match velocity {
+            Uniform(scale) => {
+                assert!(vel_max <= scale, "{id}: velocity noise {vel_max} > {scale}");
+                let expected = scale / 3f64.sqrt();
+                assert!((rms / expected - 1.0).abs() < 0.1, "{id}: rms {rms}");
+            }
+            Normal(scale) => {
+                assert!(vel_max > 2.0 * scale, "{id}: velocity noise {vel_max}");
+                assert!((rms / scale - 1.0).abs() < 0.1, "{id}: rms {rms}");
+            }
+        }
+    }
+}
