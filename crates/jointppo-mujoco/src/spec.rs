@@ -7,23 +7,23 @@ use std::sync::{Arc, Once};
 use jointppo::ActionSpace;
 use mujoco_rs::prelude::{log_config, set_log_config, MjModel};
 
-use crate::envs::{Registration, REGISTRY};
+use crate::envs::{Registration, REFUSED, REGISTRY};
 use crate::error::{Error, Result};
 use crate::mujoco_env::{action_bounds, MujocoEnv};
 use crate::options::Options;
 
-/// The ids of the environments, as Gymnasium names them.
-pub const ENV_IDS: [&str; 6] = [
-    REGISTRY[0].id,
-    REGISTRY[1].id,
-    REGISTRY[2].id,
-    REGISTRY[3].id,
-    REGISTRY[4].id,
-    REGISTRY[5].id,
-];
-
-/// The time limit of all six environments in Gymnasium's registry.
-const MAX_EPISODE_STEPS: usize = 1000;
+/// The ids of the environments, as Gymnasium names them: the v4 ones, then the v5 ones.
+/// (`Pusher-v4` is not among them: Gymnasium 1.2.2 refuses it on MuJoCo 3, and so does
+/// [`EnvSpec::new`].)
+pub const ENV_IDS: [&str; REGISTRY.len()] = {
+    let mut ids = [""; REGISTRY.len()];
+    let mut i = 0;
+    while i < ids.len() {
+        ids[i] = REGISTRY[i].id;
+        i += 1;
+    }
+    ids
+};
 
 /// How to build environments of one id.
 pub struct EnvSpec {
@@ -37,13 +37,21 @@ pub struct EnvSpec {
 impl EnvSpec {
     /// Checks `options` against the environment `id` and compiles its model.
     pub fn new(id: &str, options: &Options) -> Result<Self> {
+        if let Some(&(id, reason)) = REFUSED.iter().find(|(refused, _)| *refused == id) {
+            return Err(Error::Refused {
+                id: id.to_string(),
+                reason,
+            });
+        }
         let registration = REGISTRY
             .iter()
             .find(|r| r.id == id)
             .ok_or_else(|| Error::UnknownEnv { id: id.to_string() })?;
-        options.check(registration.id, registration.options)?;
+        options
+            .check(registration.id, &registration.all_options())
+            .map_err(|e| with_other_version(e, registration))?;
         let (dir, source_of_dir) = options.models_dir();
-        let model_path = dir.join(options.xml_file.as_deref().unwrap_or(registration.xml_file));
+        let model_path = model_file(&dir, options.xml_file.as_deref(), registration.xml_file);
         if !model_path.is_file() {
             return Err(Error::MissingAsset {
                 path: model_path,
@@ -89,15 +97,57 @@ impl EnvSpec {
 
     /// One environment whose reset noise is drawn from a stream fixed by `seed`.
     pub fn make(&self, seed: u64) -> Result<MujocoEnv> {
-        let task = (self.registration.build)(&self.options, &self.model)?;
+        let registration = self.registration;
+        let task = (registration.build)(&self.options, &self.model, registration.version)?;
         Ok(MujocoEnv::new(
-            self.registration.id,
+            registration.id,
             Arc::clone(&self.model),
             task,
-            self.options.max_episode_steps.unwrap_or(MAX_EPISODE_STEPS),
+            self.options.reset_noise_scale != Some(0.0),
+            self.options
+                .max_episode_steps
+                .unwrap_or(registration.max_episode_steps),
             seed,
         ))
     }
+}
+
+/// Where the model file is, as Gymnasium resolves `xml_file`: a path starting with `.` or `/`
+/// as it is, one starting with `~` in the home directory, any other in the models directory.
+fn model_file(dir: &Path, xml_file: Option<&str>, default: &str) -> PathBuf {
+    let Some(xml_file) = xml_file else {
+        return dir.join(default);
+    };
+    if xml_file.starts_with('.') || xml_file.starts_with('/') {
+        return PathBuf::from(xml_file);
+    }
+    if let (Some(rest), Some(home)) = (xml_file.strip_prefix('~'), std::env::var_os("HOME")) {
+        return PathBuf::from(home).join(rest.trim_start_matches('/'));
+    }
+    dir.join(xml_file)
+}
+
+/// An option refused for one version says so if the task's other version has it.
+fn with_other_version(error: Error, registration: &Registration) -> Error {
+    let Error::Option { name, reason } = error else {
+        return error;
+    };
+    let task = registration
+        .id
+        .rsplit_once('-')
+        .map_or("", |(task, _)| task);
+    let other = REGISTRY.iter().find(|r| {
+        r.id != registration.id
+            && r.id.rsplit_once('-').is_some_and(|(t, _)| t == task)
+            && r.all_options().contains(&name.as_str())
+    });
+    let reason = match other {
+        Some(other) if reason.contains("no such option") => {
+            format!("{reason} ({name} is an option of {})", other.id)
+        }
+        _ => reason,
+    };
+    Error::Option { name, reason }
 }
 
 /// Compiles the model file at `path`.
