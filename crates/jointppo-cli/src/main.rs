@@ -156,7 +156,7 @@ enum Command {
 /// Shorthands of `train` for common config keys (applied before `--set`).
 #[derive(clap::Args, Clone, Debug, Default, PartialEq)]
 struct Shortcuts {
-    /// Environment id (env.id): coupled-reach, code-lock, HalfCheetah-v4, Hopper-v4, ...
+    /// Environment id (env.id): coupled-reach, code-lock, or any of Gymnasium's 21 MuJoCo ids (HalfCheetah-v5, Reacher-v4, ...)
     #[arg(long)]
     env: Option<String>,
     /// Loss kind (loss.kind): compound, sub-action, mix-ratio, mix-loss.
