@@ -1,8 +1,14 @@
 //! A run directory's files, shared by serial and asynchronous training and by the TensorBoard
-//! writer: the checkpoints, metrics.jsonl (one JSON line per update), the resolved config and
-//! the learning curve.
+//! writer: the checkpoints, metrics.jsonl (one JSON line per update), the resolved config, the
+//! run's id and the learning curve.
+//!
+//! The run id (`run_id.txt`, also in every checkpoint's metadata) ties checkpoints to their
+//! directory: a resume refuses a checkpoint of another run. metrics.jsonl is only appended to
+//! while a run goes; a resume rewrites it (to a temporary file, then renamed) without the lines
+//! after its checkpoint, and without a line torn by a kill.
 
-use std::fs::OpenOptions;
+use std::fs::{File, OpenOptions};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
@@ -13,21 +19,79 @@ pub const FINAL: &str = "final.safetensors";
 pub const METRICS: &str = "metrics.jsonl";
 pub const CURVE: &str = "curve.png";
 pub const CONFIG: &str = "config.toml";
+pub const RUN_ID: &str = "run_id.txt";
+/// The checkpoint metadata key holding the run id.
+pub const RUN_ID_KEY: &str = "run_id";
 
-/// Creates the output directory of a new run, refusing one that holds a run already, and
-/// writes the resolved config there.
-pub fn new_run_dir(out: &Path, cfg: &Config) -> Result<()> {
+/// Creates the output directory of a new run, refusing one that holds a run already, writes
+/// the resolved config there and returns the new run's id. A directory whose run failed
+/// before its first checkpoint holds nothing to resume: it is started again.
+pub fn new_run_dir(out: &Path, cfg: &Config) -> Result<String> {
     if out.join(METRICS).exists() {
-        bail!(
-            "{} already holds a run (metrics.jsonl); use --resume {0} or another --out",
+        if out.join(CHECKPOINT).exists() {
+            bail!(
+                "{} already holds a run (metrics.jsonl); use --resume {0} or another --out",
+                out.display()
+            );
+        }
+        eprintln!(
+            "note: {} holds a run that ended before its first checkpoint; starting it again",
             out.display()
         );
+        let path = out.join(METRICS);
+        std::fs::remove_file(&path).with_context(|| format!("cannot remove {}", path.display()))?;
     }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let path = out.join(CONFIG);
     std::fs::write(&path, toml_of(cfg)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    let id = new_run_id();
+    let path = out.join(RUN_ID);
+    std::fs::write(&path, format!("{id}\n"))
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(id)
+}
+
+/// A fresh run id: the time and the process, hashed into 16 hex digits.
+fn new_run_id() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let seed = format!("{nanos}-{}", std::process::id());
+    let hash = seed.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    });
+    format!("{hash:016x}")
+}
+
+/// The run id of the directory `dir` (None for a directory made before run ids existed).
+pub fn run_id(dir: &Path) -> Result<Option<String>> {
+    let path = dir.join(RUN_ID);
+    match std::fs::read_to_string(&path) {
+        Ok(text) => Ok(Some(text.trim().to_string())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+    }
+}
+
+/// Checks that the checkpoint `path` (with its `metadata`) belongs to the run in `dir`.
+pub fn check_run_id(
+    dir: &Path,
+    path: &Path,
+    metadata: &std::collections::HashMap<String, String>,
+) -> Result<()> {
+    let Some(dir_id) = run_id(dir)? else {
+        return Ok(());
+    };
+    match metadata.get(RUN_ID_KEY) {
+        Some(id) if *id == dir_id => Ok(()),
+        other => bail!(
+            "{} belongs to another run ({}) than {} ({dir_id}); resume a run from its own directory",
+            path.display(),
+            other.map_or("no run id", String::as_str),
+            dir.display()
+        ),
+    }
 }
 
 /// The config as TOML, with the keys left unset (`None`) left out: TOML has no null.
@@ -57,13 +121,16 @@ pub fn open_metrics(out: &Path) -> Result<std::fs::File> {
         .with_context(|| format!("cannot open {}", out.join(METRICS).display()))
 }
 
-/// Drops metric lines written after the checkpoint being resumed, so each update appears once.
+/// Drops metric lines written after the checkpoint being resumed (and any line a kill tore),
+/// so each update appears once; the file is replaced whole, never left half written.
 pub fn truncate_metrics(dir: &Path, updates: u64) -> Result<()> {
     let path = dir.join(METRICS);
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        return Ok(());
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
     };
-    let kept: Vec<&str> = text
+    let kept: String = text
         .lines()
         .filter(|l| {
             serde_json::from_str::<serde_json::Value>(l)
@@ -71,12 +138,16 @@ pub fn truncate_metrics(dir: &Path, updates: u64) -> Result<()> {
                 .and_then(|v| v["update"].as_u64())
                 .is_some_and(|u| u <= updates)
         })
+        .map(|l| format!("{l}\n"))
         .collect();
-    std::fs::write(
-        &path,
-        kept.iter().map(|l| format!("{l}\n")).collect::<String>(),
-    )
-    .with_context(|| format!("cannot rewrite {}", path.display()))?;
+    let tmp = dir.join(format!(".{METRICS}.{}.partial", std::process::id()));
+    let written = File::create(&tmp)
+        .and_then(|mut f| f.write_all(kept.as_bytes()).and_then(|()| f.sync_all()))
+        .and_then(|()| std::fs::rename(&tmp, &path));
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("cannot rewrite {}", path.display()));
+    }
     Ok(())
 }
 

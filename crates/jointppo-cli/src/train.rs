@@ -5,7 +5,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use jointppo::envs::EnvBatch;
 use jointppo::evaluate::episode_returns;
@@ -28,6 +28,8 @@ struct Run {
     envs: Envs,
     obs: Vec<f32>,
     out: PathBuf,
+    /// The run's id (see `run_dir`), stored in its checkpoints.
+    run_id: Option<String>,
     /// TensorBoard's copy of metrics.jsonl.
     events: EventWriter,
     /// Wall-clock seconds of earlier sessions of this run (for steps per second).
@@ -64,7 +66,7 @@ pub fn start(
     options: &Options,
 ) -> Result<()> {
     let cfg = load_config(config, overrides)?;
-    new_run_dir(out, &cfg)?;
+    let run_id = new_run_dir(out, &cfg)?;
     let mut envs = envs::make(&cfg, cfg.num_envs, cfg.seed)?;
     let obs = envs.reset();
     let agent = Agent::new(cfg)?;
@@ -74,6 +76,7 @@ pub fn start(
             envs,
             obs,
             out: out.to_path_buf(),
+            run_id: Some(run_id),
             events: EventWriter::create(out)?,
             earlier_seconds: 0.0,
         },
@@ -83,7 +86,14 @@ pub fn start(
 
 pub fn resume(dir: &Path, options: &Options) -> Result<()> {
     let path = dir.join(CHECKPOINT);
+    if !path.exists() && dir.join(METRICS).exists() {
+        bail!(
+            "{} has no checkpoint: its run ended before the first one, so there is nothing to resume; start it again with the same --out",
+            dir.display()
+        );
+    }
     let (agent, meta) = Agent::load_with(&path)?;
+    run_dir::check_run_id(dir, &path, &meta)?;
     let mut envs = envs::make(agent.config(), agent.config().num_envs, agent.config().seed)?;
     let env_state: serde_json::Value = meta
         .get("env_state")
@@ -105,6 +115,7 @@ pub fn resume(dir: &Path, options: &Options) -> Result<()> {
             envs,
             obs,
             out: dir.to_path_buf(),
+            run_id: run_dir::run_id(dir)?,
             events: EventWriter::rebuild(dir)?,
             earlier_seconds,
         },
@@ -117,6 +128,9 @@ fn save(run: &Run, path: &Path, elapsed: f64) -> Result<()> {
     extra.insert("env_state".to_string(), run.envs.state().to_string());
     extra.insert("obs".to_string(), serde_json::to_string(&run.obs)?);
     extra.insert("elapsed_s".to_string(), format!("{elapsed}"));
+    if let Some(id) = &run.run_id {
+        extra.insert(run_dir::RUN_ID_KEY.to_string(), id.clone());
+    }
     run.agent.save_with(path, &extra)?;
     Ok(())
 }
@@ -176,8 +190,9 @@ fn run(mut run: Run, options: &Options) -> Result<()> {
         let sps = (run.agent.stats().global_step - steps_at_start) as f64
             / started.elapsed().as_secs_f64().max(1e-9);
         let line = metrics_line(&run.agent, sps, t);
-        writeln!(metrics, "{line}")?;
-        metrics.flush()?;
+        writeln!(metrics, "{line}")
+            .and_then(|()| metrics.flush())
+            .with_context(|| format!("cannot write {}", run.out.join(METRICS).display()))?;
         run.events.write(&line)?;
         bar.set_message(format!(
             "return {:.3}",

@@ -511,11 +511,15 @@ impl Agent {
             ckpt.copy_into(&format!("optim.v.{name}"), v)?;
             for (what, t) in [("", param), ("optim.m.", m), ("optim.v.", v)] {
                 if let Some(j) = to_vec(t).iter().position(|x| !x.is_finite()) {
-                    return Err(bad(format!("tensor `{what}{name}` element {j} is not finite")));
+                    return Err(bad(format!(
+                        "tensor `{what}{name}` element {j} is not finite"
+                    )));
                 }
             }
             if let Some(j) = to_vec(v).iter().position(|&x| x < 0.0) {
-                return Err(bad(format!("tensor `optim.v.{name}` element {j} is negative")));
+                return Err(bad(format!(
+                    "tensor `optim.v.{name}` element {j} is negative"
+                )));
             }
         }
         agent.buffer.load(&ckpt, path, &agent.space)?;

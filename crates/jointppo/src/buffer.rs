@@ -298,10 +298,12 @@ impl RolloutBuffer {
                 .array(&format!("rollout.{}", c.0))
                 .and_then(|a| a.to_bool(path, c.0))?;
         }
-        loaded.validate_for(space).map_err(|reason| Error::Checkpoint {
-            path: path.to_path_buf(),
-            reason,
-        })?;
+        loaded
+            .validate_for(space)
+            .map_err(|reason| Error::Checkpoint {
+                path: path.to_path_buf(),
+                reason,
+            })?;
         *self = loaded;
         Ok(())
     }

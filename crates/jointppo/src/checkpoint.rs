@@ -178,9 +178,9 @@ pub fn to_bytes(
         })
         .collect();
     let checksum = checksum(
-        owned
-            .iter()
-            .map(|(name, dtype, shape, bytes)| (name.as_str(), *dtype, shape.as_slice(), bytes.as_slice())),
+        owned.iter().map(|(name, dtype, shape, bytes)| {
+            (name.as_str(), *dtype, shape.as_slice(), bytes.as_slice())
+        }),
         &metadata,
     );
     metadata.insert(CHECKSUM_KEY.into(), checksum);
@@ -207,7 +207,10 @@ pub fn write(
         move |source| Error::Io { path, source }
     };
     if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
-        return Err(bad(path, "exists and is not a regular file; not overwriting it"));
+        return Err(bad(
+            path,
+            "exists and is not a regular file; not overwriting it",
+        ));
     }
     let dir = match path.parent().filter(|d| !d.as_os_str().is_empty()) {
         Some(dir) => {
@@ -223,10 +226,7 @@ pub fn write(
         .and_then(|()| std::fs::rename(&tmp, path));
     if let Err(source) = written {
         let _ = std::fs::remove_file(&tmp);
-        return Err(Error::Io {
-            path: tmp,
-            source,
-        });
+        return Err(Error::Io { path: tmp, source });
     }
     // The rename itself is made durable by syncing the directory (best effort: some file
     // systems refuse to open a directory for that).
@@ -278,7 +278,10 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     if meta.len() > MAX_FILE_BYTES {
         return Err(bad(
             path,
-            format!("is {} bytes, more than a checkpoint may be ({MAX_FILE_BYTES})", meta.len()),
+            format!(
+                "is {} bytes, more than a checkpoint may be ({MAX_FILE_BYTES})",
+                meta.len()
+            ),
         ));
     }
     let mut bytes = Vec::with_capacity(meta.len() as usize);
@@ -286,7 +289,10 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
         .map_err(io)?;
     if bytes.len() as u64 > MAX_FILE_BYTES {
-        return Err(bad(path, "grew past the size a checkpoint may be while it was read"));
+        return Err(bad(
+            path,
+            "grew past the size a checkpoint may be while it was read",
+        ));
     }
     from_bytes(&bytes, FORMAT, path)
 }
@@ -315,7 +321,10 @@ fn checksum<'a>(
         h.eat(format!("{dtype:?}{shape:?}").as_bytes());
         h.eat(bytes);
     }
-    let mut entries: Vec<_> = metadata.iter().filter(|(k, _)| *k != CHECKSUM_KEY).collect();
+    let mut entries: Vec<_> = metadata
+        .iter()
+        .filter(|(k, _)| *k != CHECKSUM_KEY)
+        .collect();
     entries.sort();
     for (k, v) in entries {
         h.eat(k.as_bytes());

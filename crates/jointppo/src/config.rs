@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::envs::{EnvConfig, BUILTIN_IDS};
 use crate::error::{Error, Result};
+use crate::limits::{self, MemoryEstimate};
 use crate::loss::{LossConfig, LossField, LossKind, Reduction};
 use crate::network::NetworkConfig;
 use crate::space::ActionSpace;
@@ -22,9 +23,13 @@ pub struct Config {
     pub num_envs: usize,
     /// Steps per environment per rollout (T).
     pub num_steps: usize,
-    /// Threads libtorch may use (intra-op); 0 leaves libtorch's default.
+    /// Threads libtorch may use (intra-op); 0 leaves libtorch's default. At most four per core.
     #[serde(default = "d_threads")]
     pub torch_threads: usize,
+    /// The most memory an agent of this config may need, estimated before anything is
+    /// allocated (rollout, networks, minibatches); 0 = half of the machine's physical memory.
+    #[serde(default)]
+    pub memory_limit_mb: u64,
     /// Observation size; taken from `env` when that is given.
     #[serde(default)]
     pub obs_dim: Option<usize>,
@@ -261,7 +266,44 @@ impl Config {
 
     /// Rollout batch size `num_envs * num_steps`.
     pub fn batch_size(&self) -> usize {
-        self.num_envs * self.num_steps
+        self.num_envs.saturating_mul(self.num_steps)
+    }
+
+    /// Refuses a config whose agent would need more memory than the limit, naming the part
+    /// that needs the most.
+    fn check_memory(&self, obs_dim: usize, action: &ActionSpace) -> Result<()> {
+        let est = MemoryEstimate::of(
+            &self.network,
+            obs_dim,
+            action,
+            self.num_envs,
+            self.num_steps,
+            self.ppo.num_minibatches,
+        );
+        let (limit, why) = limits::memory_limit(self.memory_limit_mb);
+        if est.total() <= limit {
+            return Ok(());
+        }
+        let parts = [
+            (est.rollout, "num_envs x num_steps x obs_dim (the rollout)"),
+            (est.networks, "network (its parameters)"),
+            (est.minibatch, "ppo.num_minibatches (one minibatch)"),
+        ];
+        let (_, key) = parts.iter().fold(
+            (f64::MIN, ""),
+            |best, &(b, k)| if b > best.0 { (b, k) } else { best },
+        );
+        Err(Error::config(
+            key.split(' ').next().unwrap_or(key),
+            format!(
+                "an agent of this config would need about {} (rollout {}, networks {}, minibatch {}), more than the memory limit of {} ({why}); the largest part is {key}",
+                limits::human(est.total()),
+                limits::human(est.rollout),
+                limits::human(est.networks),
+                limits::human(est.minibatch),
+                limits::human(limit),
+            ),
+        ))
     }
 
     /// Environment steps per asynchronous update.
@@ -287,6 +329,27 @@ impl Config {
         })?;
         check(self.total_timesteps > 0, "total_timesteps", || {
             "must be at least 1".into()
+        })?;
+        let batch = self.num_envs.checked_mul(self.num_steps);
+        check(batch.is_some(), "num_steps", || {
+            format!(
+                "num_envs {} x num_steps {} overflows",
+                self.num_envs, self.num_steps
+            )
+        })?;
+        let rollout = (self.batch_size() as u64).min(self.async_batch_size() as u64);
+        check(self.total_timesteps >= rollout, "total_timesteps", || {
+            format!(
+                "{} is less than one rollout (num_envs x num_steps = {rollout}): the run would end before its first update",
+                self.total_timesteps
+            )
+        })?;
+        let max_threads = limits::max_torch_threads();
+        check(self.torch_threads <= max_threads, "torch_threads", || {
+            format!(
+                "{} is more than four per core of this machine ({max_threads})",
+                self.torch_threads
+            )
         })?;
         let p = &self.ppo;
         check(
@@ -361,6 +424,7 @@ impl Config {
         check(obs_dim > 0, "obs_dim", || "must be at least 1".into())?;
         action.validate("action")?;
         self.network.validate("network", obs_dim)?;
+        self.check_memory(obs_dim, &action)?;
         if matches!(self.network, NetworkConfig::Cnn { .. })
             && !matches!(action, ActionSpace::Discrete(_))
         {

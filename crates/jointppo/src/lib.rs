@@ -15,6 +15,7 @@ pub mod error;
 pub mod evaluate;
 pub mod gae;
 pub mod learner;
+pub mod limits;
 pub mod loss;
 pub mod network;
 pub mod normalize;

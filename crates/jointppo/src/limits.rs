@@ -1,0 +1,140 @@
+//! What an agent of a config will take from the machine, estimated before anything is
+//! allocated, and the limits a config is checked against: memory (by default half of the
+//! machine's physical memory; `memory_limit_mb` sets another) and libtorch's thread count. A
+//! config past them is refused with the estimate, instead of the process dying in an allocator
+//! or in libgomp.
+
+use crate::network::NetworkConfig;
+use crate::space::ActionSpace;
+
+/// Bytes an agent needs, by what needs them (estimates, as `f64` so that absurd configs do not
+/// overflow the arithmetic).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MemoryEstimate {
+    /// The rollout buffer: `num_envs x num_steps` steps.
+    pub rollout: f64,
+    /// Parameters with their gradients, Adam's moments, the acting copy and an update's
+    /// snapshot.
+    pub networks: f64,
+    /// One minibatch's gathered rows and activations, forward and backward.
+    pub minibatch: f64,
+}
+
+impl MemoryEstimate {
+    pub fn total(&self) -> f64 {
+        self.rollout + self.networks + self.minibatch
+    }
+
+    /// Estimates an agent of `num_envs x num_steps` steps per rollout in `num_minibatches`.
+    pub fn of(
+        network: &NetworkConfig,
+        obs_dim: usize,
+        space: &ActionSpace,
+        num_envs: usize,
+        num_steps: usize,
+        num_minibatches: usize,
+    ) -> Self {
+        let (d, k, l) = (
+            obs_dim as f64,
+            space.n_sub() as f64,
+            space.n_logits() as f64,
+        );
+        let outputs = space.n_outputs() as f64;
+        let batch = num_envs as f64 * num_steps as f64;
+        // Per step: f32 observations, actions, log-probs, values, rewards, bootstrap values;
+        // byte flags for active heads, head masks, terminated, truncated.
+        let per_step = 4.0 * (d + 2.0 * k + 3.0) + k + l + 2.0;
+        let (params, widths) = network_size(network, d, outputs);
+        let minibatch = batch / num_minibatches.max(1) as f64;
+        MemoryEstimate {
+            rollout: batch * per_step,
+            networks: 4.0 * params * 8.0,
+            minibatch: minibatch * (per_step + 4.0 * 3.0 * widths),
+        }
+    }
+}
+
+/// Parameters of the actor and critic, and the activations one row has in them.
+fn network_size(network: &NetworkConfig, obs_dim: f64, outputs: f64) -> (f64, f64) {
+    let dense = |sizes: &[f64]| -> (f64, f64) {
+        let params = sizes.windows(2).map(|w| (w[0] + 1.0) * w[1]).sum();
+        (params, sizes.iter().sum())
+    };
+    match network {
+        NetworkConfig::Mlp { hidden, .. } => {
+            let hidden: Vec<f64> = hidden.iter().map(|&h| h as f64).collect();
+            let layers = |out: f64| [&[obs_dim][..], &hidden, &[out]].concat();
+            let (actor, actor_widths) = dense(&layers(outputs));
+            let (critic, critic_widths) = dense(&layers(1.0));
+            (actor + critic + outputs, actor_widths + critic_widths)
+        }
+        NetworkConfig::Cnn {
+            obs_shape,
+            shared_critic,
+        } => {
+            let [c, h, w] = obs_shape.map(|x| x as f64);
+            let (h1, w1) = (
+                ((h - 3.0) / 2.0).floor() + 1.0,
+                ((w - 3.0) / 2.0).floor() + 1.0,
+            );
+            let (h2, w2) = (h1 - 1.0, w1 - 1.0);
+            let trunk =
+                16.0 * (9.0 * c + 1.0) + 32.0 * (64.0 + 1.0) + (32.0 * h2 * w2 + 1.0) * 256.0;
+            let trunk_widths = obs_dim + 16.0 * h1 * w1 + 32.0 * h2 * w2 + 256.0;
+            let trunks = if *shared_critic { 1.0 } else { 2.0 };
+            let heads = 257.0 * (outputs + 1.0);
+            (
+                trunks * trunk + heads,
+                trunks * trunk_widths + outputs + 1.0,
+            )
+        }
+    }
+}
+
+/// The machine's physical memory in bytes (`MemTotal` of /proc/meminfo), if it can be read.
+pub fn physical_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
+/// The memory limit of a config whose `memory_limit_mb` is `configured` (0 = the default:
+/// half of physical memory, or 8 GiB where it cannot be read), in bytes, with how it was set.
+pub fn memory_limit(configured: u64) -> (f64, String) {
+    if configured > 0 {
+        return (configured as f64 * MIB, "memory_limit_mb".into());
+    }
+    match physical_memory() {
+        Some(total) => (
+            total / 2.0,
+            format!(
+                "half of this machine's {}; set memory_limit_mb to change it",
+                human(total)
+            ),
+        ),
+        None => (
+            8.0 * 1024.0 * MIB,
+            "the default where physical memory is unknown; set memory_limit_mb".into(),
+        ),
+    }
+}
+
+/// The most libtorch threads a config may ask for: four per core of this machine.
+pub fn max_torch_threads() -> usize {
+    4 * std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+const MIB: f64 = 1024.0 * 1024.0;
+
+/// Bytes as KiB, MiB, GiB or TiB.
+pub fn human(bytes: f64) -> String {
+    let mut value = bytes;
+    for unit in ["B", "KiB", "MiB", "GiB", "TiB"] {
+        if value < 1024.0 || unit == "TiB" {
+            return format!("{value:.1} {unit}");
+        }
+        value /= 1024.0;
+    }
+    unreachable!("the loop returns at TiB")
+}
