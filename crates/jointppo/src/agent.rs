@@ -505,17 +505,11 @@ impl Agent {
         };
         state.validate(&agent.cfg, agent.obs_dim).map_err(bad)?;
         agent.policy.load_parameters(&ckpt)?;
-        for (i, (name, param)) in agent.policy.named_parameters().iter().enumerate() {
+        // (`copy_into` checks shapes and finiteness.)
+        for (i, (name, _)) in agent.policy.named_parameters().iter().enumerate() {
             let (m, v) = (&agent.adam.m[i], &agent.adam.v[i]);
             ckpt.copy_into(&format!("optim.m.{name}"), m)?;
             ckpt.copy_into(&format!("optim.v.{name}"), v)?;
-            for (what, t) in [("", param), ("optim.m.", m), ("optim.v.", v)] {
-                if let Some(j) = to_vec(t).iter().position(|x| !x.is_finite()) {
-                    return Err(bad(format!(
-                        "tensor `{what}{name}` element {j} is not finite"
-                    )));
-                }
-            }
             if let Some(j) = to_vec(v).iter().position(|&x| x < 0.0) {
                 return Err(bad(format!(
                     "tensor `optim.v.{name}` element {j} is negative"

@@ -284,19 +284,27 @@ impl Config {
         if est.total() <= limit {
             return Ok(());
         }
-        let parts = [
-            (est.rollout, "num_envs x num_steps x obs_dim (the rollout)"),
-            (est.networks, "network (its parameters)"),
-            (est.minibatch, "ppo.num_minibatches (one minibatch)"),
-        ];
-        let (_, key) = parts.iter().fold(
-            (f64::MIN, ""),
-            |best, &(b, k)| if b > best.0 { (b, k) } else { best },
+        // Blamed on the network when the default one would fit, else on the rollout's size.
+        let default_net = MemoryEstimate::of(
+            &NetworkConfig::default(),
+            obs_dim,
+            action,
+            self.num_envs,
+            self.num_steps,
+            self.ppo.num_minibatches,
         );
+        let (key, largest) = if default_net.total() <= limit {
+            ("network", "the network: its parameters and activations")
+        } else {
+            (
+                "num_envs",
+                "the rollout and its minibatches, which grow with num_envs x num_steps x obs_dim",
+            )
+        };
         Err(Error::config(
-            key.split(' ').next().unwrap_or(key),
+            key,
             format!(
-                "an agent of this config would need about {} (rollout {}, networks {}, minibatch {}), more than the memory limit of {} ({why}); the largest part is {key}",
+                "an agent of this config would need about {} (rollout {}, networks {}, minibatch {}), more than the memory limit of {} ({why}); most of it is {largest}",
                 limits::human(est.total()),
                 limits::human(est.rollout),
                 limits::human(est.networks),
