@@ -290,7 +290,10 @@ const char *jp_last_error(void);
  *
  * Returns `JP_OK`, or a negative `JP_ERR_*` code with `jp_last_error()` naming the argument:
  * a NULL required pointer, `batch` or `n_sub` zero, `batch * n_sub` too large, NaN or an
- * infinity in an input, an invalid `*cfg`. Nothing is written to the outputs on failure.
+ * infinity in an input, an invalid `*cfg`, or log-ratios so large (about 89 and more) that a
+ * ratio, the loss or `approx_kl` exceeds f32 (`JP_ERR_INVALID_ARGUMENT`, naming the sample):
+ * outputs are always finite. A sample with `A = 0` contributes exactly 0 to the gradient,
+ * whatever its ratio. Nothing is written to the outputs on failure.
  *
  * Thread-safe: it reads only its arguments, so any threads may call it at once.
  *
