@@ -474,15 +474,28 @@ fn abi_version_matches_the_header() {
 /// infinities or NaN; an advantage of 0 gives a gradient of exactly 0 whatever the ratio.
 #[test]
 fn ratios_beyond_f32_are_refused_and_zero_advantages_give_zero_gradients() {
-    for kind in [JP_LOSS_COMPOUND, JP_LOSS_SUB_ACTION, JP_LOSS_MIX_RATIO, JP_LOSS_MIX_LOSS] {
+    for kind in [
+        JP_LOSS_COMPOUND,
+        JP_LOSS_SUB_ACTION,
+        JP_LOSS_MIX_RATIO,
+        JP_LOSS_MIX_LOSS,
+    ] {
         for (d, adv) in [(95.0f32, 1.0f32), (95.0, -1.0), (800.0, 0.0)] {
             let mut call = Call::random(config(kind), 4, 2, 7);
             call.new_logp[3] = call.old_logp[3] + d;
             call.adv[1] = adv;
             let rc = call.run();
-            assert_eq!(rc, JP_ERR_INVALID_ARGUMENT, "kind {kind}, d {d}: {}", last_error());
+            assert_eq!(
+                rc,
+                JP_ERR_INVALID_ARGUMENT,
+                "kind {kind}, d {d}: {}",
+                last_error()
+            );
             let msg = last_error();
-            assert!(msg.contains("`new_logp`") && msg.contains("sample 1"), "{msg}");
+            assert!(
+                msg.contains("`new_logp`") && msg.contains("sample 1"),
+                "{msg}"
+            );
             call.assert_outputs_untouched("overflow");
         }
         // A large but representable ratio with A = 0: finite outputs, that sample's gradient 0.

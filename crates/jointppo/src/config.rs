@@ -280,6 +280,16 @@ impl Config {
             self.num_steps,
             self.ppo.num_minibatches,
         );
+        if let Some(total) = limits::physical_memory() {
+            let asked = self.memory_limit_mb as f64 * 1024.0 * 1024.0;
+            check(asked <= total, "memory_limit_mb", || {
+                format!(
+                    "{} MiB is more than this machine's memory ({})",
+                    self.memory_limit_mb,
+                    limits::human(total)
+                )
+            })?;
+        }
         let (limit, why) = limits::memory_limit(self.memory_limit_mb);
         if est.total() <= limit {
             return Ok(());

@@ -31,7 +31,10 @@ fn refused_in(name: &str, overrides: &[&str]) -> String {
         .and_then(Agent::new)
         .err()
         .unwrap_or_else(|| panic!("{overrides:?} was accepted"));
-    assert!(started.elapsed() < Duration::from_secs(2), "refused only after work");
+    assert!(
+        started.elapsed() < Duration::from_secs(2),
+        "refused only after work"
+    );
     err.to_string()
 }
 
@@ -42,20 +45,40 @@ fn refused(overrides: &[&str]) -> String {
 #[test]
 fn configs_past_the_machine_are_refused_before_anything_is_allocated() {
     let threads = refused(&["torch_threads=100000"]);
-    assert!(threads.contains("`torch_threads`") && threads.contains("per core"), "{threads}");
-    let envs = refused(&["num_envs=1000000000", "num_steps=128", "total_timesteps=1000000000000000000"]);
-    assert!(envs.contains("`num_envs`") && envs.contains("memory limit"), "{envs}");
+    assert!(
+        threads.contains("`torch_threads`") && threads.contains("per core"),
+        "{threads}"
+    );
+    let envs = refused(&[
+        "num_envs=1000000000",
+        "num_steps=128",
+        "total_timesteps=1000000000000000000",
+    ]);
+    assert!(
+        envs.contains("`num_envs`") && envs.contains("memory limit"),
+        "{envs}"
+    );
     let dim = refused_in("smoke", &["env.dim=1000000000"]);
     assert!(dim.contains("memory limit"), "{dim}");
     let hidden = refused(&["network.kind=\"mlp\"", "network.hidden=[1000000000]"]);
-    assert!(hidden.contains("`network`") && hidden.contains("networks"), "{hidden}");
+    assert!(
+        hidden.contains("`network`") && hidden.contains("networks"),
+        "{hidden}"
+    );
     let overflow = refused(&["num_envs=4294967296", "num_steps=4294967296"]);
     assert!(overflow.contains("overflows"), "{overflow}");
     let short = refused(&["total_timesteps=10"]);
     assert!(short.contains("less than one rollout"), "{short}");
     // The limit is the config's to set: a small one refuses what the default allows.
-    let small = refused(&["memory_limit_mb=1", "num_steps=8192", "total_timesteps=100000000"]);
-    assert!(small.contains("memory_limit_mb") && small.contains("would need"), "{small}");
+    let small = refused(&[
+        "memory_limit_mb=1",
+        "num_steps=8192",
+        "total_timesteps=100000000",
+    ]);
+    assert!(
+        small.contains("memory_limit_mb") && small.contains("would need"),
+        "{small}"
+    );
 }
 
 /// A trained agent's checkpoint, and the envs and observations to go on with.
@@ -94,14 +117,22 @@ fn rewrite(
                 .iter()
                 .any(|b| name.ends_with(b))
         {
-            bools.push((name.clone(), a.shape.clone(), a.to_bool(path, name).unwrap()));
+            bools.push((
+                name.clone(),
+                a.shape.clone(),
+                a.to_bool(path, name).unwrap(),
+            ));
         } else {
             f32s.push((name.clone(), a.shape.clone(), a.to_f32(path, name).unwrap()));
         }
     }
     edit(&mut state, &mut f32s);
     let mut metadata = ckpt.metadata.clone();
-    for key in [checkpoint::FORMAT_KEY, checkpoint::VERSION_KEY, checkpoint::CHECKSUM_KEY] {
+    for key in [
+        checkpoint::FORMAT_KEY,
+        checkpoint::VERSION_KEY,
+        checkpoint::CHECKSUM_KEY,
+    ] {
         metadata.remove(key);
     }
     metadata.insert("state".into(), state.to_string());
@@ -132,9 +163,11 @@ fn hostile_checkpoints_are_refused_naming_what_is_wrong() {
     let (good, _) = trained(&dir, &["ppo.norm_reward=true"]);
     type Edit = fn(&mut serde_json::Value, &mut Vec<(String, Vec<usize>, Vec<f32>)>);
     let cases: Vec<(&str, &str, Edit)> = vec![
-        ("empty obs_norm mean", "obs_norm.stats has 0 means", |s, _| {
-            s["obs_norm"]["stats"]["mean"] = serde_json::json!([])
-        }),
+        (
+            "empty obs_norm mean",
+            "obs_norm.stats has 0 means",
+            |s, _| s["obs_norm"]["stats"]["mean"] = serde_json::json!([]),
+        ),
         ("short obs_norm var", "obs_norm.stats has", |s, _| {
             s["obs_norm"]["stats"]["var"].as_array_mut().unwrap().pop();
         }),
@@ -144,32 +177,44 @@ fn hostile_checkpoints_are_refused_naming_what_is_wrong() {
         ("negative variance", "var element 0 is negative", |s, _| {
             s["obs_norm"]["stats"]["var"][0] = serde_json::json!(-2.0)
         }),
-        ("reward scaler of other envs", "reward_scaler.returns has 3", |s, _| {
-            s["reward_scaler"]["returns"] = serde_json::json!([0.0, 0.0, 0.0])
-        }),
-        ("running returns of other envs", "episode counters", |s, _| {
-            s["running_return"] = serde_json::json!([0.0])
-        }),
+        (
+            "reward scaler of other envs",
+            "reward_scaler.returns has 3",
+            |s, _| s["reward_scaler"]["returns"] = serde_json::json!([0.0, 0.0, 0.0]),
+        ),
+        (
+            "running returns of other envs",
+            "episode counters",
+            |s, _| s["running_return"] = serde_json::json!([0.0]),
+        ),
         ("NaN logp", "rollout.logp element 1 is NaN", |_, a| {
             set_array(a, "rollout.logp", |d| d[1] = f32::NAN)
         }),
-        ("action out of range", "rollout.actions element 0 is 99", |_, a| {
-            set_array(a, "rollout.actions", |d| d[0] = 99.0)
-        }),
-        ("fractional action", "rollout.actions element 2 is 0.5", |_, a| {
-            set_array(a, "rollout.actions", |d| d[2] = 0.5)
-        }),
+        (
+            "action out of range",
+            "rollout.actions element 0 is 99",
+            |_, a| set_array(a, "rollout.actions", |d| d[0] = 99.0),
+        ),
+        (
+            "fractional action",
+            "rollout.actions element 2 is 0.5",
+            |_, a| set_array(a, "rollout.actions", |d| d[2] = 0.5),
+        ),
         ("short rollout column", "rollout.rewards has", |_, a| {
             set_array(a, "rollout.rewards", |d| {
                 d.pop();
             })
         }),
-        ("NaN weight", "`actor.0.weight`: element 0 is NaN", |_, a| {
-            set_array(a, "actor.0.weight", |d| d[0] = f32::NAN)
-        }),
-        ("negative second moment", "optim.v.actor.0.bias` element 0 is negative", |_, a| {
-            set_array(a, "optim.v.actor.0.bias", |d| d[0] = -1.0)
-        }),
+        (
+            "NaN weight",
+            "`actor.0.weight`: element 0 is NaN",
+            |_, a| set_array(a, "actor.0.weight", |d| d[0] = f32::NAN),
+        ),
+        (
+            "negative second moment",
+            "optim.v.actor.0.bias` element 0 is negative",
+            |_, a| set_array(a, "optim.v.actor.0.bias", |d| d[0] = -1.0),
+        ),
     ];
     for (case, fragment, edit) in cases {
         let bad = dir.join("bad.safetensors");
@@ -194,13 +239,23 @@ fn a_flipped_bit_anywhere_is_caught_by_the_checksum() {
     let bytes = std::fs::read(&good).unwrap();
     let header = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize + 8;
     // A bit in a weight, in the rollout, at the end; each file stays a readable safetensors.
-    for at in [header + 3, header + (bytes.len() - header) / 2, bytes.len() - 1] {
+    for at in [
+        header + 3,
+        header + (bytes.len() - header) / 2,
+        bytes.len() - 1,
+    ] {
         let mut flipped = bytes.clone();
         flipped[at] ^= 0x10;
         let path = dir.join("flipped.safetensors");
         std::fs::write(&path, &flipped).unwrap();
-        let err = Agent::load(&path).err().expect("a flipped bit was accepted").to_string();
-        assert!(err.contains("is corrupted: its checksum"), "byte {at}: {err}");
+        let err = Agent::load(&path)
+            .err()
+            .expect("a flipped bit was accepted")
+            .to_string();
+        assert!(
+            err.contains("is corrupted: its checksum"),
+            "byte {at}: {err}"
+        );
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -209,7 +264,10 @@ fn a_flipped_bit_anywhere_is_caught_by_the_checksum() {
 fn devices_fifos_and_directories_are_refused_without_reading_them() {
     let dir = tmp("special");
     let fifo = dir.join("fifo");
-    let made = std::process::Command::new("mkfifo").arg(&fifo).status().unwrap();
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
     assert!(made.success());
     for path in [Path::new("/dev/zero"), fifo.as_path(), dir.as_path()] {
         let (tx, rx) = std::sync::mpsc::channel();
@@ -219,7 +277,11 @@ fn devices_fifos_and_directories_are_refused_without_reading_them() {
             .recv_timeout(Duration::from_secs(5))
             .unwrap_or_else(|_| panic!("loading {} blocked", path.display()))
             .expect("loaded");
-        assert!(err.contains("is not a regular file"), "{}: {err}", path.display());
+        assert!(
+            err.contains("is not a regular file"),
+            "{}: {err}",
+            path.display()
+        );
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -277,7 +339,9 @@ fn an_update_that_cannot_proceed_leaves_the_agent_as_it_was() {
     for _ in 0..2 {
         let out = agent.act(&obs, &envs.masks()).unwrap();
         let step = envs.step(&out.actions);
-        assert!(!agent.observe(&huge, &step.terminated, &step.truncated, &step.obs, None).unwrap());
+        assert!(!agent
+            .observe(&huge, &step.terminated, &step.truncated, &step.obs, None)
+            .unwrap());
         obs = step.obs;
     }
     agent.save(&dir.join("before.safetensors")).unwrap();
