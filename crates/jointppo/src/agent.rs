@@ -538,6 +538,18 @@ impl Agent {
 /// rollout from segments: `asynchronous::rollout`). These calls use the agent's own
 /// normalisers, critic and counters, so that experience enters the run as its own would.
 impl Agent {
+    /// Runs `f` on the agent; if it fails, puts the counters, normalisers, reward scaling and
+    /// random state back as they were (a failed update restores weights and optimiser itself),
+    /// so experience that could not be trained on leaves no trace.
+    pub fn or_restore<T>(&mut self, f: impl FnOnce(&mut Agent) -> Result<T>) -> Result<T> {
+        let state = self.state.clone();
+        let outcome = f(self);
+        if outcome.is_err() {
+            self.state = state;
+        }
+        outcome
+    }
+
     /// Whether the agent holds a rollout of its own (then it cannot take one from outside).
     pub fn holds_rollout(&self) -> bool {
         self.buffer.steps() > 0

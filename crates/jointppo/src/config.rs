@@ -50,6 +50,10 @@ pub struct Config {
     pub asynchronous: AsyncConfig,
 }
 
+/// More passes over one rollout than this are a mistake (CleanRL's settings use 4 to 10), and
+/// would make an update that never ends.
+pub const MAX_UPDATE_EPOCHS: usize = 1000;
+
 fn d_seed() -> u64 {
     1
 }
@@ -245,6 +249,7 @@ impl Config {
                 BUILTIN_IDS.join(", ")
             ));
         };
+        builtin.validate("env")?;
         let (obs_dim, action) = builtin.spaces();
         if self.obs_dim.is_some_and(|d| d != obs_dim) {
             return Err(Error::config(
@@ -381,9 +386,16 @@ impl Config {
             "ppo.gae_lambda",
             || format!("{} is not in [0, 1]", p.gae_lambda),
         )?;
-        check(p.update_epochs > 0, "ppo.update_epochs", || {
-            "must be at least 1".into()
-        })?;
+        check(
+            (1..=MAX_UPDATE_EPOCHS).contains(&p.update_epochs),
+            "ppo.update_epochs",
+            || {
+                format!(
+                    "{} is not in [1, {MAX_UPDATE_EPOCHS}] (PPO makes a few passes over a rollout)",
+                    p.update_epochs
+                )
+            },
+        )?;
         check(
             p.num_minibatches > 0 && p.num_minibatches <= self.batch_size(),
             "ppo.num_minibatches",

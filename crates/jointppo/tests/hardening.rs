@@ -59,7 +59,10 @@ fn configs_past_the_machine_are_refused_before_anything_is_allocated() {
         "{envs}"
     );
     let dim = refused_in("smoke", &["env.dim=1000000000"]);
-    assert!(dim.contains("memory limit"), "{dim}");
+    assert!(
+        dim.contains("`env.dim`: 1000000000 is not in [1, 65536]"),
+        "{dim}"
+    );
     let hidden = refused(&["network.kind=\"mlp\"", "network.hidden=[1000000000]"]);
     assert!(
         hidden.contains("`network`") && hidden.contains("networks"),

@@ -8,8 +8,13 @@ use crate::agent::Agent;
 use crate::error::{Error, Result};
 
 /// Runs one PPO update of `agent` on `segments`: equal lengths, already checked against the
-/// agent's shapes ([`Segment::validate`]).
+/// agent's shapes ([`Segment::validate`]). If the update cannot proceed (rewards whose returns
+/// overflow, say) the agent is left as it was, statistics and counters included.
 pub fn train_on_segments(agent: &mut Agent, segments: &[Segment]) -> Result<()> {
+    agent.or_restore(|agent| lay_out_and_train(agent, segments))
+}
+
+fn lay_out_and_train(agent: &mut Agent, segments: &[Segment]) -> Result<()> {
     let Some(first) = segments.first() else {
         return Err(Error::arg("segments", "no segments to train on"));
     };

@@ -55,6 +55,9 @@ pub struct EnvConfig {
 /// Ids of the built-in environments.
 pub const BUILTIN_IDS: [&str; 2] = ["coupled-reach", "code-lock"];
 
+/// The largest size of a built-in environment's dimensions.
+pub const MAX_SIZE: usize = 1 << 16;
+
 impl EnvConfig {
     /// The built-in environment this names (None for another id); bad options are reported
     /// with their key path (`env.dim`).
@@ -134,12 +137,17 @@ impl Builtin {
         (env.obs_dim(), env.action_space())
     }
 
+    /// Checks the sizes before anything is built from them: at least 1, and `dim`, `entities`
+    /// and `args` at most [`MAX_SIZE`] (the spaces are products of them).
     pub fn validate(&self, path: &str) -> Result<()> {
-        let positive = |key: &str, v: usize| {
-            if v == 0 {
-                Err(Error::config(format!("{path}.{key}"), "must be at least 1"))
-            } else {
+        let in_range = |key: &str, v: usize, max: usize| {
+            if (1..=max).contains(&v) {
                 Ok(())
+            } else {
+                Err(Error::config(
+                    format!("{path}.{key}"),
+                    format!("{v} is not in [1, {max}]"),
+                ))
             }
         };
         match *self {
@@ -147,17 +155,17 @@ impl Builtin {
                 dim,
                 max_episode_steps,
             } => {
-                positive("dim", dim)?;
-                positive("max_episode_steps", max_episode_steps)
+                in_range("dim", dim, MAX_SIZE)?;
+                in_range("max_episode_steps", max_episode_steps, usize::MAX)
             }
             Builtin::CodeLock {
                 entities,
                 args,
                 max_episode_steps,
             } => {
-                positive("entities", entities)?;
-                positive("args", args)?;
-                positive("max_episode_steps", max_episode_steps)
+                in_range("entities", entities, MAX_SIZE)?;
+                in_range("args", args, MAX_SIZE)?;
+                in_range("max_episode_steps", max_episode_steps, usize::MAX)
             }
         }
     }

@@ -328,4 +328,31 @@ class AgentTest {
         assertThrows(JointPpoException.class, () -> Agent.load(junk));
         assertThrows(JointPpoException.class, () -> Agent.load(dir.resolve("missing.safetensors")));
     }
+
+    /**
+     * Output arrays of the wrong size are refused before the step is recorded: the agent does
+     * not wait for an observe that the caller, who saw the call fail, will never send.
+     */
+    @Test
+    void wrongOutputArraysAreRefusedBeforeTheStepIsRecorded() {
+        long handle = agentHandle();
+        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                () -> Native.act(handle, obs(), allLegal(), false, new float[3], new float[4], new float[2]));
+        assertTrue(e.getMessage().contains("`actions`: has 3 elements, expected 4"), e.getMessage());
+        assertThrows(IllegalStateException.class,
+                () -> agent.observe(new float[] {1f, 0f}, new boolean[2], new boolean[2], obs()),
+                "nothing was recorded, so there is nothing to observe");
+        step();
+    }
+
+    /** The native handle behind {@link #agent}, for calls below the public API. */
+    private long agentHandle() {
+        try {
+            java.lang.reflect.Field f = Agent.class.getDeclaredField("handle");
+            f.setAccessible(true);
+            return f.getLong(agent);
+        } catch (ReflectiveOperationException e) {
+            throw new AssertionError(e);
+        }
+    }
 }
