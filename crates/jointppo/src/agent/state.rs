@@ -1,0 +1,120 @@
+//! What an agent's checkpoint holds besides tensors, and the checks a loaded one must pass
+//! against the agent it is loaded into.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::Config;
+use crate::episodes::EpisodeTracker;
+use crate::normalize::{ObsNormalizer, RewardScaler, RunningMeanStd};
+use crate::rng::Rng;
+use crate::stats::Stats;
+
+/// Everything besides tensors that a checkpoint must restore.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(super) struct AgentState {
+    pub(super) rng: Rng,
+    pub(super) obs_norm: Option<ObsNormalizer>,
+    pub(super) reward_scaler: Option<RewardScaler>,
+    pub(super) stats: Stats,
+    pub(super) adam_step: u64,
+    /// The running episode of each environment.
+    #[serde(flatten)]
+    pub(super) episodes: EpisodeTracker,
+    /// Episodes that ended since the last update: (return, length).
+    pub(super) finished: Vec<(f64, u64)>,
+    /// Running discounted returns for reward scaling of experience collected elsewhere, per
+    /// sampler (asynchronous training).
+    #[serde(default)]
+    pub(super) stream_returns: BTreeMap<String, Vec<f64>>,
+}
+
+impl AgentState {
+    /// Checks a loaded state against the agent it is loaded into: every length, range and
+    /// finiteness the agent relies on. The reason names the field.
+    pub(super) fn validate(&self, cfg: &Config, obs_dim: usize) -> std::result::Result<(), String> {
+        let finite = |name: &str, values: &[f64]| match values.iter().position(|v| !v.is_finite()) {
+            Some(i) => Err(format!("state.{name} element {i} is {}", values[i])),
+            None => Ok(()),
+        };
+        let stats_fit = |name: &str, s: &RunningMeanStd, dim: usize| {
+            if s.mean.len() != dim || s.var.len() != dim {
+                return Err(format!(
+                    "state.{name} has {} means and {} variances, expected {dim}",
+                    s.mean.len(),
+                    s.var.len()
+                ));
+            }
+            finite(&format!("{name}.mean"), &s.mean)?;
+            finite(&format!("{name}.var"), &s.var)?;
+            if let Some(i) = s.var.iter().position(|&v| v < 0.0) {
+                return Err(format!("state.{name}.var element {i} is negative"));
+            }
+            if !(s.count.is_finite() && s.count > 0.0) {
+                return Err(format!("state.{name}.count is {} (must be > 0)", s.count));
+            }
+            Ok(())
+        };
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("state.{name} is {v} (must be finite and > 0)"))
+            }
+        };
+        match (&self.obs_norm, cfg.ppo.norm_obs) {
+            (Some(norm), true) => {
+                stats_fit("obs_norm.stats", &norm.stats, obs_dim)?;
+                positive("obs_norm.clip", norm.clip)?;
+            }
+            (None, false) => {}
+            (had, _) => {
+                return Err(format!(
+                    "state.obs_norm is {} but the config's ppo.norm_obs is {}",
+                    if had.is_some() { "present" } else { "missing" },
+                    cfg.ppo.norm_obs
+                ))
+            }
+        }
+        match (&self.reward_scaler, cfg.ppo.norm_reward) {
+            (Some(scaler), true) => {
+                stats_fit("reward_scaler.stats", &scaler.stats, 1)?;
+                if scaler.returns.len() != cfg.num_envs {
+                    return Err(format!(
+                        "state.reward_scaler.returns has {} entries, expected num_envs {}",
+                        scaler.returns.len(),
+                        cfg.num_envs
+                    ));
+                }
+                finite("reward_scaler.returns", &scaler.returns)?;
+                positive("reward_scaler.clip", scaler.clip)?;
+                if !(scaler.gamma > 0.0 && scaler.gamma <= 1.0) {
+                    return Err(format!("state.reward_scaler.gamma is {}", scaler.gamma));
+                }
+            }
+            (None, false) => {}
+            (had, _) => {
+                return Err(format!(
+                    "state.reward_scaler is {} but the config's ppo.norm_reward is {}",
+                    if had.is_some() { "present" } else { "missing" },
+                    cfg.ppo.norm_reward
+                ))
+            }
+        }
+        if !self.episodes.fits(cfg.num_envs) {
+            return Err("its episode counters do not match num_envs (or are not finite)".into());
+        }
+        let returns: Vec<f64> = self.finished.iter().map(|f| f.0).collect();
+        finite("finished", &returns)?;
+        for (sampler, returns) in &self.stream_returns {
+            finite(&format!("stream_returns.{sampler}"), returns)?;
+        }
+        if self.stats.episodic_return_mean.is_infinite()
+            || self.stats.episodic_length_mean.is_infinite()
+        {
+            return Err("state.stats has an infinite episode mean".into());
+        }
+        Ok(())
+    }
+}
