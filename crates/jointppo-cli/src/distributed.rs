@@ -2,13 +2,13 @@
 //! process), and `trainer` / `sampler` as separate processes around a Redis store.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use jointppo::asynchronous::in_process::train_in_process;
-use jointppo::asynchronous::redis_store::RedisStore;
+use jointppo::asynchronous::redis_store::{RedisStore, StoreOptions};
 use jointppo::asynchronous::sampler::{EnvBatch, Sampler};
 use jointppo::asynchronous::store::ExperienceStore;
 use jointppo::asynchronous::trainer::{AsyncUpdate, Trainer};
@@ -133,20 +133,76 @@ pub fn train_async(
     finish_run(&trainer, out)
 }
 
+/// Where a distributed run's store is and how it is reached (trainer and sampler alike).
+#[derive(clap::Args, Debug)]
+pub struct StoreArgs {
+    /// The store: redis://[[USER]:PASSWORD@]HOST:PORT/DB, or rediss://... for TLS.
+    #[arg(long)]
+    store: String,
+    /// Key prefix in the store (one run per prefix).
+    #[arg(long, default_value = "jointppo")]
+    prefix: String,
+    /// A file holding a shared secret: samplers sign their segments and the trainer its
+    /// parameters with it (HMAC-SHA256); unsigned or wrongly signed ones are refused.
+    #[arg(long, value_name = "FILE")]
+    key_file: Option<PathBuf>,
+    /// Seconds to wait for a connection and for each reply of the store.
+    #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
+    store_timeout: f64,
+}
+
+fn positive_seconds(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 3600.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a number of seconds in (0, 3600]")),
+    }
+}
+
+impl StoreArgs {
+    fn connect(&self, consumer: &str) -> Result<RedisStore> {
+        let key = match &self.key_file {
+            Some(path) => {
+                let bytes = std::fs::read(path)
+                    .with_context(|| format!("reading the key file {}", path.display()))?;
+                let key = bytes.trim_ascii().to_vec();
+                anyhow::ensure!(!key.is_empty(), "the key file {} is empty", path.display());
+                Some(key)
+            }
+            None => None,
+        };
+        let options = StoreOptions {
+            timeout: Duration::from_secs_f64(self.store_timeout),
+            key,
+        };
+        Ok(RedisStore::connect(
+            &self.store,
+            &self.prefix,
+            consumer,
+            options,
+        )?)
+    }
+}
+
+/// How a trainer starts: a new run (on a store holding none, or clearing it with `fresh`) or
+/// resuming the run in its output directory.
+pub struct Start {
+    pub resume: bool,
+    pub fresh: bool,
+}
+
 /// `jointppo trainer --store URL`: the trainer of a distributed run; `resume` continues the run
 /// in `out` from its checkpoint and the store's pending experience.
 pub fn trainer(
-    store: &str,
-    prefix: &str,
+    store: &StoreArgs,
     config: Option<&Path>,
     overrides: &[String],
     out: &Path,
-    resume: bool,
+    start: Start,
     quiet: bool,
 ) -> Result<()> {
-    let redis: Arc<dyn ExperienceStore> = Arc::new(RedisStore::connect(store, prefix, "trainer")?);
+    let redis: Arc<dyn ExperienceStore> = Arc::new(store.connect("trainer")?);
     let checkpoint = out.join(CHECKPOINT);
-    let mut trainer = if resume {
+    let mut trainer = if start.resume {
         Trainer::resume(&checkpoint, redis.clone())
             .with_context(|| format!("resuming the trainer from {}", checkpoint.display()))?
     } else {
@@ -154,10 +210,17 @@ pub fn trainer(
             Some(config.context("--config is needed to start a run")?),
             overrides,
         )?;
+        // Refuse a store holding another run before the run directory is created.
+        Trainer::check_store(redis.as_ref(), start.fresh)?;
         new_run_dir(out, &cfg)?;
-        Trainer::new(Agent::new(cfg)?, redis.clone(), Some(checkpoint))?
+        Trainer::fresh(
+            Agent::new(cfg)?,
+            redis.clone(),
+            Some(checkpoint),
+            start.fresh,
+        )?
     };
-    let events = if resume {
+    let events = if start.resume {
         EventWriter::rebuild(out)?
     } else {
         EventWriter::create(out)?
@@ -175,8 +238,7 @@ pub fn trainer(
 /// `jointppo sampler --store URL`: one sampler of a distributed run; exits when the trainer
 /// ends the run.
 pub fn sampler(
-    store: &str,
-    prefix: &str,
+    store: &StoreArgs,
     config: &Path,
     overrides: &[String],
     id: Option<String>,
@@ -185,7 +247,7 @@ pub fn sampler(
 ) -> Result<()> {
     let cfg = load_config(Some(config), overrides)?;
     let id = id.unwrap_or_else(|| format!("{}-{}", hostname(), std::process::id()));
-    let redis = RedisStore::connect(store, prefix, &id)?;
+    let redis = store.connect(&id)?;
     let seed = seed.unwrap_or_else(|| std::process::id() as u64 ^ cfg.seed);
     let mut sampler = Sampler::new(id.clone(), cfg.clone(), cli_envs(&cfg, seed)?, seed)?;
     let pushed = sampler.run(&redis, Duration::from_secs_f64(wait_s))?;

@@ -65,12 +65,8 @@ enum Command {
     /// The trainer of a distributed asynchronous run: pulls experience from a Redis store,
     /// trains, and publishes parameters there; checkpoints after every update.
     Trainer {
-        /// The store, redis://HOST:PORT/DB.
-        #[arg(long)]
-        store: String,
-        /// Key prefix in the store (one run per prefix).
-        #[arg(long, default_value = "jointppo")]
-        prefix: String,
+        #[command(flatten)]
+        store: distributed::StoreArgs,
         #[arg(long, required_unless_present = "resume")]
         config: Option<PathBuf>,
         #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -81,16 +77,18 @@ enum Command {
         /// Continue the run in --out from its checkpoint and the store's pending experience.
         #[arg(long, conflicts_with_all = ["config", "overrides"])]
         resume: bool,
+        /// Delete what the store holds under --prefix (another run's parameters and
+        /// experience) before starting; without it, such a store is refused.
+        #[arg(long, conflicts_with = "resume")]
+        fresh: bool,
         #[arg(long)]
         quiet: bool,
     },
     /// A sampler of a distributed asynchronous run: acts with the trainer's published
     /// parameters and pushes experience to the Redis store until the trainer ends the run.
     Sampler {
-        #[arg(long)]
-        store: String,
-        #[arg(long, default_value = "jointppo")]
-        prefix: String,
+        #[command(flatten)]
+        store: distributed::StoreArgs,
         /// The same config as the trainer's (it refuses a different one).
         #[arg(long)]
         config: PathBuf,
@@ -102,7 +100,8 @@ enum Command {
         /// Seed of its environments and action sampling (default from the process id).
         #[arg(long)]
         seed: Option<u64>,
-        /// Seconds to wait for the trainer's first parameters.
+        /// Seconds to wait for the trainer's first parameters (and for usable ones when the
+        /// published parameters are corrupted or wrongly signed).
         #[arg(long, default_value_t = 60.0)]
         wait: f64,
     },
@@ -231,30 +230,28 @@ fn main() -> Result<()> {
         }
         Command::Trainer {
             store,
-            prefix,
             config,
             overrides,
             out,
             resume,
+            fresh,
             quiet,
         } => distributed::trainer(
             &store,
-            &prefix,
             config.as_deref(),
             &overrides,
             &out,
-            resume,
+            distributed::Start { resume, fresh },
             quiet,
         ),
         Command::Sampler {
             store,
-            prefix,
             config,
             overrides,
             id,
             seed,
             wait,
-        } => distributed::sampler(&store, &prefix, &config, &overrides, id, seed, wait),
+        } => distributed::sampler(&store, &config, &overrides, id, seed, wait),
         Command::Plot {
             runs,
             output,

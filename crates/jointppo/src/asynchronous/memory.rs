@@ -19,6 +19,7 @@ pub struct MemoryStore {
     stop: AtomicBool,
     produced: AtomicU64,
     samplers: Mutex<HashMap<String, Instant>>,
+    run: Mutex<Option<String>>,
 }
 
 /// Locks `m`, recovering the data if a thread panicked while holding it.
@@ -37,6 +38,7 @@ impl MemoryStore {
             stop: AtomicBool::new(false),
             produced: AtomicU64::new(0),
             samplers: Mutex::new(HashMap::new()),
+            run: Mutex::new(None),
         }
     }
 }
@@ -93,10 +95,10 @@ impl ExperienceStore for MemoryStore {
         Ok(())
     }
 
-    fn latest(&self, newer_than: Option<u64>) -> Result<Option<(u64, Arc<Vec<u8>>)>> {
+    fn latest(&self, current: Option<u64>) -> Result<Option<(u64, Arc<Vec<u8>>)>> {
         Ok(lock(&self.params)
             .as_ref()
-            .filter(|(v, _)| newer_than.is_none_or(|old| *v > old))
+            .filter(|(v, _)| current != Some(*v))
             .map(|(v, p)| (*v, Arc::clone(p))))
     }
 
@@ -139,5 +141,34 @@ impl ExperienceStore for MemoryStore {
             .values()
             .filter(|&&until| until > now)
             .count())
+    }
+
+    fn run_id(&self) -> Result<Option<String>> {
+        Ok(lock(&self.run).clone())
+    }
+
+    fn set_run_id(&self, run: &str) -> Result<()> {
+        *lock(&self.run) = Some(run.to_string());
+        Ok(())
+    }
+
+    fn holds_state(&self) -> Result<bool> {
+        Ok(lock(&self.run).is_some()
+            || lock(&self.params).is_some()
+            || !lock(&self.queue).is_empty())
+    }
+
+    fn clear(&self) -> Result<()> {
+        lock(&self.queue).clear();
+        *lock(&self.params) = None;
+        *lock(&self.run) = None;
+        lock(&self.samplers).clear();
+        self.stop.store(false, Ordering::SeqCst);
+        self.changed.notify_all();
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        "the in-process store".into()
     }
 }

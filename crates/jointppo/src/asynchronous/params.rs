@@ -19,6 +19,7 @@ pub fn encode(
     obs_norm: Option<&ObsNormalizer>,
     version: u64,
     fingerprint: &str,
+    run: &str,
 ) -> Result<Vec<u8>> {
     let owned = policy.parameter_arrays();
     let obs_norm = serde_json::to_string(&obs_norm)
@@ -26,6 +27,7 @@ pub fn encode(
     let metadata = HashMap::from([
         ("version".to_string(), version.to_string()),
         ("fingerprint".to_string(), fingerprint.to_string()),
+        ("run".to_string(), run.to_string()),
         ("obs_norm".to_string(), obs_norm),
     ]);
     checkpoint::to_bytes(
@@ -40,6 +42,7 @@ pub fn encode(
 pub struct Published {
     pub version: u64,
     pub fingerprint: String,
+    pub run: String,
     pub obs_norm: Option<ObsNormalizer>,
     pub tensors: Checkpoint,
 }
@@ -54,6 +57,7 @@ pub fn decode(bytes: &[u8], origin: &str) -> Result<Published> {
     Ok(Published {
         version,
         fingerprint: tensors.meta("fingerprint")?.to_string(),
+        run: tensors.meta("run")?.to_string(),
         obs_norm: tensors.meta_json("obs_norm")?,
         tensors,
     })

@@ -5,15 +5,23 @@
 //! only after training on it (or counting it as dropped) and checkpointing, so a trainer that
 //! dies mid-batch reads its pending entries again when it restarts. Parameters are a versioned
 //! value (`PREFIX:params` with `PREFIX:params:version`, written together) plus a notification
-//! on the `PREFIX:params` channel. Every command is retried a bounded number of times across
-//! reconnections; then the caller gets a clear error instead of a hang.
+//! on the `PREFIX:params` channel; `PREFIX:run` names the run. Every command has a connection
+//! and a response timeout and is retried a bounded number of times across reconnections; then
+//! the caller gets a clear error (unreachable, timed out, authentication failed) naming the
+//! store, instead of a hang.
+//!
+//! With a key ([`StoreOptions::key`]), segments carry an HMAC-SHA256 of their bytes (stream
+//! field `mac`) and the parameters one at `PREFIX:params:mac`: the trainer drops unsigned or
+//! wrongly signed entries (`unauthenticated`), samplers refuse such parameters.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::sleep;
 use std::time::Duration;
 
+use hmac::{Hmac, Mac};
 use redis::{Connection, Value};
+use sha2::Sha256;
 
 use super::segment::{Segment, SEGMENT_FORMAT};
 use super::store::{DropReason, Entry, ExperienceStore};
@@ -23,7 +31,27 @@ const GROUP: &str = "trainers";
 /// Attempts per command (with reconnection and back-off between them) before giving up.
 const ATTEMPTS: u32 = 6;
 
+/// How a store is reached and what it trusts.
+#[derive(Clone, Debug)]
+pub struct StoreOptions {
+    /// The connection timeout, and how long a command waits for its reply (blocking reads:
+    /// their block time plus this).
+    pub timeout: Duration,
+    /// The shared secret segments and parameters are signed with (HMAC-SHA256).
+    pub key: Option<Vec<u8>>,
+}
+
+impl Default for StoreOptions {
+    fn default() -> Self {
+        StoreOptions {
+            timeout: Duration::from_secs(10),
+            key: None,
+        }
+    }
+}
+
 pub struct RedisStore {
+    /// The URL without its password, for messages.
     url: String,
     client: redis::Client,
     conn: Mutex<Option<Connection>>,
@@ -31,6 +59,51 @@ pub struct RedisStore {
     consumer: String,
     /// Whether this consumer's pending entries (delivered before a restart) were read again.
     pending_read: AtomicBool,
+    options: StoreOptions,
+}
+
+/// `url` with the password (if any) replaced by `***`.
+fn redacted(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else {
+        return url.to_string();
+    };
+    match rest.split_once('@') {
+        Some((userinfo, host)) if !userinfo.contains('/') => {
+            let user = userinfo.split(':').next().unwrap_or("");
+            format!("{scheme}://{user}:***@{host}")
+        }
+        _ => url.to_string(),
+    }
+}
+
+/// The HMAC-SHA256 of `data` under `key`, in hex.
+fn sign(key: &[u8], data: &[u8]) -> String {
+    let mut mac = Hmac::<Sha256>::new_from_slice(key).expect("HMAC takes keys of any length");
+    mac.update(data);
+    mac.finalize()
+        .into_bytes()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Whether `mac` (hex) is the signature of `data` under `key` (compared in constant time).
+fn verify(key: &[u8], data: &[u8], mac: &[u8]) -> bool {
+    let Some(tag) = std::str::from_utf8(mac).ok().and_then(|hex| {
+        (hex.len() % 2 == 0)
+            .then(|| {
+                (0..hex.len())
+                    .step_by(2)
+                    .map(|i| u8::from_str_radix(hex.get(i..i + 2)?, 16).ok())
+                    .collect::<Option<Vec<u8>>>()
+            })
+            .flatten()
+    }) else {
+        return false;
+    };
+    let mut check = Hmac::<Sha256>::new_from_slice(key).expect("HMAC takes keys of any length");
+    check.update(data);
+    check.verify_slice(&tag).is_ok()
 }
 
 fn key(prefix: &str, name: &str) -> String {
@@ -47,23 +120,35 @@ fn text(v: &Value) -> Option<String> {
 }
 
 impl RedisStore {
-    /// Connects to `url` (`redis://HOST:PORT/DB`), retrying a few times, and makes sure the
-    /// stream and its consumer group exist. `consumer` names this reader in the group.
-    pub fn connect(url: &str, prefix: &str, consumer: &str) -> Result<Self> {
+    /// Connects to `url` (`redis://[[USER]:PASSWORD@]HOST:PORT/DB`, or `rediss://` for TLS),
+    /// retrying a few times, and makes sure the stream and its consumer group exist.
+    /// `consumer` names this reader in the group.
+    pub fn connect(url: &str, prefix: &str, consumer: &str, options: StoreOptions) -> Result<Self> {
         let client = redis::Client::open(url).map_err(|e| Error::Store {
-            store: url.to_string(),
-            reason: format!("not a usable Redis URL (redis://HOST:PORT/DB): {e}"),
+            store: redacted(url),
+            reason: format!(
+                "not a usable Redis URL (redis://[[USER]:PASSWORD@]HOST:PORT/DB or rediss://... for TLS): {e}"
+            ),
         })?;
+        if options.key.as_ref().is_some_and(|k| k.is_empty()) {
+            return Err(Error::arg("key", "is empty"));
+        }
         let store = RedisStore {
-            url: url.to_string(),
+            url: redacted(url),
             client,
             conn: Mutex::new(None),
             prefix: prefix.to_string(),
             consumer: consumer.to_string(),
             pending_read: AtomicBool::new(false),
+            options,
         };
-        let stream = key(prefix, "experience");
-        store.run("create the consumer group", |c| {
+        store.create_group()?;
+        Ok(store)
+    }
+
+    fn create_group(&self) -> Result<()> {
+        let stream = key(&self.prefix, "experience");
+        self.run("create the consumer group", |c| {
             let created: redis::RedisResult<Value> = redis::cmd("XGROUP")
                 .arg("CREATE")
                 .arg(&stream)
@@ -76,33 +161,49 @@ impl RedisStore {
                 other => other,
             }
         })?;
-        Ok(store)
+        Ok(())
+    }
+
+    fn error(&self, reason: String) -> Error {
+        Error::Store {
+            store: format!("{} (prefix `{}`)", self.url, self.prefix),
+            reason,
+        }
     }
 
     /// Runs `f` on a connection, reconnecting and retrying on failure, at most [`ATTEMPTS`]
-    /// times over about 15 seconds.
+    /// times over about 15 seconds plus the timeouts. A refused password is not retried.
     fn run<T>(
         &self,
         what: &str,
         f: impl Fn(&mut Connection) -> redis::RedisResult<T>,
     ) -> Result<T> {
         let mut guard = self.conn.lock().unwrap_or_else(|p| p.into_inner());
+        let timeout = self.options.timeout;
         let mut last = String::new();
+        let mut timed_out = false;
         for attempt in 0..ATTEMPTS {
             if attempt > 0 {
                 sleep(Duration::from_millis(250 << attempt.min(5)));
             }
             if guard.is_none() {
-                match self
+                let connected = self
                     .client
-                    .get_connection_with_timeout(Duration::from_secs(2))
-                {
+                    .get_connection_with_timeout(timeout)
+                    .and_then(|c| {
+                        c.set_read_timeout(Some(timeout))?;
+                        c.set_write_timeout(Some(timeout))?;
+                        Ok(c)
+                    });
+                match connected {
                     Ok(c) => {
                         // Entries delivered on a lost connection are pending: read them again.
                         self.pending_read.store(false, Ordering::SeqCst);
                         *guard = Some(c);
                     }
+                    Err(e) if refused(&e) => return Err(self.refusal(what, &e)),
                     Err(e) => {
+                        timed_out = e.is_timeout();
                         last = e.to_string();
                         continue;
                     }
@@ -111,29 +212,37 @@ impl RedisStore {
             let conn = guard.as_mut().expect("connected above");
             match f(conn) {
                 Ok(v) => return Ok(v),
+                Err(e) if refused(&e) => return Err(self.refusal(what, &e)),
                 Err(e) if e.is_io_error() || e.is_connection_dropped() || e.is_timeout() => {
+                    timed_out = e.is_timeout();
                     last = e.to_string();
                     *guard = None;
                 }
-                Err(e) => {
-                    return Err(Error::Store {
-                        store: self.url.clone(),
-                        reason: format!("{what}: {e}"),
-                    })
-                }
+                Err(e) => return Err(self.error(format!("{what}: {e}"))),
             }
         }
-        Err(Error::Store {
-            store: self.url.clone(),
-            reason: format!("unreachable ({what}; {ATTEMPTS} attempts): {last}"),
-        })
+        Err(self.error(if timed_out {
+            format!(
+                "timed out: no reply within {:.1} s ({what}; {ATTEMPTS} attempts): is the server frozen or overloaded?",
+                timeout.as_secs_f64()
+            )
+        } else {
+            format!("unreachable ({what}; {ATTEMPTS} attempts): {last}")
+        }))
+    }
+
+    fn refusal(&self, what: &str, e: &redis::RedisError) -> Error {
+        self.error(format!(
+            "authentication failed ({what}): {e}; give the password in the URL as redis://:PASSWORD@HOST:PORT/DB or redis://USER:PASSWORD@HOST:PORT/DB"
+        ))
     }
 
     fn read_group(&self, id: &str, max: usize, block: Option<Duration>) -> Result<Vec<Entry>> {
         let stream = key(&self.prefix, "experience");
+        let timeout = self.options.timeout;
         let reply: Value = self.run("read experience", |c| {
             if let Some(b) = block {
-                c.set_read_timeout(Some(b + Duration::from_secs(5)))?;
+                c.set_read_timeout(Some(b + timeout))?;
             }
             let mut cmd = redis::cmd("XREADGROUP");
             cmd.arg("GROUP")
@@ -144,14 +253,24 @@ impl RedisStore {
             if let Some(b) = block {
                 cmd.arg("BLOCK").arg(b.as_millis().max(1) as u64);
             }
-            cmd.arg("STREAMS").arg(&stream).arg(id).query(c)
+            let reply = cmd.arg("STREAMS").arg(&stream).arg(id).query(c);
+            if block.is_some() {
+                c.set_read_timeout(Some(timeout))?;
+            }
+            reply
         })?;
-        Ok(parse_entries(&reply))
+        Ok(parse_entries(&reply, self.options.key.as_deref()))
     }
 }
 
+/// Whether the server refused this client's credentials (not worth retrying).
+fn refused(e: &redis::RedisError) -> bool {
+    e.kind() == redis::ErrorKind::AuthenticationFailed
+        || matches!(e.code(), Some("WRONGPASS" | "NOAUTH" | "NOPERM"))
+}
+
 /// Entries of an XREADGROUP reply: `[[stream, [[id, [field, value, ...]], ...]]]`.
-fn parse_entries(reply: &Value) -> Vec<Entry> {
+fn parse_entries(reply: &Value, key: Option<&[u8]>) -> Vec<Entry> {
     let Value::Array(streams) = reply else {
         return Vec::new();
     };
@@ -169,7 +288,7 @@ fn parse_entries(reply: &Value) -> Vec<Entry> {
                 continue;
             };
             out.push(Entry {
-                segment: decode_entry(&id, pair.get(1)),
+                segment: decode_entry(&id, pair.get(1), key),
                 id,
             });
         }
@@ -180,6 +299,7 @@ fn parse_entries(reply: &Value) -> Vec<Entry> {
 fn decode_entry(
     id: &str,
     fields: Option<&Value>,
+    key: Option<&[u8]>,
 ) -> std::result::Result<Segment, (DropReason, String)> {
     let malformed = |why: String| (DropReason::Malformed, format!("stream entry {id}: {why}"));
     let Some(Value::Array(fields)) = fields else {
@@ -201,26 +321,42 @@ fn decode_entry(
         }
         None => return Err(malformed("has no `format` field".into())),
     }
-    match field("data") {
-        Some(Value::BulkString(bytes)) => Segment::from_bytes(bytes, &format!("stream entry {id}"))
-            .map_err(|e| malformed(e.to_string())),
-        _ => Err(malformed("has no `data` field".into())),
+    let Some(Value::BulkString(bytes)) = field("data") else {
+        return Err(malformed("has no `data` field".into()));
+    };
+    if let Some(key) = key {
+        let unauthenticated = |why: &str| {
+            Err((
+                DropReason::Unauthenticated,
+                format!("stream entry {id}: {why} (the trainer has a key: --key-file)"),
+            ))
+        };
+        match field("mac") {
+            None => return unauthenticated("unsigned"),
+            Some(Value::BulkString(mac)) if verify(key, bytes, mac) => {}
+            Some(_) => return unauthenticated("wrongly signed"),
+        }
     }
+    Segment::from_bytes(bytes, &format!("stream entry {id}")).map_err(|e| malformed(e.to_string()))
 }
 
 impl ExperienceStore for RedisStore {
     fn push(&self, segment: &Segment) -> Result<()> {
         let bytes = segment.to_bytes()?;
         let stream = key(&self.prefix, "experience");
+        let mac = self.options.key.as_deref().map(|k| sign(k, &bytes));
         self.run("push experience", |c| {
-            redis::cmd("XADD")
-                .arg(&stream)
+            let mut cmd = redis::cmd("XADD");
+            cmd.arg(&stream)
                 .arg("*")
                 .arg("format")
                 .arg(SEGMENT_FORMAT)
                 .arg("data")
-                .arg(&bytes[..])
-                .query::<Value>(c)
+                .arg(&bytes[..]);
+            if let Some(mac) = &mac {
+                cmd.arg("mac").arg(mac);
+            }
+            cmd.query::<Value>(c)
         })?;
         Ok(())
     }
@@ -256,10 +392,17 @@ impl ExperienceStore for RedisStore {
     }
 
     fn publish(&self, version: u64, params: Vec<u8>) -> Result<()> {
-        let (p, v) = (
+        let (p, v, m) = (
             key(&self.prefix, "params"),
             key(&self.prefix, "params:version"),
+            key(&self.prefix, "params:mac"),
         );
+        let mac = self
+            .options
+            .key
+            .as_deref()
+            .map(|k| sign(k, &params))
+            .unwrap_or_default();
         self.run("publish parameters", |c| {
             redis::pipe()
                 .atomic()
@@ -268,6 +411,8 @@ impl ExperienceStore for RedisStore {
                 .arg(&params[..])
                 .arg(&v)
                 .arg(version)
+                .arg(&m)
+                .arg(&mac)
                 .cmd("PUBLISH")
                 .arg(&p)
                 .arg(version)
@@ -276,25 +421,51 @@ impl ExperienceStore for RedisStore {
         Ok(())
     }
 
-    fn latest(&self, newer_than: Option<u64>) -> Result<Option<(u64, Arc<Vec<u8>>)>> {
-        let (p, v) = (
+    fn latest(&self, current: Option<u64>) -> Result<Option<(u64, Arc<Vec<u8>>)>> {
+        let (p, v, m) = (
             key(&self.prefix, "params"),
             key(&self.prefix, "params:version"),
+            key(&self.prefix, "params:mac"),
         );
-        let version: Option<u64> = self.run("read the parameter version", |c| {
+        let version: Option<String> = self.run("read the parameter version", |c| {
             redis::cmd("GET").arg(&v).query(c)
         })?;
-        match version {
-            Some(ver) if newer_than.is_none_or(|old| ver > old) => {
-                // Version and parameters together, so they belong to each other.
-                let (ver, bytes): (Option<u64>, Option<Vec<u8>>) = self
-                    .run("read the parameters", |c| {
-                        redis::cmd("MGET").arg(&v).arg(&p).query(c)
-                    })?;
-                Ok(ver.zip(bytes).map(|(ver, b)| (ver, Arc::new(b))))
-            }
-            _ => Ok(None),
+        let Some(version) = version else {
+            return Ok(None);
+        };
+        let parsed = version.parse::<u64>().ok();
+        if parsed.is_some() && parsed == current {
+            return Ok(None);
         }
+        // Version, parameters and signature together, so they belong to each other.
+        let (ver, bytes, mac): (Option<String>, Option<Vec<u8>>, Option<Vec<u8>>) = self
+            .run("read the parameters", |c| {
+                redis::cmd("MGET").arg(&v).arg(&p).arg(&m).query(c)
+            })?;
+        let (Some(ver), Some(bytes)) = (ver, bytes) else {
+            return Ok(None);
+        };
+        let Ok(ver) = ver.parse::<u64>() else {
+            return Err(Error::State(format!(
+                "{}: the parameter version `{}` is not a number",
+                self.describe(),
+                ver.chars().take(40).collect::<String>()
+            )));
+        };
+        if let Some(key) = &self.options.key {
+            let why = match mac.as_deref() {
+                None | Some([]) => Some("unsigned"),
+                Some(mac) if !verify(key, &bytes, mac) => Some("wrongly signed"),
+                Some(_) => None,
+            };
+            if let Some(why) = why {
+                return Err(Error::State(format!(
+                    "{}: the parameters at {p} are {why} for this --key-file: is the trainer running with the same key?",
+                    self.describe()
+                )));
+            }
+        }
+        Ok(Some((ver, Arc::new(bytes))))
     }
 
     fn request_stop(&self) -> Result<()> {
@@ -386,5 +557,49 @@ impl ExperienceStore for RedisStore {
             redis::cmd("KEYS").arg(&pattern).query(c)
         })?;
         Ok(keys.len())
+    }
+
+    fn run_id(&self) -> Result<Option<String>> {
+        let k = key(&self.prefix, "run");
+        self.run("read the run id", |c| redis::cmd("GET").arg(&k).query(c))
+    }
+
+    fn set_run_id(&self, run: &str) -> Result<()> {
+        let k = key(&self.prefix, "run");
+        self.run("write the run id", |c| {
+            redis::cmd("SET").arg(&k).arg(run).query::<Value>(c)
+        })?;
+        Ok(())
+    }
+
+    fn holds_state(&self) -> Result<bool> {
+        let keys = ["run", "params", "params:version"].map(|n| key(&self.prefix, n));
+        let stream = key(&self.prefix, "experience");
+        let (exist, len): (usize, usize) = self.run("look for a run's state", |c| {
+            redis::pipe()
+                .cmd("EXISTS")
+                .arg(&keys[..])
+                .cmd("XLEN")
+                .arg(&stream)
+                .query(c)
+        })?;
+        Ok(exist > 0 || len > 0)
+    }
+
+    fn clear(&self) -> Result<()> {
+        let pattern = key(&self.prefix, "*");
+        self.run("delete the run's state", |c| {
+            let keys: Vec<String> = redis::cmd("KEYS").arg(&pattern).query(c)?;
+            if keys.is_empty() {
+                return Ok(Value::Nil);
+            }
+            redis::cmd("DEL").arg(&keys).query::<Value>(c)
+        })?;
+        self.pending_read.store(false, Ordering::SeqCst);
+        self.create_group()
+    }
+
+    fn describe(&self) -> String {
+        format!("the Redis store {} (prefix `{}`)", self.url, self.prefix)
     }
 }

@@ -19,6 +19,14 @@ pub use crate::envs::EnvBatch;
 /// How long a heartbeat keeps a sampler counted as alive.
 const ALIVE_FOR: Duration = Duration::from_secs(15);
 
+/// Why parameters were not loaded.
+enum Refresh {
+    /// The sampler cannot work with this trainer or store.
+    Fatal(Error),
+    /// These parameters cannot be used; the trainer republishes good ones.
+    Unusable(Error),
+}
+
 pub struct Sampler {
     id: String,
     cfg: Config,
@@ -30,6 +38,9 @@ pub struct Sampler {
     obs: Vec<f32>,
     rng: Rng,
     seq: u64,
+    incarnation: u64,
+    /// The run of the parameters it acts with.
+    run: String,
     /// The running episode of each environment.
     episodes: EpisodeTracker,
     /// When the previous segment was handed to the store (for the effective sampling rate,
@@ -67,6 +78,8 @@ impl Sampler {
             obs,
             rng: Rng::new(seed),
             seq: 0,
+            incarnation: super::random_u64(),
+            run: String::new(),
             previous_push: None,
         })
     }
@@ -76,36 +89,73 @@ impl Sampler {
         self.version
     }
 
-    /// Loads newer parameters if the store has them; refuses a trainer of another config.
-    fn refresh(&mut self, store: &dyn ExperienceStore) -> Result<bool> {
-        let Some((version, bytes)) = store.latest(self.version)? else {
+    /// Loads the store's parameters if they are not the ones it acts with. A trainer of another
+    /// config is refused (`Fatal`); parameters that cannot be used (corrupted, unsigned or
+    /// wrongly signed where the store has a key) are `Unusable`: the sampler waits for the
+    /// trainer to republish them.
+    fn refresh(&mut self, store: &dyn ExperienceStore) -> std::result::Result<bool, Refresh> {
+        let latest = store.latest(self.version).map_err(|e| match e {
+            Error::Store { .. } => Refresh::Fatal(e),
+            other => Refresh::Unusable(other),
+        })?;
+        let Some((version, bytes)) = latest else {
             return Ok(false);
         };
-        let published = params::decode(&bytes, &format!("parameters version {version}"))?;
+        let published = params::decode(&bytes, &format!("parameters version {version}"))
+            .map_err(Refresh::Unusable)?;
         if published.fingerprint != self.fingerprint {
-            return Err(Error::State(format!(
+            return Err(Refresh::Fatal(Error::State(format!(
                 "the trainer publishes parameters for another config or wire format (fingerprint {}, this sampler's {}): obs_dim, action, network, num_envs, async.segment_len and the wire format version must match",
                 published.fingerprint, self.fingerprint
-            )));
+            ))));
         }
-        self.policy.load_parameters(&published.tensors)?;
+        self.policy
+            .load_parameters(&published.tensors)
+            .map_err(Refresh::Unusable)?;
         self.obs_norm = published.obs_norm;
         self.version = Some(published.version);
+        self.run = published.run;
         Ok(true)
     }
 
+    /// [`Sampler::refresh`], waiting (at most `wait`) while the parameters are unusable.
+    fn refresh_waiting(&mut self, store: &dyn ExperienceStore, wait: Duration) -> Result<bool> {
+        let deadline = Instant::now() + wait;
+        loop {
+            match self.refresh(store) {
+                Ok(fresh) => return Ok(fresh),
+                Err(Refresh::Fatal(e)) => return Err(e),
+                Err(Refresh::Unusable(e)) => {
+                    if store.stop_requested()? {
+                        return Ok(false);
+                    }
+                    if Instant::now() > deadline {
+                        return Err(Error::State(format!(
+                            "the published parameters stayed unusable for {:.0} s: {e}",
+                            wait.as_secs_f64()
+                        )));
+                    }
+                    store.heartbeat(&self.id, ALIVE_FOR)?;
+                    sleep(Duration::from_millis(200));
+                }
+            }
+        }
+    }
+
     /// Waits (at most `wait`) for the first parameters, then pushes segments until the store
-    /// asks samplers to stop. Returns the number of segments pushed.
+    /// asks samplers to stop. Returns the number of segments pushed. Unusable parameters
+    /// (corrupted, or unsigned where the store has a key) are waited out for at most `wait`.
     pub fn run(&mut self, store: &dyn ExperienceStore, wait: Duration) -> Result<u64> {
         let deadline = Instant::now() + wait;
-        while self.version.is_none() && !self.refresh(store)? {
+        while self.version.is_none() && !self.refresh_waiting(store, wait)? {
             if store.stop_requested()? {
                 return Ok(0);
             }
             if Instant::now() > deadline {
                 return Err(Error::State(format!(
-                    "no parameters were published within {:.0} s: is a trainer running on this store?",
-                    wait.as_secs_f64()
+                    "no parameters were published within {:.0} s: is a trainer running on {}?",
+                    wait.as_secs_f64(),
+                    store.describe()
                 )));
             }
             sleep(Duration::from_millis(50));
@@ -120,7 +170,7 @@ impl Sampler {
                 store.heartbeat(&self.id, ALIVE_FOR)?;
                 sleep(Duration::from_millis(20));
             }
-            self.refresh(store)?;
+            self.refresh_waiting(store, wait)?;
             let segment = self.collect()?;
             store.push(&segment)?;
             self.previous_push = Some(Instant::now());
@@ -136,7 +186,9 @@ impl Sampler {
         let (n, steps) = (self.cfg.num_envs, self.cfg.asynchronous.segment_len);
         let mut s = Segment {
             sampler: self.id.clone(),
+            incarnation: self.incarnation,
             seq: self.seq,
+            run: self.run.clone(),
             version: self.version.unwrap_or(0),
             fingerprint: self.fingerprint.clone(),
             n_envs: n,

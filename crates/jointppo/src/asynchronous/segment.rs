@@ -2,7 +2,9 @@
 //! consecutive steps of one sampler's `n_envs` environments, time-major, with raw observations
 //! and rewards (the trainer normalises with its own statistics) and the behaviour policy's
 //! per-sub-action log-probabilities. On the wire it is a safetensors blob (format
-//! [`SEGMENT_FORMAT`]); decoding checks every length against the receiver's config.
+//! [`SEGMENT_FORMAT`]); the receiver checks its shape against its own config (steps and
+//! environments equal to its `async.segment_len` and `num_envs`) before any length is computed
+//! from it, and every length with checked arithmetic.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -16,8 +18,13 @@ pub const SEGMENT_FORMAT: &str = "jointppo-segment";
 pub struct Segment {
     /// Which sampler produced it (unique per sampler process or thread).
     pub sampler: String,
+    /// Random per sampler start, so that a sampler restarted under the same name starts a new
+    /// sequence: (sampler, incarnation, seq) names a segment.
+    pub incarnation: u64,
     /// Its number in that sampler's stream, from 0.
     pub seq: u64,
+    /// The run it belongs to (the trainer's run id, from the parameters that acted).
+    pub run: String,
     /// Version of the parameters that acted.
     pub version: u64,
     /// Fingerprint of the config it was produced under (see [`super::fingerprint`]).
@@ -47,12 +54,52 @@ pub struct Segment {
     pub samples_per_s: f32,
 }
 
-/// Sizes a segment must agree with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Sizes a segment must agree with: the receiver's config.
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Shape {
+    /// `async.segment_len`.
+    pub steps: usize,
+    /// `num_envs`.
+    pub n_envs: usize,
     pub obs_dim: usize,
     pub n_sub: usize,
     pub n_logits: usize,
+    /// Choices of each discrete head (empty for continuous actions): actions are checked to be
+    /// one of them.
+    pub heads: Vec<usize>,
+}
+
+impl Shape {
+    /// The shape `cfg`'s segments have.
+    pub fn of(cfg: &crate::config::Config) -> Result<Shape> {
+        let (obs_dim, action) = cfg.spaces()?;
+        let heads = match &action {
+            crate::space::ActionSpace::Discrete(d) => d.heads.clone(),
+            crate::space::ActionSpace::Continuous { .. } => Vec::new(),
+        };
+        Ok(Shape {
+            steps: cfg.asynchronous.segment_len,
+            n_envs: cfg.num_envs,
+            obs_dim,
+            n_sub: action.n_sub(),
+            n_logits: action.n_logits(),
+            heads,
+        })
+    }
+}
+
+/// The largest magnitude a segment's observations, actions and rewards may have: beyond it a
+/// single forged segment would ruin the trainer's running statistics (their variances overflow).
+pub const MAX_MAGNITUDE: f32 = 1e9;
+/// The largest magnitude of a behaviour log-probability per sub-action: a sampled action's is
+/// far inside it (e^-100 is below what sampling in `f32` produces), and beyond it the
+/// importance ratios overflow.
+pub const MAX_LOGP: f32 = 100.0;
+
+/// `a * b`, or an error naming `what` when it overflows.
+fn product(what: &str, a: usize, b: usize) -> Result<usize> {
+    a.checked_mul(b)
+        .ok_or_else(|| Error::arg(format!("segment.{what}"), "its length overflows"))
 }
 
 impl Segment {
@@ -61,25 +108,56 @@ impl Segment {
         self.steps * self.n_envs
     }
 
-    /// Checks every length and value against `shape`.
-    pub fn validate(&self, shape: Shape) -> Result<()> {
+    /// Checks the shape against the receiver's (`steps` and `n_envs` first, so that nothing is
+    /// computed from a forged one), then every length (checked arithmetic), every value's
+    /// finiteness and every discrete action's range.
+    pub fn validate(&self, shape: &Shape) -> Result<()> {
+        if (self.steps, self.n_envs) != (shape.steps, shape.n_envs) {
+            return Err(Error::arg(
+                "segment",
+                format!(
+                    "has {} steps of {} environments; this run's segments have async.segment_len = {} steps of num_envs = {}",
+                    self.steps, self.n_envs, shape.steps, shape.n_envs
+                ),
+            ));
+        }
         let (t, n) = (self.steps, self.n_envs);
         if t == 0 || n == 0 {
             return Err(Error::arg("segment", "has no steps or no environments"));
         }
-        let rows = t * n;
+        let rows = product("rows", t, n)?;
         let truncated = self.truncated.iter().filter(|&&x| x).count();
         let lengths: [(&str, usize, usize); 11] = [
-            ("obs", self.obs.len(), rows * shape.obs_dim),
-            ("actions", self.actions.len(), rows * shape.n_sub),
-            ("logp", self.logp.len(), rows * shape.n_sub),
-            ("active", self.active.len(), rows * shape.n_sub),
-            ("head_masks", self.head_masks.len(), rows * shape.n_logits),
+            ("obs", self.obs.len(), product("obs", rows, shape.obs_dim)?),
+            (
+                "actions",
+                self.actions.len(),
+                product("actions", rows, shape.n_sub)?,
+            ),
+            ("logp", self.logp.len(), product("logp", rows, shape.n_sub)?),
+            (
+                "active",
+                self.active.len(),
+                product("active", rows, shape.n_sub)?,
+            ),
+            (
+                "head_masks",
+                self.head_masks.len(),
+                product("head_masks", rows, shape.n_logits)?,
+            ),
             ("rewards", self.rewards.len(), rows),
             ("terminated", self.terminated.len(), rows),
             ("truncated", self.truncated.len(), rows),
-            ("final_obs", self.final_obs.len(), truncated * shape.obs_dim),
-            ("next_obs", self.next_obs.len(), n * shape.obs_dim),
+            (
+                "final_obs",
+                self.final_obs.len(),
+                product("final_obs", truncated, shape.obs_dim)?,
+            ),
+            (
+                "next_obs",
+                self.next_obs.len(),
+                product("next_obs", n, shape.obs_dim)?,
+            ),
             (
                 "episode_lengths",
                 self.episode_lengths.len(),
@@ -96,6 +174,41 @@ impl Segment {
         }
         for (name, values) in self.f32_fields() {
             crate::error::check_finite(&format!("segment.{name}"), values)?;
+            let limit = if name == "logp" {
+                MAX_LOGP
+            } else {
+                MAX_MAGNITUDE
+            };
+            if let Some(i) = values.iter().position(|v| v.abs() > limit) {
+                return Err(Error::arg(
+                    format!("segment.{name}[{i}]"),
+                    format!("{} is beyond ±{limit:e}", values[i]),
+                ));
+            }
+        }
+        if let Some(i) = self.episode_lengths.iter().position(|&l| l < 0.0) {
+            return Err(Error::arg(
+                format!("segment.episode_lengths[{i}]"),
+                "is negative",
+            ));
+        }
+        if !shape.heads.is_empty() {
+            let choices = self.actions.iter().zip(shape.heads.iter().cycle());
+            if let Some((i, (a, h))) = choices
+                .enumerate()
+                .find(|(_, (&a, &h))| a < 0.0 || a.fract() != 0.0 || a as usize >= h)
+            {
+                return Err(Error::arg(
+                    format!("segment.actions[{i}]"),
+                    format!("{a} is not a choice of a head with {h}"),
+                ));
+            }
+            if let Some(i) = self.logp.iter().position(|&l| l > 1e-3) {
+                return Err(Error::arg(
+                    format!("segment.logp[{i}]"),
+                    format!("{} is a log-probability above 0", self.logp[i]),
+                ));
+            }
         }
         Ok(())
     }
@@ -147,7 +260,9 @@ impl Segment {
         }));
         let metadata = HashMap::from([
             ("sampler".to_string(), self.sampler.clone()),
+            ("incarnation".to_string(), self.incarnation.to_string()),
             ("seq".to_string(), self.seq.to_string()),
+            ("run".to_string(), self.run.clone()),
             ("version".to_string(), self.version.to_string()),
             ("fingerprint".to_string(), self.fingerprint.clone()),
             ("n_envs".to_string(), self.n_envs.to_string()),
@@ -168,13 +283,19 @@ impl Segment {
         let f = |name: &str| c.array(name).and_then(|a| a.to_f32(&c.path, name));
         let b = |name: &str| c.array(name).and_then(|a| a.to_bool(&c.path, name));
         let samples_per_s = f("samples_per_s")?;
+        let size = |key: &str| -> Result<usize> {
+            usize::try_from(number(key)?)
+                .map_err(|_| Error::arg(format!("{origin}.{key}"), "is too large"))
+        };
         Ok(Segment {
             sampler: c.meta("sampler")?.to_string(),
+            incarnation: number("incarnation")?,
             seq: number("seq")?,
+            run: c.meta("run")?.to_string(),
             version: number("version")?,
             fingerprint: c.meta("fingerprint")?.to_string(),
-            n_envs: number("n_envs")? as usize,
-            steps: number("steps")? as usize,
+            n_envs: size("n_envs")?,
+            steps: size("steps")?,
             obs: f("obs")?,
             actions: f("actions")?,
             logp: f("logp")?,

@@ -13,8 +13,18 @@ pub enum DropReason {
     Stale,
     /// Not decodable, or its lengths or values are wrong.
     Malformed,
-    /// Produced under another config or wire format.
+    /// Produced under another config or wire format, or for another run on the same store.
     Foreign,
+    /// The same experience as an entry already trained on or in the batch (a replay, or a
+    /// sampler's retried push): same sampler, incarnation and sequence number.
+    Duplicate,
+    /// Produced by a parameter version the trainer has not published (forged, or from a trainer
+    /// that published and died before checkpointing).
+    FromTheFuture,
+    /// Unsigned or wrongly signed, where the trainer has a key (`--key-file`).
+    Unauthenticated,
+    /// Passed every check but the update on its batch failed; the whole batch is dropped.
+    Untrainable,
     /// Still in the store when the run reached its total steps.
     RunEnded,
 }
@@ -25,6 +35,10 @@ impl DropReason {
             DropReason::Stale => "stale",
             DropReason::Malformed => "malformed",
             DropReason::Foreign => "foreign",
+            DropReason::Duplicate => "duplicate",
+            DropReason::FromTheFuture => "from_the_future",
+            DropReason::Unauthenticated => "unauthenticated",
+            DropReason::Untrainable => "untrainable",
             DropReason::RunEnded => "run_ended",
         }
     }
@@ -50,8 +64,10 @@ pub trait ExperienceStore: Send + Sync {
     fn ack(&self, ids: &[String]) -> Result<()>;
     /// Publishes encoded parameters as `version`.
     fn publish(&self, version: u64, params: Vec<u8>) -> Result<()>;
-    /// The latest published parameters if their version is newer than `newer_than`.
-    fn latest(&self, newer_than: Option<u64>) -> Result<Option<(u64, std::sync::Arc<Vec<u8>>)>>;
+    /// The latest published parameters unless their version is `current` (a sampler follows
+    /// the trainer both forwards and, after a trainer resumed from an older checkpoint or a new
+    /// run on the store, backwards). A store with a key fails on unsigned or wrongly signed ones.
+    fn latest(&self, current: Option<u64>) -> Result<Option<(u64, std::sync::Arc<Vec<u8>>)>>;
     /// Tells samplers to stop after their current segment.
     fn request_stop(&self) -> Result<()>;
     /// Withdraws a stop request (a trainer starting or resuming a run).
@@ -67,4 +83,13 @@ pub trait ExperienceStore: Send + Sync {
     fn leave(&self, sampler: &str) -> Result<()>;
     /// Samplers alive now.
     fn live_samplers(&self) -> Result<usize>;
+    /// The run the store belongs to (set by the trainer that started it).
+    fn run_id(&self) -> Result<Option<String>>;
+    fn set_run_id(&self, run: &str) -> Result<()>;
+    /// Whether the store holds anything of a run: a run id, parameters or experience.
+    fn holds_state(&self) -> Result<bool>;
+    /// Deletes everything of the run it holds (a trainer started with `--fresh`).
+    fn clear(&self) -> Result<()>;
+    /// Where the store is, for messages (a URL without its password, and the prefix).
+    fn describe(&self) -> String;
 }

@@ -1,8 +1,11 @@
-//! The asynchronous trainer: pulls segments until a batch is full, drops (and counts) the stale,
-//! foreign and malformed ones, trains on the rest, publishes the new parameters, checkpoints, and
-//! only then acknowledges what it pulled, so a restart neither loses nor double-counts anything.
+//! The asynchronous trainer: pulls segments until a batch is full, drops (and counts, with the
+//! reason) every entry it cannot train on (malformed, foreign, another run's, duplicate,
+//! stale, from the future, unauthenticated), trains on the rest, checkpoints, publishes the new
+//! parameters, and only then acknowledges what it pulled, so a restart neither loses nor
+//! double-counts anything. No stream entry ends the trainer. While it waits for experience it
+//! checks the published parameters and republishes them when they are missing or corrupted.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -54,6 +57,10 @@ pub struct AsyncUpdate {
 
 const ACCOUNTING_KEY: &str = "async_accounting";
 const UNACKED_KEY: &str = "async_unacked";
+const RUN_KEY: &str = "async_run";
+const LAST_SEQ_KEY: &str = "async_last_seq";
+/// How often the trainer checks the published parameters while it waits for experience.
+const PARAMS_CHECK: Duration = Duration::from_secs(2);
 
 pub struct Trainer {
     agent: Agent,
@@ -64,17 +71,70 @@ pub struct Trainer {
     checkpoint: Option<PathBuf>,
     started: Instant,
     steps_at_start: u64,
+    /// This run's id: in the store, the parameters, the segments and the checkpoint.
+    run: String,
+    /// The highest sequence number admitted per sampler incarnation (`sampler#incarnation`).
+    last_seq: BTreeMap<String, u64>,
+    /// Ids pulled and not yet acknowledged: an entry delivered again (after a reconnection) is
+    /// neither counted nor trained twice.
+    pulled: HashSet<String>,
+    /// What was last published, to recognise a missing or overwritten parameters key.
+    published: Vec<u8>,
+    params_checked: Instant,
+}
+
+/// The run a trainer's checkpoint belongs to (none before run ids).
+fn run_of(meta: &HashMap<String, String>) -> Option<String> {
+    meta.get(RUN_KEY).cloned()
 }
 
 impl Trainer {
-    /// A trainer of `agent` on `store`; with `checkpoint`, it saves there after every update
-    /// (before acknowledging), so [`Trainer::resume`] can continue after a crash.
+    /// A trainer of `agent` starting a new run on `store`, which must hold no run (see
+    /// [`Trainer::fresh`]); with `checkpoint`, it saves there after every update (before
+    /// publishing and acknowledging), so [`Trainer::resume`] can continue after a crash.
     pub fn new(
         agent: Agent,
         store: Arc<dyn ExperienceStore>,
         checkpoint: Option<PathBuf>,
     ) -> Result<Self> {
-        Self::start(agent, store, checkpoint, Accounting::default())
+        Self::fresh(agent, store, checkpoint, false)
+    }
+
+    /// Like [`Trainer::new`]; with `clear`, whatever the store holds of another run is deleted
+    /// first, else such a store is refused.
+    pub fn fresh(
+        agent: Agent,
+        store: Arc<dyn ExperienceStore>,
+        checkpoint: Option<PathBuf>,
+        clear: bool,
+    ) -> Result<Self> {
+        Self::check_store(store.as_ref(), clear)?;
+        if store.holds_state()? {
+            store.clear()?;
+        }
+        let run = format!("{:016x}", super::random_u64());
+        store.set_run_id(&run)?;
+        Self::start(
+            agent,
+            store,
+            checkpoint,
+            Accounting::default(),
+            run,
+            BTreeMap::new(),
+        )
+    }
+
+    /// Refuses a store holding another run's state (a run id, parameters or experience),
+    /// unless it may be cleared.
+    pub fn check_store(store: &dyn ExperienceStore, clear: bool) -> Result<()> {
+        if clear || !store.holds_state()? {
+            return Ok(());
+        }
+        let run = store.run_id()?.unwrap_or_else(|| "unknown".into());
+        Err(Error::State(format!(
+            "{} holds another run's state (run {run}): resume that run (`jointppo trainer --resume --out DIR`), use another prefix (--prefix), or delete it and start over with --fresh",
+            store.describe()
+        )))
     }
 
     fn start(
@@ -82,16 +142,14 @@ impl Trainer {
         store: Arc<dyn ExperienceStore>,
         checkpoint: Option<PathBuf>,
         accounting: Accounting,
+        run: String,
+        last_seq: BTreeMap<String, u64>,
     ) -> Result<Self> {
         let cfg = agent.config();
         let fingerprint = super::fingerprint(cfg)?;
-        let shape = Shape {
-            obs_dim: agent.obs_dim(),
-            n_sub: agent.action_space().n_sub(),
-            n_logits: agent.action_space().n_logits(),
-        };
+        let shape = Shape::of(cfg)?;
         let steps_at_start = agent.stats().global_step;
-        let trainer = Trainer {
+        let mut trainer = Trainer {
             agent,
             store,
             fingerprint,
@@ -100,6 +158,11 @@ impl Trainer {
             checkpoint,
             started: Instant::now(),
             steps_at_start,
+            run,
+            last_seq,
+            pulled: HashSet::new(),
+            published: Vec::new(),
+            params_checked: Instant::now(),
         };
         trainer.store.clear_stop()?;
         trainer.publish()?;
@@ -107,24 +170,56 @@ impl Trainer {
     }
 
     /// Continues from a checkpoint written by a trainer: acknowledges what that trainer had
-    /// counted but not yet acknowledged, then goes on with the store's pending entries.
+    /// counted but not yet acknowledged, then goes on with the store's pending entries. A store
+    /// that holds another run is refused.
     pub fn resume(path: &Path, store: Arc<dyn ExperienceStore>) -> Result<Self> {
         let (agent, meta) = Agent::load_with(path)?;
-        let parse = |key: &str| -> Result<Option<String>> { Ok(meta.get(key).cloned()) };
-        let bad = |key: &str, e: serde_json::Error| Error::Checkpoint {
-            path: path.to_path_buf(),
-            reason: format!("`{key}` is unreadable: {e}"),
+        fn parse<T: serde::de::DeserializeOwned + Default>(
+            meta: &HashMap<String, String>,
+            key: &str,
+            path: &Path,
+        ) -> Result<T> {
+            match meta.get(key) {
+                Some(s) => serde_json::from_str(s).map_err(|e| Error::Checkpoint {
+                    path: path.to_path_buf(),
+                    reason: format!("`{key}` is unreadable: {e}"),
+                }),
+                None => Ok(T::default()),
+            }
+        }
+        let accounting: Accounting = parse(&meta, ACCOUNTING_KEY, path)?;
+        let unacked: Vec<String> = parse(&meta, UNACKED_KEY, path)?;
+        let last_seq: BTreeMap<String, u64> = parse(&meta, LAST_SEQ_KEY, path)?;
+        let in_store = store.run_id()?;
+        let run = match (run_of(&meta), in_store) {
+            (Some(ours), Some(theirs)) if ours != theirs => {
+                return Err(Error::State(format!(
+                    "{} holds run {theirs}, but {} is of run {ours}: resume with the store of that run, or start a new run (--fresh deletes the store's run)",
+                    store.describe(),
+                    path.display()
+                )))
+            }
+            (Some(ours), _) => ours,
+            // A checkpoint from before run ids: it adopts the store's run, or starts one.
+            (None, Some(theirs)) => theirs,
+            (None, None) => format!("{:016x}", super::random_u64()),
         };
-        let accounting = match parse(ACCOUNTING_KEY)? {
-            Some(s) => serde_json::from_str(&s).map_err(|e| bad(ACCOUNTING_KEY, e))?,
-            None => Accounting::default(),
-        };
-        let unacked: Vec<String> = match parse(UNACKED_KEY)? {
-            Some(s) => serde_json::from_str(&s).map_err(|e| bad(UNACKED_KEY, e))?,
-            None => Vec::new(),
-        };
+        // A store that lost its data (a Redis restarted without persistence) gets the id again.
+        store.set_run_id(&run)?;
         store.ack(&unacked)?;
-        Self::start(agent, store, Some(path.to_path_buf()), accounting)
+        Self::start(
+            agent,
+            store,
+            Some(path.to_path_buf()),
+            accounting,
+            run,
+            last_seq,
+        )
+    }
+
+    /// This run's id.
+    pub fn run_id(&self) -> &str {
+        &self.run
     }
 
     pub fn agent(&self) -> &Agent {
@@ -148,14 +243,47 @@ impl Trainer {
         self.agent.stats().updates
     }
 
-    fn publish(&self) -> Result<()> {
+    fn publish(&mut self) -> Result<()> {
         let bytes = params::encode(
             self.agent.policy(),
             self.agent.obs_normalizer(),
             self.version(),
             &self.fingerprint,
+            &self.run,
         )?;
+        self.published = bytes.clone();
         self.store.publish(self.version(), bytes)
+    }
+
+    /// Republishes the parameters when the store's are missing, of another version or not
+    /// what this trainer published (overwritten or corrupted); a store that cannot be reached
+    /// is an error.
+    fn check_published(&mut self, notes: &mut Vec<String>) -> Result<()> {
+        if self.params_checked.elapsed() < PARAMS_CHECK {
+            return Ok(());
+        }
+        self.params_checked = Instant::now();
+        let problem = match self.store.latest(None) {
+            Ok(Some((v, bytes))) if v == self.version() && *bytes == self.published => {
+                return Ok(())
+            }
+            Ok(Some((v, _))) if v != self.version() => {
+                format!(
+                    "version {v} where this trainer published {}",
+                    self.version()
+                )
+            }
+            Ok(Some(_)) => "not the bytes this trainer published".to_string(),
+            Ok(None) => "missing".to_string(),
+            // Unreachable: an error. Unsigned or wrongly signed (a `State` error): republish.
+            Err(e @ Error::Store { .. }) => return Err(e),
+            Err(e) => e.to_string(),
+        };
+        notes.push(format!(
+            "republished parameters version {}: the store's were {problem}",
+            self.version()
+        ));
+        self.publish()
     }
 
     fn drop_entry(&mut self, reason: DropReason, why: String, notes: &mut Vec<String>) {
@@ -167,51 +295,153 @@ impl Trainer {
         notes.push(format!("dropped ({}): {why}", reason.name()));
     }
 
-    /// Sorts a pulled entry into the batch or the dropped counts.
-    fn admit(&mut self, entry: Entry, batch: &mut Vec<Segment>, notes: &mut Vec<String>) {
+    /// Sorts a pulled entry into the batch or the dropped counts; false for an entry already
+    /// pulled (delivered again after a reconnection), which is not counted again.
+    fn admit(&mut self, entry: Entry, batch: &mut Vec<Segment>, notes: &mut Vec<String>) -> bool {
+        if !self.pulled.insert(entry.id.clone()) {
+            return false;
+        }
         self.accounting.received += 1;
         let segment = match entry.segment {
             Ok(s) => s,
-            Err((reason, why)) => return self.drop_entry(reason, why, notes),
+            Err((reason, why)) => {
+                self.drop_entry(reason, why, notes);
+                return true;
+            }
         };
-        let origin = format!("entry {} from sampler `{}`", entry.id, segment.sampler);
-        if segment.fingerprint != self.fingerprint {
-            let why = format!(
-                "{origin}: config fingerprint {} is not this trainer's {}",
-                segment.fingerprint, self.fingerprint
-            );
-            return self.drop_entry(DropReason::Foreign, why, notes);
+        match self.check(&entry.id, &segment) {
+            Err((reason, why)) => self.drop_entry(reason, why, notes),
+            Ok(stream) => {
+                self.last_seq.insert(stream, segment.seq);
+                batch.push(segment);
+            }
         }
-        if let Err(e) = segment.validate(self.shape) {
-            return self.drop_entry(DropReason::Malformed, format!("{origin}: {e}"), notes);
-        }
-        let lag = self.version().saturating_sub(segment.version);
-        if lag > self.agent.config().asynchronous.max_policy_lag {
-            return self.drop_entry(
-                DropReason::Stale,
-                format!("{origin}: policy lag {lag}"),
-                notes,
-            );
-        }
-        batch.push(segment);
+        true
     }
 
-    /// Pulls one batch, trains on it, publishes, checkpoints and acknowledges.
+    /// Whether `segment` may be trained on: its sampler stream's key, or why not.
+    fn check(
+        &self,
+        id: &str,
+        segment: &Segment,
+    ) -> std::result::Result<String, (DropReason, String)> {
+        let origin = format!("entry {id} from sampler `{}`", segment.sampler);
+        if segment.run != self.run {
+            return Err((
+                DropReason::Foreign,
+                format!(
+                    "{origin}: of run {}, not this trainer's {}",
+                    segment.run, self.run
+                ),
+            ));
+        }
+        if segment.fingerprint != self.fingerprint {
+            return Err((
+                DropReason::Foreign,
+                format!(
+                    "{origin}: config fingerprint {} is not this trainer's {}",
+                    segment.fingerprint, self.fingerprint
+                ),
+            ));
+        }
+        segment
+            .validate(&self.shape)
+            .map_err(|e| (DropReason::Malformed, format!("{origin}: {e}")))?;
+        let stream = format!("{}#{}", segment.sampler, segment.incarnation);
+        if let Some(&last) = self.last_seq.get(&stream) {
+            if segment.seq <= last {
+                return Err((
+                    DropReason::Duplicate,
+                    format!(
+                        "{origin}: sequence number {} after {last} of the same sampler",
+                        segment.seq
+                    ),
+                ));
+            }
+        }
+        if segment.version > self.version() {
+            return Err((
+                DropReason::FromTheFuture,
+                format!(
+                    "{origin}: parameter version {} is ahead of this trainer's {}",
+                    segment.version,
+                    self.version()
+                ),
+            ));
+        }
+        let lag = self.version() - segment.version;
+        if lag > self.agent.config().asynchronous.max_policy_lag {
+            return Err((DropReason::Stale, format!("{origin}: policy lag {lag}")));
+        }
+        Ok(stream)
+    }
+
+    /// Pulls one batch, trains on it, checkpoints, publishes and acknowledges. An update that
+    /// fails on a batch drops the batch (`untrainable`) and builds another.
     pub fn step(&mut self) -> Result<AsyncUpdate> {
-        let target = self.agent.config().async_batch_size();
-        let idle = Duration::from_secs_f64(self.agent.config().asynchronous.idle_timeout_s);
         let received_before = self.accounting.received;
-        let (mut batch, mut ids, mut notes) = (Vec::new(), Vec::new(), Vec::new());
+        let mut notes = Vec::new();
+        loop {
+            let (batch, ids) = self.pull_batch(&mut notes)?;
+            let lags: Vec<u64> = batch
+                .iter()
+                .map(|s| self.version().saturating_sub(s.version))
+                .collect();
+            let mut by_sampler = BTreeMap::new();
+            for s in &batch {
+                by_sampler.insert(s.sampler.clone(), s.samples_per_s);
+            }
+            if let Err(e) = train_on_segments(&mut self.agent, &batch) {
+                for _ in &batch {
+                    self.drop_entry(
+                        DropReason::Untrainable,
+                        format!("the update on its batch failed: {e}"),
+                        &mut notes,
+                    );
+                }
+                self.save_and_ack(&ids)?;
+                continue;
+            }
+            self.accounting.trained += batch.len() as u64;
+            if let Some(path) = &self.checkpoint {
+                self.save(path, &ids)?;
+            }
+            self.publish()?;
+            self.store.ack(&ids)?;
+            self.pulled.clear();
+            return Ok(AsyncUpdate {
+                version: self.version(),
+                lag_min: lags.iter().copied().min().unwrap_or(0),
+                lag_mean: lags.iter().sum::<u64>() as f64 / lags.len().max(1) as f64,
+                lag_max: lags.iter().copied().max().unwrap_or(0),
+                segments: batch.len(),
+                received: self.accounting.received - received_before,
+                accounting: self.accounting.clone(),
+                samples_per_s_by_sampler: by_sampler,
+                samples_per_s: (self.agent.stats().global_step - self.steps_at_start) as f64
+                    / self.started.elapsed().as_secs_f64().max(1e-9),
+                notes,
+            });
+        }
+    }
+
+    /// Pulls entries until the admitted segments fill a batch: the batch and the ids of every
+    /// entry pulled for it (to acknowledge once it is done with).
+    fn pull_batch(&mut self, notes: &mut Vec<String>) -> Result<(Vec<Segment>, Vec<String>)> {
+        let cfg = self.agent.config();
+        let target = cfg.async_batch_size();
+        let idle = Duration::from_secs_f64(cfg.asynchronous.idle_timeout_s);
+        let per_segment = self.shape.n_envs.saturating_mul(self.shape.steps).max(1);
+        let (mut batch, mut ids) = (Vec::new(), Vec::new());
         let mut last_arrival = Instant::now();
-        let per_segment =
-            self.agent.config().num_envs * self.agent.config().asynchronous.segment_len;
         loop {
             let have: usize = batch.iter().map(Segment::samples).sum();
             if have >= target {
-                break;
+                return Ok((batch, ids));
             }
+            self.check_published(notes)?;
             // No more entries than the batch still needs, so batches keep their configured size.
-            let wanted = (target - have).div_ceil(per_segment.max(1));
+            let wanted = (target - have).div_ceil(per_segment);
             let entries = self.store.pull(wanted, Duration::from_millis(500))?;
             if entries.is_empty() {
                 if self.store.stop_requested()? {
@@ -219,44 +449,22 @@ impl Trainer {
                 }
                 if last_arrival.elapsed() > idle {
                     return Err(Error::State(format!(
-                        "no experience arrived for {:.0} s ({} samplers alive): are samplers running on this store?",
+                        "no experience arrived for {:.0} s ({} samplers alive): are samplers running on {}?",
                         idle.as_secs_f64(),
-                        self.store.live_samplers()?
+                        self.store.live_samplers()?,
+                        self.store.describe()
                     )));
                 }
                 continue;
             }
             last_arrival = Instant::now();
             for entry in entries {
-                ids.push(entry.id.clone());
-                self.admit(entry, &mut batch, &mut notes);
+                let id = entry.id.clone();
+                if self.admit(entry, &mut batch, notes) {
+                    ids.push(id);
+                }
             }
         }
-        let lags: Vec<u64> = batch
-            .iter()
-            .map(|s| self.version().saturating_sub(s.version))
-            .collect();
-        let mut by_sampler = BTreeMap::new();
-        for s in &batch {
-            by_sampler.insert(s.sampler.clone(), s.samples_per_s);
-        }
-        train_on_segments(&mut self.agent, &batch)?;
-        self.accounting.trained += batch.len() as u64;
-        self.publish()?;
-        self.save_and_ack(&ids)?;
-        Ok(AsyncUpdate {
-            version: self.version(),
-            lag_min: lags.iter().copied().min().unwrap_or(0),
-            lag_mean: lags.iter().sum::<u64>() as f64 / lags.len().max(1) as f64,
-            lag_max: lags.iter().copied().max().unwrap_or(0),
-            segments: batch.len(),
-            received: self.accounting.received - received_before,
-            accounting: self.accounting.clone(),
-            samples_per_s_by_sampler: by_sampler,
-            samples_per_s: (self.agent.stats().global_step - self.steps_at_start) as f64
-                / self.started.elapsed().as_secs_f64().max(1e-9),
-            notes,
-        })
     }
 
     /// Saves the agent with the accounting (and, until acknowledged, `unacked`) to `path`.
@@ -272,15 +480,22 @@ impl Trainer {
                 UNACKED_KEY.to_string(),
                 serde_json::to_string(unacked).map_err(json)?,
             ),
+            (
+                LAST_SEQ_KEY.to_string(),
+                serde_json::to_string(&self.last_seq).map_err(json)?,
+            ),
+            (RUN_KEY.to_string(), self.run.clone()),
         ]);
         self.agent.save_with(path, &extra)
     }
 
-    fn save_and_ack(&self, ids: &[String]) -> Result<()> {
+    fn save_and_ack(&mut self, ids: &[String]) -> Result<()> {
         if let Some(path) = &self.checkpoint {
             self.save(path, ids)?;
         }
-        self.store.ack(ids)
+        self.store.ack(ids)?;
+        self.pulled.clear();
+        Ok(())
     }
 
     /// Ends the run: asks the samplers to stop, waits (at most `grace`) for them to leave, and
@@ -295,14 +510,18 @@ impl Trainer {
             if entries.is_empty() && samplers_gone {
                 break;
             }
-            let ids: Vec<String> = entries.iter().map(|e| e.id.clone()).collect();
+            let mut ids = Vec::new();
             for entry in entries {
+                if !self.pulled.insert(entry.id.clone()) {
+                    continue;
+                }
                 self.accounting.received += 1;
                 self.drop_entry(
                     DropReason::RunEnded,
                     format!("entry {}", entry.id),
                     &mut notes,
                 );
+                ids.push(entry.id);
             }
             self.save_and_ack(&ids)?;
         }
