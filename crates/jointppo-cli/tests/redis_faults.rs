@@ -1,0 +1,284 @@
+//! Faults of a distributed run against a real `redis-server`, one test per fault: forged stream
+//! entries with overflowing or short shapes (the trainer survives, they are dropped), replays,
+//! reconnections and future versions (nothing trained twice), a frozen server (every command
+//! times out), corrupted parameters (the trainer republishes them), another run's state on the
+//! prefix (refused, or cleared with --fresh, its segments foreign), and who may write
+//! (passwords, ACL users, a shared key signing segments and parameters).
+
+mod redis_server;
+
+use std::path::Path;
+use std::thread::sleep;
+use std::time::{Duration, Instant};
+
+use jointppo::asynchronous::segment::Segment;
+use redis_server::*;
+
+const FORMAT: &[u8] = b"jointppo-segment";
+
+fn forge(redis: &Redis, conn: &mut redis::Connection, segment: &Segment) {
+    redis.xadd(
+        conn,
+        &[("format", FORMAT), ("data", &segment.to_bytes().unwrap())],
+    );
+}
+
+fn stderr(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn write_key(dir: &Path, name: &str, key: &str) -> String {
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, key).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+/// Item 10: an `n_envs` whose products wrap around to the real lengths, and a segment of half
+/// the steps, used to end the trainer ("capacity overflow", "lengths differ").
+#[test]
+fn forged_shapes_are_dropped_and_the_trainer_survives() {
+    let dir = tmp("shapes");
+    let redis = Redis::start(&dir.join("redis"));
+    let out = dir.join("run");
+    let trainer = start_trainer(&redis, &out, false);
+    let s1 = start_sampler(&redis, "s1", &[]);
+    let real = Segment::from_bytes(&redis.capture_segment(), "captured").unwrap();
+    let mut conn = redis.client();
+    let mut huge = real.clone();
+    huge.incarnation ^= 1;
+    // 32 steps * (4 + 2^62) environments wraps to 128 rows; obs_dim is a multiple of 4.
+    huge.n_envs = 4 + (1 << 62);
+    let mut half = real.clone();
+    half.incarnation ^= 2;
+    half.steps = real.steps / 2;
+    let rows = half.steps * real.n_envs;
+    let per_row = |v: &[f32]| v.len() / (real.steps * real.n_envs);
+    let obs_dim = per_row(&real.obs);
+    let k = per_row(&real.actions);
+    half.obs.truncate(rows * obs_dim);
+    half.actions.truncate(rows * k);
+    half.logp.truncate(rows * k);
+    half.active.truncate(rows * k);
+    half.rewards.truncate(rows);
+    half.terminated.truncate(rows);
+    half.truncated = vec![false; rows];
+    half.final_obs.clear();
+    for _ in 0..3 {
+        forge(&redis, &mut conn, &huge);
+        forge(&redis, &mut conn, &half);
+        huge.seq += 1;
+        half.seq += 1;
+    }
+    let t = finish(trainer, "trainer");
+    finish(s1, "sampler s1");
+    let acc = assert_nothing_lost(&redis, &out);
+    assert!(dropped(&acc, "malformed") >= 6, "{acc}");
+    assert!(stderr(&t).contains("steps of"), "{}", stderr(&t));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Item 11: replays of an entry, versions ahead of the trainer's and connections killed while a
+/// batch is being built: nothing is trained twice and the accounting holds.
+#[test]
+fn replays_reconnections_and_future_versions_are_not_trained_twice() {
+    let dir = tmp("replays");
+    let redis = Redis::start(&dir.join("redis"));
+    let out = dir.join("run");
+    let trainer = start_trainer(&redis, &out, false);
+    let s1 = start_sampler(&redis, "s1", &[]);
+    let s2 = start_sampler(&redis, "s2", &[]);
+    let captured = redis.capture_segment();
+    let mut conn = redis.client();
+    // The same entry twice more: one of the three copies at most is trained.
+    for _ in 0..2 {
+        redis.xadd(&mut conn, &[("format", FORMAT), ("data", &captured)]);
+    }
+    let mut future = Segment::from_bytes(&captured, "captured").unwrap();
+    future.incarnation ^= 7;
+    future.version += 1000;
+    forge(&redis, &mut conn, &future);
+    for _ in 0..8 {
+        let _: redis::Value = redis::cmd("CLIENT")
+            .arg("KILL")
+            .arg("TYPE")
+            .arg("normal")
+            .query(&mut conn)
+            .unwrap();
+        sleep(Duration::from_millis(300));
+    }
+    finish(trainer, "trainer");
+    finish(s1, "sampler s1");
+    finish(s2, "sampler s2");
+    let acc = assert_nothing_lost(&redis, &out);
+    assert!(dropped(&acc, "duplicate") >= 2, "{acc}");
+    assert_eq!(dropped(&acc, "from_the_future"), 1, "{acc}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Item 12: a frozen server (SIGSTOP) ends the sampler and the trainer with a timeout naming the
+/// store, instead of a wait forever.
+#[test]
+fn a_frozen_redis_times_out_every_command() {
+    let dir = tmp("frozen");
+    let redis = Redis::start(&dir.join("redis"));
+    let out = dir.join("run");
+    let fast = ["--store-timeout", "1"];
+    let trainer = trainer(&redis, &out, &fast);
+    let s1 = start_sampler(&redis, "s1", &fast);
+    wait_for_updates(&out, 2);
+    assert!(redis.signal("STOP"));
+    let started = Instant::now();
+    let sampler = exits_within(s1, Duration::from_secs(60), "a sampler on a frozen Redis");
+    let trainer = exits_within(
+        trainer,
+        Duration::from_secs(60),
+        "a trainer on a frozen Redis",
+    );
+    assert!(redis.signal("CONT"));
+    eprintln!("both gave up after {:?}", started.elapsed());
+    for (what, out) in [("sampler", sampler), ("trainer", trainer)] {
+        let err = stderr(&out);
+        assert!(!out.status.success(), "{what}: {err}");
+        assert!(
+            err.contains("timed out") && err.contains(&redis.url()) && !err.contains("os error"),
+            "{what}: {err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Item 13: corrupted parameters (and version) are republished by the waiting trainer, and a
+/// sampler that found them corrupted waits for good ones instead of the run stalling.
+#[test]
+fn corrupted_parameters_are_republished() {
+    let dir = tmp("params");
+    let redis = Redis::start(&dir.join("redis"));
+    let out = dir.join("run");
+    let trainer = start_trainer(&redis, &out, false);
+    let mut conn = redis.client();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while redis::cmd("EXISTS")
+        .arg("jointppo:params")
+        .query::<u64>(&mut conn)
+        .unwrap()
+        == 0
+    {
+        assert!(Instant::now() < deadline, "no parameters published");
+        sleep(Duration::from_millis(50));
+    }
+    let _: () = redis::cmd("MSET")
+        .arg("jointppo:params")
+        .arg(&b"\x08\x00\x00\x00\x00\x00\x00\x00{garbage"[..])
+        .arg("jointppo:params:version")
+        .arg(7)
+        .query(&mut conn)
+        .unwrap();
+    let s1 = start_sampler(&redis, "s1", &[]);
+    let t = finish(trainer, "trainer");
+    finish(s1, "sampler s1");
+    assert!(
+        stderr(&t).contains("republished parameters"),
+        "{}",
+        stderr(&t)
+    );
+    assert_nothing_lost(&redis, &out);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Item 14: a fresh trainer on a prefix holding a killed run is refused (naming the prefix and
+/// --fresh); with --fresh it clears it, and the old run's segments are dropped as foreign.
+#[test]
+fn another_runs_state_is_refused_or_cleared_and_its_segments_are_foreign() {
+    let dir = tmp("runs");
+    let redis = Redis::start(&dir.join("redis"));
+    let (first, second) = (dir.join("first"), dir.join("second"));
+    let mut killed = start_trainer(&redis, &first, false);
+    let s1 = start_sampler(&redis, "s1", &[]);
+    wait_for_updates(&first, 2);
+    let old = redis.capture_segment();
+    killed.kill().unwrap();
+    let _ = killed.wait();
+    let refused = exits_within(
+        trainer(&redis, &second, &[]),
+        Duration::from_secs(30),
+        "a trainer on another run's prefix",
+    );
+    let err = stderr(&refused);
+    assert!(
+        !refused.status.success()
+            && err.contains("prefix `jointppo`")
+            && err.contains("another run")
+            && err.contains("--fresh"),
+        "{err}"
+    );
+    assert!(!second.join("metrics.jsonl").exists());
+    let fresh = trainer(&redis, &second, &["--fresh"]);
+    wait_for_updates(&second, 1);
+    let mut conn = redis.client();
+    redis.xadd(&mut conn, &[("format", FORMAT), ("data", &old)]);
+    finish(fresh, "trainer with --fresh");
+    // The sampler of the killed run followed the new run's parameters.
+    finish(s1, "sampler s1");
+    let acc = assert_nothing_lost(&redis, &second);
+    assert!(dropped(&acc, "foreign") >= 1, "{acc}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Passwords (`redis://:PASSWORD@`, an ACL user's `redis://USER:PASSWORD@`) and a shared key: a
+/// sampler without the key is dropped as unauthenticated, one with another key refuses the
+/// parameters, a wrong password is an authentication failure.
+#[test]
+fn passwords_and_a_shared_key_decide_who_may_write() {
+    let dir = tmp("auth");
+    let redis = Redis::start_with(&dir.join("redis"), &["--requirepass", "s3cret"], ":s3cret@");
+    let mut conn = redis.client();
+    let _: () = redis::cmd("ACL")
+        .arg(&["SETUSER", "alice", "on", ">pw", "~*", "&*", "+@all"])
+        .query(&mut conn)
+        .unwrap();
+    let key = write_key(&dir, "key", "a shared secret\n");
+    let other_key = write_key(&dir, "other", "another secret");
+    let out = dir.join("run");
+    let signed = ["--key-file", key.as_str()];
+    let trainer = trainer(&redis, &out, &signed);
+    let alice = format!("redis://alice:pw@127.0.0.1:{}/0", redis.port);
+    let s1 = sampler_on(&alice, "s1", &["--key-file", &key]);
+    let unsigned = start_sampler(&redis, "unsigned", &[]);
+    let wrong = start_sampler(&redis, "wrong", &["--key-file", &other_key, "--wait", "3"]);
+    // A copy of a segment without a signature.
+    let copy = redis.capture_segment();
+    redis.xadd(&mut conn, &[("format", FORMAT), ("data", &copy)]);
+    let wrong = exits_within(wrong, Duration::from_secs(60), "a sampler with another key");
+    assert!(
+        !wrong.status.success() && stderr(&wrong).contains("wrongly signed"),
+        "{}",
+        stderr(&wrong)
+    );
+    let t = finish(trainer, "trainer");
+    finish(s1, "sampler s1");
+    finish(unsigned, "unsigned sampler");
+    assert!(stderr(&t).contains("unsigned"), "{}", stderr(&t));
+    let acc = assert_nothing_lost(&redis, &out);
+    assert!(dropped(&acc, "unauthenticated") >= 2, "{acc}");
+    for url in [
+        format!("redis://:wrong@127.0.0.1:{}/0", redis.port),
+        format!("redis://127.0.0.1:{}/0", redis.port),
+    ] {
+        let started = Instant::now();
+        let refused = bin()
+            .args(["sampler", "--config", &config(), "--store", &url])
+            .output()
+            .unwrap();
+        let err = stderr(&refused);
+        assert!(
+            !refused.status.success()
+                && err.contains("authentication failed")
+                && !err.contains("unreachable")
+                && !err.contains("wrong@"),
+            "{err}"
+        );
+        assert!(started.elapsed() < Duration::from_secs(10), "not retried");
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}

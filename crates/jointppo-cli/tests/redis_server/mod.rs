@@ -1,0 +1,363 @@
+//! What the Redis test files share: a real `redis-server` (Debian's package) on a free loopback
+//! port, the trainer and sampler processes of a small run, and the accounting check (every
+//! entry the stream accepted is trained on or counted as dropped).
+#![allow(dead_code)] // each test file uses its own part
+
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::thread::sleep;
+use std::time::{Duration, Instant};
+
+pub struct Redis {
+    pub port: u16,
+    dir: PathBuf,
+    child: Child,
+    /// Extra `redis-server` arguments (a password, ...), kept for restarts.
+    extra: Vec<String>,
+    /// `:PASSWORD@` or `USER:PASSWORD@` for URLs, empty without a password.
+    auth: String,
+}
+
+impl Redis {
+    pub fn start(dir: &Path) -> Redis {
+        Self::start_with(dir, &[], "")
+    }
+
+    /// A server started with `extra` arguments; `auth` is the URLs' `USER:PASSWORD@` part.
+    pub fn start_with(dir: &Path, extra: &[&str], auth: &str) -> Redis {
+        let port = TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        std::fs::create_dir_all(dir).unwrap();
+        let extra: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
+        let mut redis = Redis {
+            port,
+            dir: dir.to_path_buf(),
+            child: Self::spawn(port, dir, &extra),
+            extra,
+            auth: auth.to_string(),
+        };
+        redis.wait_ready();
+        redis
+    }
+
+    fn spawn(port: u16, dir: &Path, extra: &[String]) -> Child {
+        Command::new("redis-server")
+            .args([
+                "--port",
+                &port.to_string(),
+                "--bind",
+                "127.0.0.1",
+                "--save",
+                "",
+            ])
+            .args([
+                "--appendonly",
+                "yes",
+                "--appendfsync",
+                "always",
+                "--dir",
+                dir.to_str().unwrap(),
+            ])
+            .args(extra)
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("redis-server must be installed (scripts/setup installs Debian's redis-server)")
+    }
+
+    fn wait_ready(&mut self) {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while Instant::now() < deadline {
+            // A server with a password answers NOAUTH, which is an answer too.
+            if Self::command(self.port, "PING")
+                .is_some_and(|r| r.contains("PONG") || r.contains("NOAUTH"))
+            {
+                return;
+            }
+            sleep(Duration::from_millis(50));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        panic!("redis-server did not answer on port {}", self.port);
+    }
+
+    /// Sends one inline command and returns the raw reply (servers without a password).
+    pub fn command(port: u16, line: &str) -> Option<String> {
+        let mut s = TcpStream::connect(("127.0.0.1", port)).ok()?;
+        s.set_read_timeout(Some(Duration::from_secs(2))).ok()?;
+        s.write_all(format!("{line}\r\n").as_bytes()).ok()?;
+        let mut buf = vec![0u8; 65536];
+        let n = s.read(&mut buf).ok()?;
+        Some(String::from_utf8_lossy(&buf[..n]).into_owned())
+    }
+
+    pub fn url(&self) -> String {
+        format!("redis://{}127.0.0.1:{}/0", self.auth, self.port)
+    }
+
+    /// A client connection (with the server's password), for binary commands.
+    pub fn client(&self) -> redis::Connection {
+        let c = redis::Client::open(self.url()).unwrap();
+        let conn = c
+            .get_connection_with_timeout(Duration::from_secs(5))
+            .unwrap();
+        conn.set_read_timeout(Some(Duration::from_secs(10)))
+            .unwrap();
+        conn
+    }
+
+    /// Entries the experience stream ever accepted.
+    pub fn entries_added(&self) -> u64 {
+        let info: redis::Value = redis::cmd("XINFO")
+            .arg("STREAM")
+            .arg("jointppo:experience")
+            .query(&mut self.client())
+            .unwrap();
+        let redis::Value::Array(fields) = info else {
+            panic!("XINFO: {info:?}")
+        };
+        fields
+            .chunks(2)
+            .find(|kv| kv[0] == redis::Value::BulkString(b"entries-added".to_vec()))
+            .and_then(|kv| match kv[1] {
+                redis::Value::Int(n) => Some(n as u64),
+                _ => None,
+            })
+            .expect("entries-added in XINFO")
+    }
+
+    pub fn restart(&mut self) {
+        let _ = redis::cmd("SHUTDOWN").query::<redis::Value>(&mut self.client());
+        let _ = self.child.wait();
+        sleep(Duration::from_millis(300));
+        self.child = Self::spawn(self.port, &self.dir, &self.extra);
+        self.wait_ready();
+    }
+
+    /// Sends the server a signal (`STOP` freezes it, `CONT` thaws it).
+    pub fn signal(&self, signal: &str) -> bool {
+        Command::new("kill")
+            .args([&format!("-{signal}"), &self.child.id().to_string()])
+            .status()
+            .is_ok_and(|s| s.success())
+    }
+
+    /// Adds an entry to the experience stream, as a forger would.
+    pub fn xadd(&self, conn: &mut redis::Connection, fields: &[(&str, &[u8])]) {
+        let mut cmd = redis::cmd("XADD");
+        cmd.arg("jointppo:experience").arg("*");
+        for (k, v) in fields {
+            cmd.arg(*k).arg(*v);
+        }
+        let _: String = cmd.query(conn).unwrap();
+    }
+
+    /// The `data` of entries in the stream now (pending or not yet read).
+    pub fn entries(&self, conn: &mut redis::Connection) -> Vec<Vec<u8>> {
+        let reply: redis::Value = redis::cmd("XRANGE")
+            .arg("jointppo:experience")
+            .arg("-")
+            .arg("+")
+            .query(conn)
+            .unwrap();
+        let redis::Value::Array(entries) = reply else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for entry in entries {
+            let redis::Value::Array(pair) = entry else {
+                continue;
+            };
+            let Some(redis::Value::Array(fields)) = pair.get(1) else {
+                continue;
+            };
+            for kv in fields.chunks(2) {
+                if let [redis::Value::BulkString(k), redis::Value::BulkString(v)] = kv {
+                    if k == b"data" {
+                        out.push(v.clone());
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Waits for a sampler's segment to appear in the stream and returns a copy of its bytes.
+    pub fn capture_segment(&self) -> Vec<u8> {
+        let mut conn = self.client();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            if let Some(data) = self.entries(&mut conn).pop() {
+                return data;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no segment appeared in the stream"
+            );
+            sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+impl Drop for Redis {
+    fn drop(&mut self) {
+        self.signal("CONT");
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+pub fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_jointppo"));
+    c.env("RUST_BACKTRACE", "0");
+    c
+}
+
+pub fn config() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../configs/smoke.toml")
+        .to_str()
+        .unwrap()
+        .to_string()
+}
+
+pub const RUN: [&str; 10] = [
+    "--set",
+    "total_timesteps=12288",
+    "--set",
+    "num_envs=4",
+    "--set",
+    "num_steps=64",
+    "--set",
+    "async.segment_len=32",
+    "--set",
+    "ppo.num_minibatches=4",
+];
+
+pub fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("jointppo-redis-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// A trainer starting a run in `out` (or resuming it, with `--resume` in `extra`).
+pub fn trainer(redis: &Redis, out: &Path, extra: &[&str]) -> Child {
+    let mut c = bin();
+    c.args([
+        "trainer",
+        "--quiet",
+        "--store",
+        &redis.url(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    if !extra.contains(&"--resume") {
+        c.args(["--config", &config()]).args(RUN);
+    }
+    c.args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+pub fn start_trainer(redis: &Redis, out: &Path, resume: bool) -> Child {
+    trainer(redis, out, if resume { &["--resume"] } else { &[] })
+}
+
+pub fn start_sampler(redis: &Redis, id: &str, extra: &[&str]) -> Child {
+    sampler_on(&redis.url(), id, extra)
+}
+
+/// A sampler of the small run on the store at `url`.
+pub fn sampler_on(url: &str, id: &str, extra: &[&str]) -> Child {
+    let mut c = bin();
+    c.args(["sampler", "--store", url, "--config", &config(), "--id", id]);
+    if !extra.contains(&"--wait") {
+        c.args(["--wait", "30"]);
+    }
+    c.args(RUN)
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+pub fn updates_so_far(out: &Path) -> usize {
+    std::fs::read_to_string(out.join("metrics.jsonl"))
+        .map(|t| t.lines().count())
+        .unwrap_or(0)
+}
+
+pub fn wait_for_updates(out: &Path, n: usize) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while updates_so_far(out) < n {
+        assert!(Instant::now() < deadline, "the trainer made no progress");
+        sleep(Duration::from_millis(50));
+    }
+}
+
+pub fn finish(child: Child, what: &str) -> Output {
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{what} failed:\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Waits at most `limit` for `child` to exit; kills it (and panics) when it does not.
+pub fn exits_within(mut child: Child, limit: Duration, what: &str) -> Output {
+    let deadline = Instant::now() + limit;
+    while child.try_wait().unwrap().is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "{what} still ran after {limit:?}:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        sleep(Duration::from_millis(100));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// The trainer's final accounting, from its checkpoint.
+pub fn accounting(out: &Path) -> serde_json::Value {
+    let ckpt = jointppo::checkpoint::read(&out.join("final.safetensors")).unwrap();
+    serde_json::from_str(&ckpt.metadata["async_accounting"]).unwrap()
+}
+
+pub fn assert_nothing_lost(redis: &Redis, out: &Path) -> serde_json::Value {
+    let acc = accounting(out);
+    let dropped: u64 = acc["dropped"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    let (received, trained) = (
+        acc["received"].as_u64().unwrap(),
+        acc["trained"].as_u64().unwrap(),
+    );
+    assert_eq!(received, trained + dropped, "{acc}");
+    assert_eq!(
+        redis.entries_added(),
+        received,
+        "entries produced vs accounted: {acc}"
+    );
+    acc
+}
+
+/// How many entries were dropped for `reason`.
+pub fn dropped(acc: &serde_json::Value, reason: &str) -> u64 {
+    acc["dropped"][reason].as_u64().unwrap_or(0)
+}
