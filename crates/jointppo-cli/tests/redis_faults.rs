@@ -282,3 +282,69 @@ fn passwords_and_a_shared_key_decide_who_may_write() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A CA and a certificate for `localhost` signed by it, in `dir`.
+fn make_certs(dir: &Path) {
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(
+        dir.join("san.ext"),
+        "subjectAltName=DNS:localhost,IP:127.0.0.1\n",
+    )
+    .unwrap();
+    let ec = "-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2";
+    let steps = [
+        format!("req -x509 {ec} -keyout ca.key -out ca.crt -subj /CN=jointppo-test-CA"),
+        format!("req {ec} -keyout server.key -out server.csr -subj /CN=localhost"),
+        "x509 -req -in server.csr -CA ca.crt -CAkey ca.key -CAcreateserial -out server.crt -days 2 -extfile san.ext".to_string(),
+    ];
+    for args in steps {
+        let out = std::process::Command::new("openssl")
+            .args(args.split(' '))
+            .current_dir(dir)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "openssl {args:?}: {}", stderr(&out));
+    }
+}
+
+/// `rediss://`: a whole run over TLS, the server's CA trusted through `SSL_CERT_FILE` (the
+/// system's trust store otherwise); a server whose certificate is not trusted is refused.
+#[test]
+fn a_run_over_tls() {
+    let dir = tmp("tls");
+    let certs = dir.join("certs");
+    make_certs(&certs);
+    let redis = Redis::start_tls(&dir.join("redis"), &certs);
+    assert!(redis.url().starts_with("rediss://localhost:"));
+    // Children inherit it; no other test of this file speaks TLS.
+    std::env::set_var("SSL_CERT_FILE", certs.join("ca.crt"));
+    let out = dir.join("run");
+    let trainer = start_trainer(&redis, &out, false);
+    let s1 = start_sampler(&redis, "s1", &[]);
+    let untrusted = bin()
+        .env_remove("SSL_CERT_FILE")
+        .args(["sampler", "--config", &config(), "--store", &redis.url()])
+        .args(["--store-timeout", "1"])
+        .output()
+        .unwrap();
+    let err = stderr(&untrusted);
+    assert!(
+        !untrusted.status.success() && err.contains("certificate"),
+        "{err}"
+    );
+    finish(trainer, "trainer over TLS");
+    finish(s1, "sampler over TLS");
+    let acc = accounting(&out);
+    let dropped: u64 = acc["dropped"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        acc["received"].as_u64().unwrap(),
+        acc["trained"].as_u64().unwrap() + dropped,
+        "{acc}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

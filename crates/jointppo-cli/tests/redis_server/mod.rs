@@ -18,6 +18,8 @@ pub struct Redis {
     extra: Vec<String>,
     /// `:PASSWORD@` or `USER:PASSWORD@` for URLs, empty without a password.
     auth: String,
+    /// `redis://127.0.0.1`, or `rediss://localhost` for a server that speaks only TLS.
+    base: String,
 }
 
 impl Redis {
@@ -40,9 +42,60 @@ impl Redis {
             child: Self::spawn(port, dir, &extra),
             extra,
             auth: auth.to_string(),
+            base: "redis://127.0.0.1".into(),
         };
         redis.wait_ready();
         redis
+    }
+
+    /// A server that speaks only TLS, with the certificate `certs/server.crt` (for `localhost`)
+    /// signed by `certs/ca.crt`; ready once `redis-cli --tls` gets an answer.
+    pub fn start_tls(dir: &Path, certs: &Path) -> Redis {
+        let port = TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        std::fs::create_dir_all(dir).unwrap();
+        let file = |name: &str| certs.join(name).to_str().unwrap().to_string();
+        let extra = vec![
+            "--port".to_string(),
+            "0".to_string(),
+            "--tls-port".to_string(),
+            port.to_string(),
+            "--tls-cert-file".to_string(),
+            file("server.crt"),
+            "--tls-key-file".to_string(),
+            file("server.key"),
+            "--tls-ca-cert-file".to_string(),
+            file("ca.crt"),
+            "--tls-auth-clients".to_string(),
+            "no".to_string(),
+        ];
+        let mut redis = Redis {
+            port,
+            dir: dir.to_path_buf(),
+            child: Self::spawn(port, dir, &extra),
+            extra,
+            auth: String::new(),
+            base: "rediss://localhost".into(),
+        };
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            let ping = Command::new("redis-cli")
+                .args(["--tls", "--cacert", &file("ca.crt"), "-h", "localhost"])
+                .args(["-p", &port.to_string(), "PING"])
+                .output()
+                .unwrap();
+            if String::from_utf8_lossy(&ping.stdout).contains("PONG") {
+                return redis;
+            }
+            if Instant::now() > deadline {
+                let _ = redis.child.kill();
+                panic!("redis-server did not answer TLS on port {port}");
+            }
+            sleep(Duration::from_millis(100));
+        }
     }
 
     fn spawn(port: u16, dir: &Path, extra: &[String]) -> Child {
@@ -96,7 +149,8 @@ impl Redis {
     }
 
     pub fn url(&self) -> String {
-        format!("redis://{}127.0.0.1:{}/0", self.auth, self.port)
+        let (scheme, host) = self.base.split_once("://").unwrap();
+        format!("{scheme}://{}{host}:{}/0", self.auth, self.port)
     }
 
     /// A client connection (with the server's password), for binary commands.
