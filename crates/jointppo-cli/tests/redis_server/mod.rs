@@ -265,8 +265,11 @@ impl Drop for Redis {
     }
 }
 
+/// The binary under test; `JOINTPPO_BIN` runs these tests against another build (e.g. one
+/// without a fix, to see its test fail).
 pub fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_jointppo"));
+    let path = std::env::var("JOINTPPO_BIN").unwrap_or(env!("CARGO_BIN_EXE_jointppo").into());
+    let mut c = Command::new(path);
     c.env("RUST_BACKTRACE", "0");
     c
 }
