@@ -334,17 +334,6 @@ fn a_run_over_tls() {
     );
     finish(trainer, "trainer over TLS");
     finish(s1, "sampler over TLS");
-    let acc = accounting(&out);
-    let dropped: u64 = acc["dropped"]
-        .as_object()
-        .unwrap()
-        .values()
-        .map(|v| v.as_u64().unwrap())
-        .sum();
-    assert_eq!(
-        acc["received"].as_u64().unwrap(),
-        acc["trained"].as_u64().unwrap() + dropped,
-        "{acc}"
-    );
+    assert_nothing_lost(&redis, &out);
     let _ = std::fs::remove_dir_all(dir);
 }

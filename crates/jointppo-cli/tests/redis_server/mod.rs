@@ -22,6 +22,16 @@ pub struct Redis {
     base: String,
 }
 
+/// A free loopback port, and `dir` created for the server's files.
+fn free_port(dir: &Path) -> u16 {
+    std::fs::create_dir_all(dir).unwrap();
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
 impl Redis {
     pub fn start(dir: &Path) -> Redis {
         Self::start_with(dir, &[], "")
@@ -29,12 +39,7 @@ impl Redis {
 
     /// A server started with `extra` arguments; `auth` is the URLs' `USER:PASSWORD@` part.
     pub fn start_with(dir: &Path, extra: &[&str], auth: &str) -> Redis {
-        let port = TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
-        std::fs::create_dir_all(dir).unwrap();
+        let port = free_port(dir);
         let extra: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
         let mut redis = Redis {
             port,
@@ -51,12 +56,7 @@ impl Redis {
     /// A server that speaks only TLS, with the certificate `certs/server.crt` (for `localhost`)
     /// signed by `certs/ca.crt`; ready once `redis-cli --tls` gets an answer.
     pub fn start_tls(dir: &Path, certs: &Path) -> Redis {
-        let port = TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
-        std::fs::create_dir_all(dir).unwrap();
+        let port = free_port(dir);
         let file = |name: &str| certs.join(name).to_str().unwrap().to_string();
         let extra = vec![
             "--port".to_string(),
@@ -393,7 +393,8 @@ pub fn accounting(out: &Path) -> serde_json::Value {
     serde_json::from_str(&ckpt.metadata["async_accounting"]).unwrap()
 }
 
-pub fn assert_nothing_lost(redis: &Redis, out: &Path) -> serde_json::Value {
+/// The trainer's final accounting, once checked: received == trained + sum(dropped).
+pub fn assert_accounting_holds(out: &Path) -> serde_json::Value {
     let acc = accounting(out);
     let dropped: u64 = acc["dropped"]
         .as_object()
@@ -406,9 +407,15 @@ pub fn assert_nothing_lost(redis: &Redis, out: &Path) -> serde_json::Value {
         acc["trained"].as_u64().unwrap(),
     );
     assert_eq!(received, trained + dropped, "{acc}");
+    acc
+}
+
+/// The accounting holds and counts every entry the stream accepted.
+pub fn assert_nothing_lost(redis: &Redis, out: &Path) -> serde_json::Value {
+    let acc = assert_accounting_holds(out);
     assert_eq!(
         redis.entries_added(),
-        received,
+        acc["received"].as_u64().unwrap(),
         "entries produced vs accounted: {acc}"
     );
     acc

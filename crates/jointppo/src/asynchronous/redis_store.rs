@@ -67,12 +67,13 @@ fn redacted(url: &str) -> String {
     let Some((scheme, rest)) = url.split_once("://") else {
         return url.to_string();
     };
-    match rest.split_once('@') {
-        Some((userinfo, host)) if !userinfo.contains('/') => {
+    let authority = rest.split('/').next().unwrap_or("");
+    match authority.rsplit_once('@') {
+        Some((userinfo, _)) => {
             let user = userinfo.split(':').next().unwrap_or("");
-            format!("{scheme}://{user}:***@{host}")
+            format!("{scheme}://{user}:***@{}", &rest[userinfo.len() + 1..])
         }
-        _ => url.to_string(),
+        None => url.to_string(),
     }
 }
 
@@ -601,5 +602,35 @@ impl ExperienceStore for RedisStore {
 
     fn describe(&self) -> String {
         format!("the Redis store {} (prefix `{}`)", self.url, self.prefix)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn passwords_are_redacted_from_urls() {
+        for (url, shown) in [
+            ("redis://h:6379/0", "redis://h:6379/0"),
+            ("redis://:pw@h:6379/0", "redis://:***@h:6379/0"),
+            ("rediss://alice:pw@h:6380/1", "rediss://alice:***@h:6380/1"),
+            ("redis://h:6379/0?x=a@b", "redis://h:6379/0?x=a@b"),
+            ("redis://:p@ss@h:6379", "redis://:***@h:6379"),
+        ] {
+            assert_eq!(redacted(url), shown);
+        }
+    }
+
+    #[test]
+    fn signatures_verify_only_with_the_key_and_the_bytes() {
+        let mac = sign(b"key", b"data");
+        assert_eq!(mac.len(), 64);
+        assert!(verify(b"key", b"data", mac.as_bytes()));
+        assert!(!verify(b"other", b"data", mac.as_bytes()));
+        assert!(!verify(b"key", b"datb", mac.as_bytes()));
+        for forged in ["", "zz", "abc", &mac[..62], "é"] {
+            assert!(!verify(b"key", b"data", forged.as_bytes()), "{forged}");
+        }
     }
 }
