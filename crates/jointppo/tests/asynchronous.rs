@@ -1,5 +1,5 @@
 //! Asynchronous PPO in one process: it learns, every segment is accounted for, policy lag is
-//! bounded, and foreign or malformed segments are dropped and counted.
+//! bounded, foreign or malformed segments are dropped and counted, and nothing is trained twice.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -127,4 +127,51 @@ fn foreign_and_malformed_segments_are_dropped_and_counted() {
         acc.dropped.get("run_ended").is_some_and(|&n| n > 0),
         "{acc:?}"
     );
+}
+
+#[test]
+fn replays_future_versions_other_runs_and_occupied_stores_are_refused() {
+    let cfg = config(&["total_timesteps=512", "async.segment_len=16", "num_envs=2"]);
+    let store: Arc<dyn ExperienceStore> = Arc::new(MemoryStore::new(64));
+    let mut trainer = Trainer::new(Agent::new(cfg.clone()).unwrap(), store.clone(), None).unwrap();
+    // A second trainer on the same store would mix two runs: refused, unless told to clear it.
+    let refused = Trainer::new(Agent::new(cfg.clone()).unwrap(), store.clone(), None);
+    let err = refused
+        .err()
+        .expect("a store holding a run is refused")
+        .to_string();
+    assert!(
+        err.contains("another run") && err.contains("--fresh"),
+        "{err}"
+    );
+    let mut sampler = Sampler::new(
+        "s".into(),
+        cfg.clone(),
+        Box::new(VecEnv::from_config(cfg.env.as_ref().unwrap(), 2, 5).unwrap()),
+        9,
+    )
+    .unwrap();
+    store.request_stop().unwrap();
+    sampler.run(store.as_ref(), Duration::from_secs(1)).unwrap();
+    store.clear_stop().unwrap();
+    let first = sampler.collect().unwrap();
+    assert_eq!(first.run, trainer.run_id());
+    let mut future = first.clone();
+    future.seq = 100;
+    future.version = 1;
+    let mut other_run = first.clone();
+    other_run.seq = 101;
+    other_run.run = "0123456789abcdef".into();
+    for s in [&first, &first, &future, &other_run, &first] {
+        store.push(s).unwrap();
+    }
+    for _ in 0..16 {
+        store.push(&sampler.collect().unwrap()).unwrap();
+    }
+    trainer.step().unwrap();
+    let acc = trainer.accounting();
+    assert_eq!(acc.dropped.get("duplicate"), Some(&2), "{acc:?}");
+    assert_eq!(acc.dropped.get("from_the_future"), Some(&1), "{acc:?}");
+    assert_eq!(acc.dropped.get("foreign"), Some(&1), "{acc:?}");
+    assert_eq!(acc.received, acc.trained + acc.dropped_total());
 }
