@@ -255,9 +255,9 @@ impl Trainer {
         self.store.publish(self.version(), bytes)
     }
 
-    /// Republishes the parameters when the store's are missing, of another version or not
-    /// what this trainer published (overwritten or corrupted); a store that cannot be reached
-    /// is an error.
+    /// Republishes the parameters (at most every [`PARAMS_CHECK`]) when the store's are
+    /// missing, of another version, unreadable or not what this trainer published (overwritten
+    /// or corrupted); a store that cannot be reached is an error.
     fn check_published(&mut self, notes: &mut Vec<String>) -> Result<()> {
         if self.params_checked.elapsed() < PARAMS_CHECK {
             return Ok(());
@@ -275,8 +275,8 @@ impl Trainer {
             }
             Ok(Some(_)) => "not the bytes this trainer published".to_string(),
             Ok(None) => "missing".to_string(),
-            // Unreachable: an error. Unsigned or wrongly signed (a `State` error): republish.
-            Err(e @ Error::Store { .. }) => return Err(e),
+            // Unsigned, wrongly signed, of another type: republish (which fails in turn when
+            // the store cannot be reached).
             Err(e) => e.to_string(),
         };
         notes.push(format!(
