@@ -47,23 +47,9 @@ fn forged_shapes_are_dropped_and_the_trainer_survives() {
     let mut conn = redis.client();
     let mut huge = real.clone();
     huge.incarnation ^= 1;
-    // 32 steps * (4 + 2^62) environments wraps to 128 rows; obs_dim is a multiple of 4.
-    huge.n_envs = 4 + (1 << 62);
-    let mut half = real.clone();
+    huge.n_envs = WRAPPING_N_ENVS;
+    let mut half = with_half_the_steps(&real);
     half.incarnation ^= 2;
-    half.steps = real.steps / 2;
-    let rows = half.steps * real.n_envs;
-    let per_row = |v: &[f32]| v.len() / (real.steps * real.n_envs);
-    let obs_dim = per_row(&real.obs);
-    let k = per_row(&real.actions);
-    half.obs.truncate(rows * obs_dim);
-    half.actions.truncate(rows * k);
-    half.logp.truncate(rows * k);
-    half.active.truncate(rows * k);
-    half.rewards.truncate(rows);
-    half.terminated.truncate(rows);
-    half.truncated = vec![false; rows];
-    half.final_obs.clear();
     for _ in 0..3 {
         forge(&redis, &mut conn, &huge);
         forge(&redis, &mut conn, &half);
@@ -85,7 +71,10 @@ fn replays_reconnections_and_future_versions_are_not_trained_twice() {
     let dir = tmp("replays");
     let redis = Redis::start(&dir.join("redis"));
     let out = dir.join("run");
-    let trainer = start_trainer(&redis, &out, false);
+    // Batches of 8 segments, more than the samplers keep in the stream: the trainer spends
+    // most of its time with a batch half built, where a killed connection makes it re-read
+    // the entries it holds.
+    let trainer = trainer(&redis, &out, &["--set", "async.batch_size=1024"]);
     let s1 = start_sampler(&redis, "s1", &[]);
     let s2 = start_sampler(&redis, "s2", &[]);
     let captured = redis.capture_segment();
@@ -98,7 +87,7 @@ fn replays_reconnections_and_future_versions_are_not_trained_twice() {
     future.incarnation ^= 7;
     future.version += 1000;
     forge(&redis, &mut conn, &future);
-    for _ in 0..8 {
+    for _ in 0..10 {
         let _: redis::Value = redis::cmd("CLIENT")
             .arg("KILL")
             .arg("TYPE")

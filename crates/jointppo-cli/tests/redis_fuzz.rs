@@ -49,13 +49,21 @@ const VALUES: [f32; 9] = [
     7.5,
 ];
 
-/// A segment with its metadata or one array mutated.
-fn mutate_segment(rng: &mut Rng, real: &Segment) -> Segment {
+/// A segment with its metadata or one array mutated, acted by `version` unless mutated.
+fn mutate_segment(rng: &mut Rng, real: &Segment, version: u64) -> Segment {
     let mut s = real.clone();
+    s.version = version;
     s.incarnation = rng.next();
     s.seq = rng.next() % 4;
-    match rng.below(14) {
+    match rng.below(16) {
         0 => s.n_envs = rng.pick(&SIZES),
+        // Shapes that agree with the arrays, unless lengths are checked against the config.
+        14 => s.n_envs = WRAPPING_N_ENVS,
+        15 => {
+            s = with_half_the_steps(real);
+            s.version = version;
+            s.incarnation = rng.next();
+        }
         1 => s.steps = rng.pick(&SIZES),
         2 => s.version = rng.pick(&[u64::MAX, 1 << 40, 1000, 0]),
         3 => s.fingerprint = format!("{:016x}", rng.next()),
@@ -127,8 +135,16 @@ fn forged_stream_entries_never_end_the_run_and_are_all_accounted_for() {
     let mut conn = redis.client();
     let mut rng = Rng(0x6a09_e667_f3bc_c908);
     let started = Instant::now();
+    let mut version = real.version;
     for case in 0..CASES {
-        let segment = mutate_segment(&mut rng, &real).to_bytes().unwrap();
+        if case % 8 == 0 {
+            // Forged segments as fresh as the samplers' (else most would merely be stale).
+            version = redis::cmd("GET")
+                .arg("jointppo:params:version")
+                .query(&mut conn)
+                .unwrap();
+        }
+        let segment = mutate_segment(&mut rng, &real, version).to_bytes().unwrap();
         let data = match rng.below(4) {
             0 => captured.clone(),
             1 => mutate_bytes(&mut rng, &captured),

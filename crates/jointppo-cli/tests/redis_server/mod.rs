@@ -10,6 +10,8 @@ use std::process::{Child, Command, Output, Stdio};
 use std::thread::sleep;
 use std::time::{Duration, Instant};
 
+use jointppo::asynchronous::segment::Segment;
+
 pub struct Redis {
     pub port: u16,
     dir: PathBuf,
@@ -424,4 +426,28 @@ pub fn assert_nothing_lost(redis: &Redis, out: &Path) -> serde_json::Value {
 /// How many entries were dropped for `reason`.
 pub fn dropped(acc: &serde_json::Value, reason: &str) -> u64 {
     acc["dropped"][reason].as_u64().unwrap_or(0)
+}
+
+/// An `n_envs` whose products with the small run's 32 steps (and obs_dim, a multiple of 4)
+/// wrap around to those of its 4 environments: lengths computed without checks agree.
+pub const WRAPPING_N_ENVS: usize = 4 + (1 << 62);
+
+/// `real` cut to half its steps, every array consistent with that.
+pub fn with_half_the_steps(real: &Segment) -> Segment {
+    let mut half = real.clone();
+    half.steps = real.steps / 2;
+    let rows = half.steps * real.n_envs;
+    let per_row = |v: &[f32]| v.len() / (real.steps * real.n_envs);
+    let (obs_dim, k) = (per_row(&real.obs), per_row(&real.actions));
+    half.obs.truncate(rows * obs_dim);
+    half.actions.truncate(rows * k);
+    half.logp.truncate(rows * k);
+    half.active.truncate(rows * k);
+    half.head_masks
+        .truncate(rows * (real.head_masks.len() / (real.steps * real.n_envs)));
+    half.rewards.truncate(rows);
+    half.terminated.truncate(rows);
+    half.truncated = vec![false; rows];
+    half.final_obs.clear();
+    half
 }

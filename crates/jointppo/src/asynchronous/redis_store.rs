@@ -59,6 +59,9 @@ pub struct RedisStore {
     consumer: String,
     /// Whether this consumer's pending entries (delivered before a restart) were read again.
     pending_read: AtomicBool,
+    /// The id after which the re-reading of pending entries goes on (they stay pending until
+    /// acknowledged, so reading from `0` again would return the same ones forever).
+    pending_after: Mutex<String>,
     options: StoreOptions,
 }
 
@@ -107,6 +110,10 @@ fn verify(key: &[u8], data: &[u8], mac: &[u8]) -> bool {
     check.verify_slice(&tag).is_ok()
 }
 
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 fn key(prefix: &str, name: &str) -> String {
     format!("{prefix}:{name}")
 }
@@ -141,6 +148,7 @@ impl RedisStore {
             prefix: prefix.to_string(),
             consumer: consumer.to_string(),
             pending_read: AtomicBool::new(false),
+            pending_after: Mutex::new("0".into()),
             options,
         };
         store.create_group()?;
@@ -179,7 +187,7 @@ impl RedisStore {
         what: &str,
         f: impl Fn(&mut Connection) -> redis::RedisResult<T>,
     ) -> Result<T> {
-        let mut guard = self.conn.lock().unwrap_or_else(|p| p.into_inner());
+        let mut guard = lock(&self.conn);
         let timeout = self.options.timeout;
         let mut last = String::new();
         let mut timed_out = false;
@@ -200,6 +208,7 @@ impl RedisStore {
                     Ok(c) => {
                         // Entries delivered on a lost connection are pending: read them again.
                         self.pending_read.store(false, Ordering::SeqCst);
+                        *lock(&self.pending_after) = "0".into();
                         *guard = Some(c);
                     }
                     Err(e) if refused(&e) => return Err(self.refusal(what, &e)),
@@ -364,8 +373,10 @@ impl ExperienceStore for RedisStore {
 
     fn pull(&self, max: usize, timeout: Duration) -> Result<Vec<Entry>> {
         if !self.pending_read.load(Ordering::SeqCst) {
-            let pending = self.read_group("0", max, None)?;
-            if !pending.is_empty() {
+            let after = lock(&self.pending_after).clone();
+            let pending = self.read_group(&after, max, None)?;
+            if let Some(last) = pending.last() {
+                *lock(&self.pending_after) = last.id.clone();
                 return Ok(pending);
             }
             self.pending_read.store(true, Ordering::SeqCst);
@@ -597,6 +608,7 @@ impl ExperienceStore for RedisStore {
             redis::cmd("DEL").arg(&keys).query::<Value>(c)
         })?;
         self.pending_read.store(false, Ordering::SeqCst);
+        *lock(&self.pending_after) = "0".into();
         self.create_group()
     }
 
