@@ -127,7 +127,9 @@ impl Sampler {
                 Err(Refresh::Fatal(e)) => return Err(e),
                 Err(Refresh::Unusable(e)) => {
                     if store.stop_requested()? {
-                        return Ok(false);
+                        return Err(Error::State(format!(
+                            "the run stopped while the published parameters were unusable: {e}"
+                        )));
                     }
                     if Instant::now() > deadline {
                         return Err(Error::State(format!(
