@@ -64,11 +64,11 @@ fn in_process_async_training_learns_and_accounts_for_every_segment() {
     assert!(mean > 13.0, "greedy return {mean:.2}");
 }
 
-#[test]
-fn foreign_and_malformed_segments_are_dropped_and_counted() {
+/// A trainer of a small run on an in-process store, and a sampler holding its parameters.
+fn small_run() -> (Config, Arc<dyn ExperienceStore>, Trainer, Sampler) {
     let cfg = config(&["total_timesteps=512", "async.segment_len=16", "num_envs=2"]);
     let store: Arc<dyn ExperienceStore> = Arc::new(MemoryStore::new(64));
-    let mut trainer = Trainer::new(Agent::new(cfg.clone()).unwrap(), store.clone(), None).unwrap();
+    let trainer = Trainer::new(Agent::new(cfg.clone()).unwrap(), store.clone(), None).unwrap();
     let mut sampler = Sampler::new(
         "s".into(),
         cfg.clone(),
@@ -83,6 +83,12 @@ fn foreign_and_malformed_segments_are_dropped_and_counted() {
         0
     );
     store.clear_stop().unwrap();
+    (cfg, store, trainer, sampler)
+}
+
+#[test]
+fn foreign_and_malformed_segments_are_dropped_and_counted() {
+    let (_, store, mut trainer, mut sampler) = small_run();
     let mut good = sampler.collect().unwrap();
     let mut foreign = good.clone();
     foreign.fingerprint = "0000000000000000".into();
@@ -131,9 +137,7 @@ fn foreign_and_malformed_segments_are_dropped_and_counted() {
 
 #[test]
 fn replays_future_versions_other_runs_and_occupied_stores_are_refused() {
-    let cfg = config(&["total_timesteps=512", "async.segment_len=16", "num_envs=2"]);
-    let store: Arc<dyn ExperienceStore> = Arc::new(MemoryStore::new(64));
-    let mut trainer = Trainer::new(Agent::new(cfg.clone()).unwrap(), store.clone(), None).unwrap();
+    let (cfg, store, mut trainer, mut sampler) = small_run();
     // A second trainer on the same store would mix two runs: refused, unless told to clear it.
     let refused = Trainer::new(Agent::new(cfg.clone()).unwrap(), store.clone(), None);
     let err = refused
@@ -144,16 +148,6 @@ fn replays_future_versions_other_runs_and_occupied_stores_are_refused() {
         err.contains("another run") && err.contains("--fresh"),
         "{err}"
     );
-    let mut sampler = Sampler::new(
-        "s".into(),
-        cfg.clone(),
-        Box::new(VecEnv::from_config(cfg.env.as_ref().unwrap(), 2, 5).unwrap()),
-        9,
-    )
-    .unwrap();
-    store.request_stop().unwrap();
-    sampler.run(store.as_ref(), Duration::from_secs(1)).unwrap();
-    store.clear_stop().unwrap();
     let first = sampler.collect().unwrap();
     assert_eq!(first.run, trainer.run_id());
     let mut future = first.clone();
