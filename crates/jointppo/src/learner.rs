@@ -7,7 +7,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::gae::{gae, Trajectory};
 use crate::loss::{LossConfig, LossKind, Unclipped};
-use crate::objective::{minibatch_objective, Coefficients, Minibatch};
+use crate::objective::{minibatch_objective, plain_gradient, Coefficients, Minibatch};
 use crate::optim::Adam;
 use crate::policy::Policy;
 use crate::rng::Rng;
@@ -167,6 +167,7 @@ pub fn update(
     let mb_size = (batch / p.num_minibatches).max(1);
     let mut order: Vec<usize> = (0..batch).collect();
     let mut gathered = Gathered::default();
+    let mut grad = vec![0f32; adam.params().len()];
     let mut acc = Accumulator {
         per_sub: vec![0.0; k],
         ..Default::default()
@@ -179,11 +180,19 @@ pub fn update(
         let mut epoch_batches = 0;
         for rows in order.chunks(mb_size) {
             gathered.gather(buffer, &adv, &returns, rows, p.norm_adv);
-            let step = minibatch_objective(policy, loss_cfg, coef, &gathered.minibatch())
-                .map_err(|e| Error::State(format!("the update cannot proceed: {e}")))?;
-            adam.zero_grad();
-            step.objective.backward();
-            let grad_norm = adam.clipped_step(lr, max_norm).map_err(|norm| {
+            let mb = gathered.minibatch();
+            let stepped = match policy.plain_backward() {
+                Some(layout) => plain_gradient(layout, adam.params(), loss_cfg, coef, &mb, &mut grad)
+                    .map(|terms| (terms, adam.clipped_step_with(&grad, lr, max_norm))),
+                None => minibatch_objective(policy, loss_cfg, coef, &mb).map(|step| {
+                    adam.zero_grad();
+                    step.objective.backward();
+                    (step.terms, adam.clipped_step(lr, max_norm))
+                }),
+            };
+            let (step, grad_norm) =
+                stepped.map_err(|e| Error::State(format!("the update cannot proceed: {e}")))?;
+            let grad_norm = grad_norm.map_err(|norm| {
                 Error::State(format!(
                     "the update cannot proceed: the gradient norm is {norm} (not finite)"
                 ))

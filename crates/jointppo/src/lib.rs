@@ -16,6 +16,7 @@ pub mod evaluate;
 pub mod gae;
 pub mod learner;
 pub mod loss;
+pub mod mlp_grad;
 pub mod network;
 pub mod normalize;
 pub mod objective;

@@ -1,13 +1,15 @@
 //! The objective one PPO minibatch step differentiates.
 //!
 //! Its gradient is that of the textbook loss `policy loss - ent_coef * entropy + vf_coef * value
-//! loss`, but only the networks go through autograd: the gradients of the policy loss with
-//! respect to the log-probabilities (the plain-Rust [`kernel`], the paper's piecewise form), of
-//! the clipped value loss with respect to the values and, for Gaussian policies, of the
-//! log-density with respect to the mean and log-std are computed here and enter as constants,
-//! `sum(output * d loss / d output)`. With the small networks of continuous control, libtorch's
-//! per-operation overhead dominates an update and this halves the operations it records.
-//! tests/objective.rs holds the gradient to the textbook loss's autograd gradient.
+//! loss`, but only the networks are differentiated as networks: the gradients of the policy loss
+//! with respect to the log-probabilities (the plain-Rust [`kernel`], the paper's piecewise form),
+//! of the clipped value loss with respect to the values and, for Gaussian policies, of the
+//! log-density with respect to the mean and log-std are computed here. They then enter libtorch
+//! as constants, `sum(output * d loss / d output)` ([`minibatch_objective`]), or, for Gaussian
+//! MLP policies, start the plain-Rust backward of [`crate::mlp_grad`] ([`plain_gradient`]),
+//! since with the small networks of continuous control libtorch's per-operation overhead, not
+//! arithmetic, is what an update costs. tests/objective.rs holds both to the textbook loss's
+//! autograd gradient.
 
 use tch::{Kind, Tensor};
 
@@ -15,6 +17,8 @@ use crate::distributions::{categorical_entropy, categorical_log_prob, LN_2PI};
 use crate::error::Result;
 use crate::loss::kernel::{self, LossBatch};
 use crate::loss::{ClipStats, LossConfig};
+use crate::mlp_grad::OutputGrads;
+use crate::plain_mlp::MlpLayout;
 use crate::policy::Policy;
 use crate::space::ActionSpace;
 use crate::tensors::{bool_2d, tensor_2d, to_vec};
@@ -47,14 +51,19 @@ pub struct Coefficients {
     pub value_clip: Option<f64>,
 }
 
-/// What a minibatch step backpropagates, and the loss terms it stands for.
-pub struct MinibatchObjective {
-    /// A scalar whose gradient with respect to the parameters is the loss's.
-    pub objective: Tensor,
+/// The loss terms of a minibatch, for the update's statistics.
+pub struct LossTerms {
     pub policy_loss: f64,
     pub value_loss: f64,
     pub entropy: f64,
     pub stats: ClipStats,
+}
+
+/// What a minibatch step backpropagates through libtorch, and the loss terms it stands for.
+pub struct MinibatchObjective {
+    /// A scalar whose gradient with respect to the parameters is the loss's.
+    pub objective: Tensor,
+    pub terms: LossTerms,
 }
 
 /// `0.5 * mean((v - R)^2)`, or its clipped form; returns the loss and `d loss / d v`.
@@ -89,12 +98,84 @@ fn value_loss(values: &[f32], mb: &Minibatch, clip: Option<f64>) -> (f64, Vec<f3
     (loss / n, grad)
 }
 
+
+/// `vf_coef` times [`value_loss`]'s gradient: the critic's part of `d loss / d values`.
+fn value_terms(values: &[f32], mb: &Minibatch, coef: Coefficients) -> (f64, Vec<f32>) {
+    let (loss, grad) = value_loss(values, mb, coef.value_clip);
+    (loss, grad.iter().map(|g| g * coef.vf_coef as f32).collect())
+}
+
+/// The policy loss of `new_logp` `[B, n_sub]` and its gradient with respect to them.
+fn policy_terms(
+    loss: &LossConfig,
+    mb: &Minibatch,
+    new_logp: &[f32],
+    continuous: bool,
+) -> Result<(f64, ClipStats, Vec<f32>)> {
+    let batch = mb.adv.len();
+    let n_sub = new_logp.len() / batch.max(1);
+    let mut grad = vec![0f32; new_logp.len()];
+    let (value, stats) = kernel::policy_loss(
+        loss,
+        &LossBatch {
+            batch,
+            n_sub,
+            new_logp,
+            old_logp: mb.old_logp,
+            adv: mb.adv,
+            active: (!continuous).then_some(mb.active),
+        },
+        Some(&mut grad),
+    )?;
+    Ok((value as f64, stats, grad))
+}
+
+/// A Gaussian policy's loss terms besides the value loss, with the gradients of the loss with
+/// respect to the means `[B, k]` and the log-std `[k]`.
+fn gaussian_terms(
+    mean: &[f32],
+    log_std: &[f32],
+    loss: &LossConfig,
+    coef: Coefficients,
+    mb: &Minibatch,
+) -> Result<(f64, ClipStats, f64, Vec<f32>, Vec<f32>)> {
+    let k = log_std.len();
+    let z: Vec<f64> = mean
+        .iter()
+        .zip(mb.actions)
+        .enumerate()
+        .map(|(j, (&m, &a))| (a as f64 - m as f64) / (log_std[j % k] as f64).exp())
+        .collect();
+    let new_logp: Vec<f32> = z
+        .iter()
+        .enumerate()
+        .map(|(j, z)| (-0.5 * z * z - log_std[j % k] as f64 - 0.5 * LN_2PI) as f32)
+        .collect();
+    let (policy_loss, stats, g) = policy_terms(loss, mb, &new_logp, true)?;
+    // log p = -z^2/2 - log_std - c with z = (a - mean) / std: d/d mean = z / std and
+    // d/d log_std = z^2 - 1. The entropy, sum(log_std) + const, adds 1 to the latter.
+    let mut mean_grad = vec![0f32; mean.len()];
+    let mut log_std_grad = vec![-coef.ent_coef; k];
+    for (j, (&g, z)) in g.iter().zip(&z).enumerate() {
+        let (g, i) = (g as f64, j % k);
+        mean_grad[j] = (g * z / (log_std[i] as f64).exp()) as f32;
+        log_std_grad[i] += g * (z * z - 1.0);
+    }
+    let log_std_grad = log_std_grad.iter().map(|&g| g as f32).collect();
+    let entropy = log_std
+        .iter()
+        .map(|&s| s as f64 + 0.5 * (1.0 + LN_2PI))
+        .sum();
+    Ok((policy_loss, stats, entropy, mean_grad, log_std_grad))
+}
+
 /// `sum(t * g)` with `g` a constant of `t`'s shape.
 fn weighted_sum(t: &Tensor, g: &[f32]) -> Tensor {
     (t * Tensor::from_slice(g).view(t.size().as_slice())).sum(Kind::Float)
 }
 
-/// The objective of one minibatch under loss `loss` and coefficients `coef`.
+/// The objective of one minibatch under loss `loss` and coefficients `coef`, for libtorch to
+/// backpropagate.
 pub fn minibatch_objective(
     policy: &Policy,
     loss: &LossConfig,
@@ -105,26 +186,7 @@ pub fn minibatch_objective(
     let k = policy.space.n_sub();
     let obs = tensor_2d(mb.obs, policy.obs_dim);
     let (out, values_t) = policy.net.forward(&obs);
-    let values = to_vec(&values_t.detach());
-    let (value_loss, value_grad) = value_loss(&values, mb, coef.value_clip);
-    let value_grad: Vec<f32> = value_grad.iter().map(|g| g * coef.vf_coef as f32).collect();
-    let continuous = matches!(policy.space, ActionSpace::Continuous { .. });
-    let loss_of = |new_logp: &[f32]| -> Result<(f64, ClipStats, Vec<f32>)> {
-        let mut grad = vec![0f32; batch * k];
-        let (value, stats) = kernel::policy_loss(
-            loss,
-            &LossBatch {
-                batch,
-                n_sub: k,
-                new_logp,
-                old_logp: mb.old_logp,
-                adv: mb.adv,
-                active: (!continuous).then_some(mb.active),
-            },
-            Some(&mut grad),
-        )?;
-        Ok((value as f64, stats, grad))
-    };
+    let (value_loss, value_grad) = value_terms(&to_vec(&values_t.detach()), mb, coef);
     let value_term = weighted_sum(&values_t, &value_grad);
     match &policy.space {
         ActionSpace::Continuous { .. } => {
@@ -133,42 +195,18 @@ pub fn minibatch_objective(
                 .log_std
                 .as_ref()
                 .expect("continuous policies have a log-std");
-            let mean = to_vec(&out.detach());
-            let log_std = to_vec(log_std_t);
-            let z: Vec<f64> = mean
-                .iter()
-                .zip(mb.actions)
-                .enumerate()
-                .map(|(j, (&m, &a))| (a as f64 - m as f64) / (log_std[j % k] as f64).exp())
-                .collect();
-            let new_logp: Vec<f32> = z
-                .iter()
-                .enumerate()
-                .map(|(j, z)| (-0.5 * z * z - log_std[j % k] as f64 - 0.5 * LN_2PI) as f32)
-                .collect();
-            let (policy_loss, stats, g) = loss_of(&new_logp)?;
-            // log p = -z^2/2 - log_std - c with z = (a - mean) / std: d/d mean = z / std and
-            // d/d log_std = z^2 - 1. The entropy, sum(log_std) + const, adds 1 to the latter.
-            let mut mean_grad = vec![0f32; batch * k];
-            let mut log_std_grad = vec![-coef.ent_coef; k];
-            for (j, (&g, z)) in g.iter().zip(&z).enumerate() {
-                let (g, i) = (g as f64, j % k);
-                mean_grad[j] = (g * z / (log_std[i] as f64).exp()) as f32;
-                log_std_grad[i] += g * (z * z - 1.0);
-            }
-            let log_std_grad: Vec<f32> = log_std_grad.iter().map(|&g| g as f32).collect();
-            let entropy = log_std
-                .iter()
-                .map(|&s| s as f64 + 0.5 * (1.0 + LN_2PI))
-                .sum();
+            let (policy_loss, stats, entropy, mean_grad, log_std_grad) =
+                gaussian_terms(&to_vec(&out.detach()), &to_vec(log_std_t), loss, coef, mb)?;
             Ok(MinibatchObjective {
                 objective: weighted_sum(&out, &mean_grad)
                     + weighted_sum(log_std_t, &log_std_grad)
                     + value_term,
-                policy_loss,
-                value_loss,
-                entropy,
-                stats,
+                terms: LossTerms {
+                    policy_loss,
+                    value_loss,
+                    entropy,
+                    stats,
+                },
             })
         }
         ActionSpace::Discrete(space) => {
@@ -177,7 +215,8 @@ pub fn minibatch_objective(
             let masks = bool_2d(mb.head_masks, space.n_logits());
             let active = bool_2d(mb.active, k).to_kind(Kind::Float);
             let new_logp_t = categorical_log_prob(space, &out, &masks, &idx, &active);
-            let (policy_loss, stats, g) = loss_of(&to_vec(&new_logp_t.detach()))?;
+            let (policy_loss, stats, g) =
+                policy_terms(loss, mb, &to_vec(&new_logp_t.detach()), false)?;
             let mut objective = weighted_sum(&new_logp_t, &g) + value_term;
             let entropy = if coef.ent_coef != 0.0 {
                 let mean = categorical_entropy(space, &out, &masks, &active).mean(Kind::Float);
@@ -191,11 +230,46 @@ pub fn minibatch_objective(
             };
             Ok(MinibatchObjective {
                 objective,
-                policy_loss,
-                value_loss,
-                entropy,
-                stats,
+                terms: LossTerms {
+                    policy_loss,
+                    value_loss,
+                    entropy,
+                    stats,
+                },
             })
         }
     }
+}
+
+/// The loss terms of one minibatch of a Gaussian MLP policy whose parameters `params` are laid
+/// out as `layout`, with the loss's gradient with respect to them written into `grad` (the same
+/// layout): the same gradient as [`minibatch_objective`]'s, all in plain Rust.
+pub fn plain_gradient(
+    layout: &MlpLayout,
+    params: &[f32],
+    loss: &LossConfig,
+    coef: Coefficients,
+    mb: &Minibatch,
+    grad: &mut [f32],
+) -> Result<LossTerms> {
+    let log_std = &params[layout
+        .log_std
+        .clone()
+        .expect("the plain backward covers Gaussian policies")];
+    let tape = layout.forward_batch(params, mb.obs);
+    let (value_loss, value_grad) = value_terms(tape.values(), mb, coef);
+    let (policy_loss, stats, entropy, mean_grad, log_std_grad) =
+        gaussian_terms(tape.outputs(), log_std, loss, coef, mb)?;
+    let d = OutputGrads {
+        outputs: &mean_grad,
+        values: &value_grad,
+        log_std: &log_std_grad,
+    };
+    layout.backward(params, mb.obs, &tape, d, grad);
+    Ok(LossTerms {
+        policy_loss,
+        value_loss,
+        entropy,
+        stats,
+    })
 }

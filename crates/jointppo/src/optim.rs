@@ -124,6 +124,18 @@ impl Adam {
     /// the error.
     pub fn clipped_step(&mut self, lr: f64, max_norm: f64) -> Result<f64, f64> {
         let g = self.flat_grad();
+        self.clipped_step_with(&g, lr, max_norm)
+    }
+
+    /// The parameters, concatenated in order: what a flat gradient is laid out as.
+    pub fn params(&self) -> &[f32] {
+        f32_slice(&self.flat_params)
+    }
+
+    /// [`Adam::clipped_step`] with the gradient `g` laid out as [`Adam::params`] (computed
+    /// outside libtorch) instead of the tensors' own.
+    pub fn clipped_step_with(&mut self, g: &[f32], lr: f64, max_norm: f64) -> Result<f64, f64> {
+        assert_eq!(g.len(), self.flat_params.numel(), "the flat gradient");
         let norm = g.iter().map(|&x| x as f64 * x as f64).sum::<f64>().sqrt();
         if !norm.is_finite() {
             return Err(norm);
@@ -143,7 +155,7 @@ impl Adam {
                 f32_slice_mut(&mut self.flat_v),
             )
         };
-        for (((p, m), v), &g) in p.iter_mut().zip(m).zip(v).zip(&g) {
+        for (((p, m), v), &g) in p.iter_mut().zip(m).zip(v).zip(g) {
             let g = g * scale;
             *m = *m * b1 + g * (1.0 - b1);
             *v = *v * b2 + g * g * (1.0 - b2);

@@ -1,8 +1,11 @@
-//! A plain-Rust copy of an MLP actor-critic's weights for acting: a forward pass of a 64-64
-//! network on one observation is a few microseconds here against tens through libtorch's
-//! per-operation dispatch, and acting is once per environment step. Training stays on `tch`;
-//! the copy is refreshed whenever the weights change and matches the `tch` forward within 1e-5
-//! (tests/plain_mlp.rs).
+//! The MLP actor-critic in plain Rust: its layout in the optimiser's flat parameter buffer
+//! ([`MlpLayout`]), and a copy of its weights for acting ([`PlainMlp`]): a forward pass of a
+//! 64-64 network on one observation is a few microseconds here against tens through libtorch's
+//! per-operation dispatch, and acting is once per environment step. The copy is refreshed
+//! whenever the weights change and matches the `tch` forward within 1e-5 (tests/plain_mlp.rs);
+//! training's minibatch forward and backward over the same layout are in [`crate::mlp_grad`].
+
+use std::ops::Range;
 
 use tch::Tensor;
 
@@ -12,27 +15,100 @@ use crate::tensors::to_vec;
 /// Rows x parameters above which libtorch's matrix kernels beat these loops.
 const MAX_WORK: usize = 1 << 22;
 
-/// `y = W x + b` with `W` row-major `[outputs, inputs]` (the layout of `tch`'s `Linear`).
+/// `y = W x + b` with `W` row-major `[outputs, inputs]` (the layout of `tch`'s `Linear`), as
+/// offsets into the flat parameter buffer.
 #[derive(Clone, Debug)]
-struct Layer {
-    weight: Vec<f32>,
-    bias: Vec<f32>,
-    inputs: usize,
+pub(crate) struct Layer {
+    pub weight: usize,
+    pub bias: usize,
+    pub inputs: usize,
+    pub outputs: usize,
 }
 
 impl Layer {
-    fn outputs(&self) -> usize {
-        self.bias.len()
+    pub fn weight<'a>(&self, params: &'a [f32]) -> &'a [f32] {
+        &params[self.weight..self.weight + self.inputs * self.outputs]
     }
 
-    fn apply(&self, x: &[f32], y: &mut Vec<f32>) {
-        y.clear();
-        y.extend(
-            self.weight
-                .chunks_exact(self.inputs)
-                .zip(&self.bias)
-                .map(|(row, &b)| dot(row, x) + b),
-        );
+    pub fn bias<'a>(&self, params: &'a [f32]) -> &'a [f32] {
+        &params[self.bias..self.bias + self.outputs]
+    }
+}
+
+/// Where an MLP policy's parameters lie in the buffer that concatenates its named parameters
+/// in order (the buffer [`crate::optim::Adam`] holds, when given them in that order).
+#[derive(Clone, Debug)]
+pub struct MlpLayout {
+    pub(crate) actor: Vec<Layer>,
+    pub(crate) critic: Vec<Layer>,
+    /// The Gaussian's log-std (continuous actions only).
+    pub(crate) log_std: Option<Range<usize>>,
+    pub(crate) activation: Activation,
+    pub(crate) n_params: usize,
+}
+
+impl MlpLayout {
+    /// The layout of `{actor,critic}.{i}.{weight,bias}` (and `log_std`) in `params` (a policy's
+    /// named parameters, see `network::mlp`) with `n_layers` linear layers each.
+    pub fn new(params: &[(String, Tensor)], n_layers: usize, activation: Activation) -> Self {
+        let mut offsets = Vec::with_capacity(params.len());
+        let mut at = 0;
+        for (name, t) in params {
+            offsets.push((name.as_str(), at, t.size()));
+            at += t.numel();
+        }
+        let find = |name: String| {
+            offsets
+                .iter()
+                .find(|(n, ..)| *n == name)
+                .map(|(_, at, size)| (*at, size))
+                .unwrap_or_else(|| panic!("an MLP policy has the parameter {name}"))
+        };
+        let layers = |net: &str| -> Vec<Layer> {
+            (0..n_layers)
+                .map(|i| {
+                    let (weight, size) = find(format!("{net}.{i}.weight"));
+                    Layer {
+                        weight,
+                        bias: find(format!("{net}.{i}.bias")).0,
+                        inputs: size[1] as usize,
+                        outputs: size[0] as usize,
+                    }
+                })
+                .collect()
+        };
+        let log_std = offsets
+            .iter()
+            .find(|(n, ..)| *n == "log_std")
+            .map(|(_, at, size)| *at..*at + size[0] as usize);
+        MlpLayout {
+            actor: layers("actor"),
+            critic: layers("critic"),
+            log_std,
+            activation,
+            n_params: at,
+        }
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.actor[0].inputs
+    }
+
+    pub fn n_outputs(&self) -> usize {
+        self.actor.last().map_or(0, |l| l.outputs)
+    }
+
+    /// The number of floats in the flat parameter buffer.
+    pub fn n_params(&self) -> usize {
+        self.n_params
+    }
+}
+
+/// `activation(x)` in place.
+pub(crate) fn activate(activation: Activation, x: &mut [f32]) {
+    match activation {
+        Activation::Tanh => x.iter_mut().for_each(|v| *v = v.tanh()),
+        Activation::Relu => x.iter_mut().for_each(|v| *v = v.max(0.0)),
     }
 }
 
@@ -50,61 +126,42 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
     lanes.iter().sum::<f32>() + tail
 }
 
-/// The copied actor and critic MLPs.
+/// A copy of an MLP actor-critic's weights, for acting.
 #[derive(Clone, Debug)]
 pub struct PlainMlp {
-    actor: Vec<Layer>,
-    critic: Vec<Layer>,
-    activation: Activation,
-    n_params: usize,
+    layout: MlpLayout,
+    /// The named parameters, concatenated in order.
+    params: Vec<f32>,
 }
 
 impl PlainMlp {
-    /// Copies the weights of `{actor,critic}.{i}.{weight,bias}` from `params` (a policy's named
-    /// parameters, see `network::mlp`) with `n_layers` linear layers each.
-    pub fn copy(params: &[(String, Tensor)], n_layers: usize, activation: Activation) -> Self {
-        let find = |name: String| {
-            params
-                .iter()
-                .find(|(n, _)| *n == name)
-                .map(|(_, t)| t)
-                .unwrap_or_else(|| panic!("an MLP policy has the parameter {name}"))
-        };
-        let layers = |net: &str| -> Vec<Layer> {
-            (0..n_layers)
-                .map(|i| {
-                    let w = find(format!("{net}.{i}.weight"));
-                    Layer {
-                        weight: to_vec(w),
-                        bias: to_vec(find(format!("{net}.{i}.bias"))),
-                        inputs: w.size()[1] as usize,
-                    }
-                })
-                .collect()
-        };
+    /// Copies the weights of `params` (a policy's named parameters) laid out as `layout`.
+    pub fn copy(layout: &MlpLayout, params: &[(String, Tensor)]) -> Self {
         PlainMlp {
-            actor: layers("actor"),
-            critic: layers("critic"),
-            activation,
-            n_params: params.iter().map(|(_, t)| t.numel()).sum(),
+            layout: layout.clone(),
+            params: params.iter().flat_map(|(_, t)| to_vec(t)).collect(),
         }
     }
 
     /// Whether acting on `rows` observations is faster here than through libtorch.
     pub fn worth_it(&self, rows: usize) -> bool {
-        rows.saturating_mul(self.n_params) <= MAX_WORK
+        rows.saturating_mul(self.layout.n_params) <= MAX_WORK
     }
 
     fn run(&self, net: &[Layer], x: &[f32], out: &mut Vec<f32>, scratch: &mut Vec<f32>) {
         out.clear();
         out.extend_from_slice(x);
         for (i, layer) in net.iter().enumerate() {
-            layer.apply(out, scratch);
+            scratch.clear();
+            scratch.extend(
+                layer
+                    .weight(&self.params)
+                    .chunks_exact(layer.inputs)
+                    .zip(layer.bias(&self.params))
+                    .map(|(row, &b)| dot(row, out) + b),
+            );
             if i + 1 < net.len() {
-                match self.activation {
-                    Activation::Tanh => scratch.iter_mut().for_each(|v| *v = v.tanh()),
-                    Activation::Relu => scratch.iter_mut().for_each(|v| *v = v.max(0.0)),
-                }
+                activate(self.layout.activation, scratch);
             }
             std::mem::swap(out, scratch);
         }
@@ -112,16 +169,14 @@ impl PlainMlp {
 
     /// Actor outputs `[rows, n_outputs]` and values `[rows]` for row-major observations.
     pub fn forward(&self, obs: &[f32]) -> (Vec<f32>, Vec<f32>) {
-        let obs_dim = self.actor[0].inputs;
-        let rows = obs.len() / obs_dim;
-        let n_out = self.actor.last().map_or(0, Layer::outputs);
-        let mut outputs = Vec::with_capacity(rows * n_out);
+        let rows = obs.len() / self.layout.obs_dim();
+        let mut outputs = Vec::with_capacity(rows * self.layout.n_outputs());
         let mut values = Vec::with_capacity(rows);
         let (mut y, mut scratch) = (Vec::new(), Vec::new());
-        for x in obs.chunks_exact(obs_dim) {
-            self.run(&self.actor, x, &mut y, &mut scratch);
+        for x in obs.chunks_exact(self.layout.obs_dim()) {
+            self.run(&self.layout.actor, x, &mut y, &mut scratch);
             outputs.extend_from_slice(&y);
-            self.run(&self.critic, x, &mut y, &mut scratch);
+            self.run(&self.layout.critic, x, &mut y, &mut scratch);
             values.push(y[0]);
         }
         (outputs, values)

@@ -10,10 +10,14 @@ use crate::distributions::{
 };
 use crate::error::Result;
 use crate::network::{ActorCritic, NetworkConfig};
-use crate::plain_mlp::PlainMlp;
+use crate::plain_mlp::{MlpLayout, PlainMlp};
 use crate::rng::Rng;
 use crate::space::ActionSpace;
 use crate::tensors::{shape_of, tensor_2d, to_vec};
+
+/// The environment variable that, set to `libtorch`, makes training backpropagate through
+/// libtorch also where the plain-Rust backward covers the network (to compare the two).
+pub const BACKWARD_VAR: &str = "JOINTPPO_BACKWARD";
 
 /// What acting on a batch of `B` observations gives.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -35,7 +39,10 @@ pub struct Policy {
     pub net: ActorCritic,
     pub space: ActionSpace,
     pub obs_dim: usize,
-    network: NetworkConfig,
+    /// Where an MLP's parameters lie in the optimiser's flat buffer.
+    layout: Option<MlpLayout>,
+    /// Whether training backpropagates in plain Rust; see [`Policy::plain_backward`].
+    plain_backward: bool,
     /// A plain-Rust copy of an MLP's weights for acting; see [`Policy::weights_changed`].
     plain: Option<PlainMlp>,
     /// The Gaussian's log-std as acting reads it (empty for discrete actions), kept with `plain`.
@@ -60,21 +67,33 @@ impl Policy {
             net,
             space,
             obs_dim,
-            network: network.clone(),
+            layout: None,
+            plain_backward: continuous
+                && std::env::var(BACKWARD_VAR).map_or(true, |v| v != "libtorch"),
             plain: None,
             log_std: Vec::new(),
         };
+        if let NetworkConfig::Mlp { hidden, activation } = network {
+            let params = policy.named_parameters();
+            policy.layout = Some(MlpLayout::new(&params, hidden.len() + 1, *activation));
+        }
         policy.weights_changed();
         policy
+    }
+
+    /// The layout of an MLP's parameters when training backpropagates through it in plain Rust
+    /// (Gaussian MLP policies, unless `JOINTPPO_BACKWARD=libtorch` was set when the policy was
+    /// built); `None`: through libtorch.
+    pub fn plain_backward(&self) -> Option<&MlpLayout> {
+        self.layout.as_ref().filter(|_| self.plain_backward)
     }
 
     /// Refreshes the plain-Rust copies acting uses (an MLP's weights, the log-std); whoever
     /// changes the weights calls it.
     pub fn weights_changed(&mut self) {
         self.log_std = self.net.log_std.as_ref().map(to_vec).unwrap_or_default();
-        if let NetworkConfig::Mlp { hidden, activation } = &self.network {
-            let params = self.named_parameters();
-            self.plain = Some(PlainMlp::copy(&params, hidden.len() + 1, *activation));
+        if let Some(layout) = &self.layout {
+            self.plain = Some(PlainMlp::copy(layout, &self.named_parameters()));
         }
     }
 

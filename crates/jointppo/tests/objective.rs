@@ -1,14 +1,15 @@
-//! The minibatch objective the learner backpropagates against the textbook PPO loss
+//! The minibatch gradients the learner steps with against the textbook PPO loss
 //! (`loss::tensor::policy_loss - ent_coef * entropy + vf_coef * value loss`, all through
 //! autograd): the same parameter gradients for every loss kind, with and without value
-//! clipping and the dual clip, for Gaussian and masked multi-categorical policies.
+//! clipping and the dual clip, for Gaussian and masked multi-categorical policies through
+//! libtorch, and for Gaussian tanh and relu MLPs through the plain-Rust backward.
 
 use jointppo::loss::tensor::{policy_loss, LossTensors};
-use jointppo::network::NetworkConfig;
-use jointppo::objective::{minibatch_objective, Coefficients, Minibatch};
+use jointppo::network::{Activation, NetworkConfig};
+use jointppo::objective::{minibatch_objective, plain_gradient, Coefficients, Minibatch};
 use jointppo::policy::Policy;
 use jointppo::rng::Rng;
-use jointppo::tensors::{bool_2d, tensor_2d};
+use jointppo::tensors::{bool_2d, tensor_2d, to_vec};
 use jointppo::{ActionSpace, Config, LossConfig, LossKind};
 use tch::{Kind, Tensor};
 
@@ -60,7 +61,7 @@ fn gradients(policy: &Policy, objective: Tensor) -> Vec<(String, Vec<f32>)> {
     policy
         .named_parameters()
         .iter()
-        .map(|(name, p)| (name.clone(), jointppo::tensors::to_vec(&p.grad())))
+        .map(|(name, p)| (name.clone(), to_vec(&p.grad())))
         .collect()
 }
 
@@ -99,7 +100,8 @@ fn experience(policy: &Policy, masks: &[bool], batch: usize, rng: &mut Rng) -> E
     }
 }
 
-fn check(policy: &Policy, masks: &[bool], what: &str) {
+/// Checks every loss kind; returns how many cases the plain-Rust backward was checked in.
+fn check(policy: &Policy, masks: &[bool], what: &str) -> usize {
     let mut rng = Rng::new(3);
     let batch = 64;
     let e = experience(policy, masks, batch, &mut rng);
@@ -113,6 +115,7 @@ fn check(policy: &Policy, masks: &[bool], what: &str) {
         active: &e.active,
         head_masks: &e.head_masks,
     };
+    let mut plain_cases = 0;
     for kind in LossKind::ALL {
         for (value_clip, dual_clip) in [(Some(0.2), None), (None, Some(3.0))] {
             let loss = LossConfig {
@@ -126,30 +129,66 @@ fn check(policy: &Policy, masks: &[bool], what: &str) {
                 value_clip,
             };
             let case = format!("{what} {kind:?} value_clip {value_clip:?} dual_clip {dual_clip:?}");
-            let ours = minibatch_objective(policy, &loss, coef, &mb).unwrap();
             let expected = gradients(policy, textbook_loss(policy, &loss, coef, &mb));
-            let got = gradients(policy, ours.objective);
-            let mut largest = 0f32;
-            for ((name, want), (_, have)) in expected.iter().zip(&got) {
-                for (i, (w, h)) in want.iter().zip(have).enumerate() {
-                    largest = largest.max(w.abs());
-                    assert!(
-                        (w - h).abs() <= 1e-5 + 1e-4 * w.abs(),
-                        "{case}: d loss / d {name}[{i}]: objective {h} vs textbook {w}"
-                    );
+            let ours = minibatch_objective(policy, &loss, coef, &mb).unwrap();
+            let clip_frac = ours.terms.stats.clip_frac;
+            assert!(clip_frac > 0.0, "{case}: nothing was clipped");
+            assert_close(&case, "libtorch", &expected, &gradients(policy, ours.objective));
+            if let Some(layout) = policy.plain_backward() {
+                let params: Vec<f32> = policy
+                    .named_parameters()
+                    .iter()
+                    .flat_map(|(_, p)| to_vec(p))
+                    .collect();
+                let mut grad = vec![f32::NAN; params.len()];
+                let terms = plain_gradient(layout, &params, &loss, coef, &mb, &mut grad).unwrap();
+                assert_eq!(terms.stats.clip_frac, clip_frac, "{case}: plain clip fraction");
+                let mut plain = Vec::new();
+                for (name, want) in &expected {
+                    let rest = grad.split_off(want.len());
+                    plain.push((name.clone(), std::mem::replace(&mut grad, rest)));
                 }
+                assert_close(&case, "plain", &expected, &plain);
+                plain_cases += 1;
             }
-            assert!(largest > 1e-3, "{case}: the gradients are all about zero");
-            assert!(ours.stats.clip_frac > 0.0, "{case}: nothing was clipped");
         }
     }
+    plain_cases
+}
+
+/// Gradients within 1e-5 (plus 1e-4 relative) of the textbook's, and not all about zero.
+fn assert_close(
+    case: &str,
+    path: &str,
+    expected: &[(String, Vec<f32>)],
+    got: &[(String, Vec<f32>)],
+) {
+    let mut largest = 0f32;
+    assert_eq!(expected.len(), got.len(), "{case}: {path}: parameters");
+    for ((name, want), (_, have)) in expected.iter().zip(got) {
+        assert_eq!(want.len(), have.len(), "{case}: {path}: {name}");
+        for (i, (w, h)) in want.iter().zip(have).enumerate() {
+            largest = largest.max(w.abs());
+            assert!(
+                (w - h).abs() <= 1e-5 + 1e-4 * w.abs(),
+                "{case}: d loss / d {name}[{i}]: {path} {h} vs textbook {w}"
+            );
+        }
+    }
+    assert!(largest > 1e-3, "{case}: the gradients are all about zero");
 }
 
 #[test]
 fn the_objective_has_the_textbook_gradient() {
-    let network = NetworkConfig::default();
-    let gaussian = Policy::new(7, ActionSpace::Continuous { dim: 3 }, &network, 5);
-    check(&gaussian, &[], "gaussian");
+    let tanh = NetworkConfig::default();
+    let relu = NetworkConfig::Mlp {
+        hidden: vec![32, 17, 9],
+        activation: Activation::Relu,
+    };
+    for (network, what) in [(&tanh, "gaussian tanh 64-64"), (&relu, "gaussian relu 32-17-9")] {
+        let gaussian = Policy::new(7, ActionSpace::Continuous { dim: 3 }, network, 5);
+        assert_eq!(check(&gaussian, &[], what), 8, "{what}: the plain backward covers it");
+    }
 
     let path = format!(
         "{}/../../configs/code-lock.toml",
@@ -167,6 +206,6 @@ fn the_objective_has_the_textbook_gradient() {
     let masks: Vec<bool> = (0..batch * discrete.mask_len())
         .map(|i| i % 5 == 0 || rng.uniform() < 0.6)
         .collect();
-    let categorical = Policy::new(obs_dim, space, &network, 5);
+    let categorical = Policy::new(obs_dim, space, &tanh, 5);
     check(&categorical, &masks, "categorical");
 }
