@@ -27,6 +27,7 @@ pub mod rng;
 pub mod space;
 pub mod stats;
 pub mod tensors;
+mod vectorise;
 
 pub use agent::Agent;
 

@@ -8,6 +8,8 @@
 
 use tch::{Kind, Tensor};
 
+use crate::vectorise::widest;
+
 /// Adam over a fixed, ordered list of parameters.
 pub struct Adam {
     params: Vec<Tensor>,
@@ -136,7 +138,7 @@ impl Adam {
     /// outside libtorch) instead of the tensors' own.
     pub fn clipped_step_with(&mut self, g: &[f32], lr: f64, max_norm: f64) -> Result<f64, f64> {
         assert_eq!(g.len(), self.flat_params.numel(), "the flat gradient");
-        let norm = g.iter().map(|&x| x as f64 * x as f64).sum::<f64>().sqrt();
+        let norm = sum_of_squares(g).sqrt();
         if !norm.is_finite() {
             return Err(norm);
         }
@@ -144,8 +146,14 @@ impl Adam {
         self.step += 1;
         let bc1 = 1.0 - self.beta1.powi(self.step as i32);
         let bc2 = 1.0 - self.beta2.powi(self.step as i32);
-        let (b1, b2) = (self.beta1 as f32, self.beta2 as f32);
-        let (step_size, bc2_sqrt, eps) = ((lr / bc1) as f32, bc2.sqrt() as f32, self.eps as f32);
+        let rule = Rule {
+            scale,
+            b1: self.beta1 as f32,
+            b2: self.beta2 as f32,
+            step_size: (lr / bc1) as f32,
+            bc2_sqrt: bc2.sqrt() as f32,
+            eps: self.eps as f32,
+        };
         // SAFETY: the parameters are views of `flat_params`; nothing reads them while
         // `&mut self` holds this step.
         let (p, m, v) = unsafe {
@@ -155,13 +163,49 @@ impl Adam {
                 f32_slice_mut(&mut self.flat_v),
             )
         };
-        for (((p, m), v), &g) in p.iter_mut().zip(m).zip(v).zip(g) {
-            let g = g * scale;
-            *m = *m * b1 + g * (1.0 - b1);
-            *v = *v * b2 + g * g * (1.0 - b2);
-            *p -= step_size * *m / (v.sqrt() / bc2_sqrt + eps);
-        }
+        adam_update(p, m, v, g, rule);
         Ok(norm)
+    }
+}
+
+/// The constants of one step of [`adam_update`].
+#[derive(Clone, Copy)]
+struct Rule {
+    /// What the gradient is multiplied by first (the clipping).
+    scale: f32,
+    b1: f32,
+    b2: f32,
+    /// The learning rate over the first moment's bias correction.
+    step_size: f32,
+    /// The square root of the second moment's bias correction.
+    bc2_sqrt: f32,
+    eps: f32,
+}
+
+widest! {
+    /// PyTorch's Adam step of every parameter `p` with moments `m`, `v` and gradient `g`.
+    fn adam_update(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], r: Rule) {
+        for (((p, m), v), &g) in p.iter_mut().zip(m).zip(v).zip(g) {
+            let g = g * r.scale;
+            *m = *m * r.b1 + g * (1.0 - r.b1);
+            *v = *v * r.b2 + g * g * (1.0 - r.b2);
+            *p -= r.step_size * *m / (v.sqrt() / r.bc2_sqrt + r.eps);
+        }
+    }
+}
+
+widest! {
+    /// `sum(g^2)` in f64, in eight independent lanes so that it vectorises.
+    fn sum_of_squares(g: &[f32]) -> f64 {
+        let mut lanes = [0f64; 8];
+        let chunks = g.chunks_exact(8);
+        let tail: f64 = chunks.remainder().iter().map(|&x| x as f64 * x as f64).sum();
+        for chunk in chunks {
+            for (lane, &x) in lanes.iter_mut().zip(chunk) {
+                *lane += x as f64 * x as f64;
+            }
+        }
+        lanes.iter().sum::<f64>() + tail
     }
 }
 

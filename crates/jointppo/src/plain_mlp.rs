@@ -11,6 +11,7 @@ use tch::Tensor;
 
 use crate::network::Activation;
 use crate::tensors::to_vec;
+use crate::vectorise::widest;
 
 /// Rows x parameters above which libtorch's matrix kernels beat these loops.
 const MAX_WORK: usize = 1 << 22;
@@ -107,12 +108,48 @@ impl MlpLayout {
 /// `activation(x)` in place.
 pub(crate) fn activate(activation: Activation, x: &mut [f32]) {
     match activation {
-        Activation::Tanh => x.iter_mut().for_each(|v| *v = v.tanh()),
+        Activation::Tanh => tanh_in_place(x),
         Activation::Relu => x.iter_mut().for_each(|v| *v = v.max(0.0)),
     }
 }
 
+widest! {
+    /// `tanh` of every element, within 5e-7 of the exact value (tests/plain_mlp.rs), vectorised:
+    /// libm's `tanhf`, one element at a time, was half of a training run's time. It is Eigen's
+    /// (and TensorFlow's) rational approximation: a degree-13 odd polynomial over a degree-6
+    /// even one on `[-7.905, 7.905]` (beyond, `tanh` is 1 to within f32 rounding), and `x`
+    /// itself below 4e-4.
+    pub fn tanh_in_place(x: &mut [f32]) {
+        const CLAMP: f32 = 7.905_311;
+        const ALPHA: [f32; 7] = [
+            4.893_524_6e-3,
+            6.372_619_3e-4,
+            1.485_722_4e-5,
+            5.122_297e-8,
+            -8.604_672e-11,
+            2.000_188e-13,
+            -2.760_768_5e-16,
+        ];
+        const BETA: [f32; 4] = [4.893_525e-3, 2.268_434_7e-3, 1.185_347_1e-4, 1.198_258_4e-6];
+        for v in x {
+            let c = v.clamp(-CLAMP, CLAMP);
+            let x2 = c * c;
+            let mut p = ALPHA[6];
+            for &a in ALPHA[..6].iter().rev() {
+                p = p * x2 + a;
+            }
+            let mut q = BETA[3];
+            for &b in BETA[..3].iter().rev() {
+                q = q * x2 + b;
+            }
+            let t = c * p / q;
+            *v = if v.abs() < 4e-4 { *v } else { t };
+        }
+    }
+}
+
 /// A dot product in eight independent lanes, so the compiler vectorises it.
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut lanes = [0f32; 8];
     let (a8, a_rest) = a.split_at(a.len() / 8 * 8);
@@ -148,18 +185,18 @@ impl PlainMlp {
         rows.saturating_mul(self.layout.n_params) <= MAX_WORK
     }
 
+    #[inline(always)]
     fn run(&self, net: &[Layer], x: &[f32], out: &mut Vec<f32>, scratch: &mut Vec<f32>) {
         out.clear();
         out.extend_from_slice(x);
         for (i, layer) in net.iter().enumerate() {
             scratch.clear();
-            scratch.extend(
-                layer
-                    .weight(&self.params)
-                    .chunks_exact(layer.inputs)
-                    .zip(layer.bias(&self.params))
-                    .map(|(row, &b)| dot(row, out) + b),
-            );
+            // A loop rather than `extend`, which would not be inlined into `forward_rows`'s
+            // vectorised versions.
+            let weight = layer.weight(&self.params).chunks_exact(layer.inputs);
+            for (row, &b) in weight.zip(layer.bias(&self.params)) {
+                scratch.push(dot(row, out) + b);
+            }
             if i + 1 < net.len() {
                 activate(self.layout.activation, scratch);
             }
@@ -169,14 +206,21 @@ impl PlainMlp {
 
     /// Actor outputs `[rows, n_outputs]` and values `[rows]` for row-major observations.
     pub fn forward(&self, obs: &[f32]) -> (Vec<f32>, Vec<f32>) {
-        let rows = obs.len() / self.layout.obs_dim();
-        let mut outputs = Vec::with_capacity(rows * self.layout.n_outputs());
+        forward_rows(self, obs)
+    }
+}
+
+widest! {
+    /// [`PlainMlp::forward`], vectorised.
+    fn forward_rows(mlp: &PlainMlp, obs: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        let rows = obs.len() / mlp.layout.obs_dim();
+        let mut outputs = Vec::with_capacity(rows * mlp.layout.n_outputs());
         let mut values = Vec::with_capacity(rows);
         let (mut y, mut scratch) = (Vec::new(), Vec::new());
-        for x in obs.chunks_exact(self.layout.obs_dim()) {
-            self.run(&self.layout.actor, x, &mut y, &mut scratch);
+        for x in obs.chunks_exact(mlp.layout.obs_dim()) {
+            mlp.run(&mlp.layout.actor, x, &mut y, &mut scratch);
             outputs.extend_from_slice(&y);
-            self.run(&self.layout.critic, x, &mut y, &mut scratch);
+            mlp.run(&mlp.layout.critic, x, &mut y, &mut scratch);
             values.push(y[0]);
         }
         (outputs, values)

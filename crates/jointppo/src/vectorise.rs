@@ -1,0 +1,28 @@
+//! Hot loops compiled for AVX2 as well as for the baseline x86-64 (SSE2) the crate is built
+//! for, picked at run time: the loops over activations, parameters and moments vectorise twice
+//! as wide. Neither version uses fused multiply-adds, so both give the same bits.
+
+/// Defines `fn $name` from its body twice (baseline and AVX2) and calls the one the CPU runs.
+macro_rules! widest {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[inline(always)]
+            fn generic($($arg: $ty),*) $(-> $ret)? $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
+                    generic($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has the feature `avx2` is compiled for.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            generic($($arg),*)
+        }
+    };
+}
+
+pub(crate) use widest;
