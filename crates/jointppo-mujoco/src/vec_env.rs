@@ -1,18 +1,21 @@
 //! [`VecEnv`]: `N` MuJoCo environments stepped in lockstep across threads, with Gymnasium's
 //! auto-reset convention and the learner's action clipping.
 //!
-//! Long-lived workers sleep between steps. A step wakes them, and then the calling thread and
-//! the workers claim environments one at a time from a shared counter until none is left, so
-//! a worker that the scheduler runs late (a busy machine) only means that the others step more
-//! of the environments; a step never waits for a sleeping thread, only for an environment
-//! already being stepped. Each environment has its own random stream and physics, so the
-//! results do not depend on which thread stepped it, nor on the number of threads.
+//! Long-lived workers wait between steps: they spin for [`SPIN`] first, which covers the
+//! learner acting between two steps, and only then sleep, since waking a sleeping thread costs
+//! about what one environment step does. A step starts by bumping a generation counter (and
+//! waking the sleepers, if any), and then the calling thread and the workers claim environments
+//! one at a time from a shared counter until none is left, so a worker that the scheduler runs
+//! late (a busy machine) only means that the others step more of the environments; a step
+//! never waits for a waiting thread, only for an environment already being stepped. Each
+//! environment has its own random stream and physics, so the results do not depend on which
+//! thread stepped it, nor on the number of threads.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::mpsc::{self, Sender};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use jointppo::envs::VecStep;
 use jointppo::rng::Rng;
@@ -27,8 +30,6 @@ use crate::spec::EnvSpec;
 /// [`jointppo::Agent`] does both (with clip 10) and keeps their statistics in its checkpoints.
 pub struct VecEnv {
     shared: Arc<Shared>,
-    /// One per worker: a message wakes it for a step; dropping it ends the worker.
-    wakers: Vec<Sender<()>>,
     workers: Vec<JoinHandle<()>>,
     obs_dim: usize,
     /// Each action element's `[low, high]`.
@@ -44,7 +45,18 @@ struct Shared {
     done: AtomicUsize,
     /// A step panicked (a bug); the vector is unusable after it.
     panicked: AtomicBool,
+    /// Bumped when a step starts.
+    generation: AtomicU64,
+    /// Set when the vector is dropped: the workers end.
+    stop: AtomicBool,
+    /// Workers asleep on `wake` (under `sleep`), which a step then has to wake.
+    sleeping: AtomicUsize,
+    sleep: Mutex<()>,
+    wake: Condvar,
 }
+
+/// How long a worker spins for the next step before it sleeps.
+const SPIN: Duration = Duration::from_micros(200);
 
 /// One environment with the action it is to take and what its last step gave.
 struct Slot {
@@ -90,22 +102,26 @@ impl VecEnv {
             next: AtomicUsize::new(n),
             done: AtomicUsize::new(n),
             panicked: AtomicBool::new(false),
+            generation: AtomicU64::new(0),
+            stop: AtomicBool::new(false),
+            sleeping: AtomicUsize::new(0),
+            sleep: Mutex::new(()),
+            wake: Condvar::new(),
         });
-        let (wakers, workers) = (1..threads.clamp(1, n))
+        let workers = (1..threads.clamp(1, n))
             .map(|_| {
-                let (waker, wakes) = mpsc::channel::<()>();
                 let shared = Arc::clone(&shared);
-                let worker = std::thread::spawn(move || {
-                    for () in wakes {
+                std::thread::spawn(move || {
+                    let mut seen = 0;
+                    while let Some(generation) = shared.next_step(seen) {
+                        seen = generation;
                         shared.work();
                     }
-                });
-                (waker, worker)
+                })
             })
-            .unzip();
+            .collect();
         Ok(VecEnv {
             shared,
-            wakers,
             workers,
             obs_dim: spec.obs_dim(),
             bounds: spec.action_bounds(),
@@ -189,9 +205,8 @@ impl VecEnv {
         }
         self.shared.done.store(0, Ordering::SeqCst);
         self.shared.next.store(0, Ordering::SeqCst);
-        for waker in &self.wakers {
-            let _ = waker.send(());
-        }
+        self.shared.generation.fetch_add(1, Ordering::SeqCst);
+        self.shared.wake_sleepers();
         self.shared.work();
         self.shared.wait();
         let mut out = VecStep {
@@ -242,7 +257,8 @@ impl VecEnv {
 
 impl Drop for VecEnv {
     fn drop(&mut self) {
-        self.wakers.clear();
+        self.shared.stop.store(true, Ordering::SeqCst);
+        self.shared.wake_sleepers();
         for worker in self.workers.drain(..) {
             let _ = worker.join();
         }
@@ -258,6 +274,49 @@ impl Shared {
         self.slots[i]
             .lock()
             .unwrap_or_else(|_| panic!("{STEP_PANICKED}"))
+    }
+
+    /// Waits, spinning for [`SPIN`] and then asleep, until a step after generation `seen`
+    /// starts, and returns its generation; `None` once the vector is dropped.
+    fn next_step(&self, seen: u64) -> Option<u64> {
+        let spin_until = Instant::now() + SPIN;
+        loop {
+            if self.stop.load(Ordering::SeqCst) {
+                return None;
+            }
+            let generation = self.generation.load(Ordering::SeqCst);
+            if generation != seen {
+                return Some(generation);
+            }
+            if Instant::now() >= spin_until {
+                break;
+            }
+            std::hint::spin_loop();
+        }
+        let mut guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
+        // Counted before the generation is read again, so a step that starts after this
+        // read sees the sleeper and wakes it (under the lock this thread holds until it waits).
+        self.sleeping.fetch_add(1, Ordering::SeqCst);
+        let next = loop {
+            if self.stop.load(Ordering::SeqCst) {
+                break None;
+            }
+            let generation = self.generation.load(Ordering::SeqCst);
+            if generation != seen {
+                break Some(generation);
+            }
+            guard = self.wake.wait(guard).unwrap_or_else(|e| e.into_inner());
+        };
+        self.sleeping.fetch_sub(1, Ordering::SeqCst);
+        next
+    }
+
+    /// Wakes the workers asleep in [`Shared::next_step`], if any.
+    fn wake_sleepers(&self) {
+        if self.sleeping.load(Ordering::SeqCst) > 0 {
+            let _guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
+            self.wake.notify_all();
+        }
     }
 
     /// Steps slots until none is left unclaimed in the current step.
