@@ -59,12 +59,31 @@ pub fn resolve(mut cfg: Config) -> Result<Config> {
     Ok(cfg)
 }
 
+/// The environment variable that sets how many threads step a MuJoCo vectorised environment.
+pub const THREADS_VAR: &str = "JOINTPPO_ENV_THREADS";
+
+/// Threads per MuJoCo vectorised environment: `JOINTPPO_ENV_THREADS`, else 1, since samplers
+/// each make their own and already run one thread each.
+fn env_threads() -> Result<usize> {
+    match std::env::var(THREADS_VAR) {
+        Ok(v) => {
+            v.parse().ok().filter(|&n| n >= 1).with_context(|| {
+                format!("{THREADS_VAR}={v}: expected a whole number of at least 1")
+            })
+        }
+        Err(_) => Ok(1),
+    }
+}
+
 /// `n` environments of the config's `env`, seeded from `seed`.
 pub fn make(cfg: &Config, n: usize, seed: u64) -> Result<Envs> {
     let env = env_config(cfg)?;
     if let Some(spec) = mujoco_spec(env)? {
         return Ok(Envs::Mujoco(jointppo_mujoco::VecEnv::from_spec(
-            &spec, n, seed, 1,
+            &spec,
+            n,
+            seed,
+            env_threads()?,
         )?));
     }
     known(env)?;

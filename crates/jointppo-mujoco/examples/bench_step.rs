@@ -15,7 +15,7 @@
 //! side; the vectorised ones are per second of wall time, which is what the threads save.
 //!
 //! `cargo run --release -p jointppo-mujoco --example bench_step -- [--steps N] [--rounds R]
-//! [--envs ID,ID...] [--vec-env ID]`
+//! [--envs ID,ID...] [--vec-env ID | --no-vec]`
 
 use std::error::Error;
 
@@ -29,8 +29,8 @@ struct Args {
     rounds: usize,
     /// The environments of the single-thread measurement (default: all).
     envs: Vec<String>,
-    /// The environment of the vectorised measurement.
-    vec_env: String,
+    /// The environment of the vectorised measurement (`None`: no vectorised measurement).
+    vec_env: Option<String>,
 }
 
 fn parse_args() -> Result<Args, Box<dyn Error>> {
@@ -38,7 +38,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         steps: 20_000,
         rounds: 5,
         envs: ENV_IDS.iter().map(|id| id.to_string()).collect(),
-        vec_env: "HalfCheetah-v4".into(),
+        vec_env: Some("HalfCheetah-v4".into()),
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -47,7 +47,8 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
             "--steps" => args.steps = value()?.parse()?,
             "--rounds" => args.rounds = value()?.parse()?,
             "--envs" => args.envs = value()?.split(',').map(str::to_string).collect(),
-            "--vec-env" => args.vec_env = value()?,
+            "--vec-env" => args.vec_env = Some(value()?),
+            "--no-vec" => args.vec_env = None,
             _ => return Err(format!("unknown argument {flag}").into()),
         }
     }
@@ -169,8 +170,8 @@ fn single(id: &str, args: &Args) -> Result<(), Box<dyn Error>> {
 
 /// The vectorised environment with 1, 2, 4 and 8 environments, each on one thread and on one
 /// per core, so that what the threads buy is measured in the same run.
-fn vectorised(args: &Args) -> Result<(), Box<dyn Error>> {
-    let spec = EnvSpec::new(&args.vec_env, &Options::default())?;
+fn vectorised(args: &Args, id: &str) -> Result<(), Box<dyn Error>> {
+    let spec = EnvSpec::new(id, &Options::default())?;
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     for n in [1, 2, 4, 8] {
         let mut thread_counts = vec![1, cores.min(n)];
@@ -197,7 +198,7 @@ fn vectorised(args: &Args) -> Result<(), Box<dyn Error>> {
             println!(
                 "{}",
                 serde_json::json!({
-                    "bench": "vec", "env": args.vec_env, "envs": n, "threads": threads,
+                    "bench": "vec", "env": id, "envs": n, "threads": threads,
                     "steps_per_env": steps, "sps": median(sps),
                     "cores_used": median(cores_used),
                 })
@@ -212,5 +213,8 @@ fn main() -> Result<(), Box<dyn Error>> {
     for id in &args.envs {
         single(id, &args)?;
     }
-    vectorised(&args)
+    match &args.vec_env {
+        Some(id) => vectorised(&args, id),
+        None => Ok(()),
+    }
 }

@@ -182,8 +182,10 @@ pub fn update(
             gathered.gather(buffer, &adv, &returns, rows, p.norm_adv);
             let mb = gathered.minibatch();
             let stepped = match policy.plain_backward() {
-                Some(layout) => plain_gradient(layout, adam.params(), loss_cfg, coef, &mb, &mut grad)
-                    .map(|terms| (terms, adam.clipped_step_with(&grad, lr, max_norm))),
+                Some(layout) => {
+                    plain_gradient(layout, adam.params(), loss_cfg, coef, &mb, &mut grad)
+                        .map(|terms| (terms, adam.clipped_step_with(&grad, lr, max_norm)))
+                }
                 None => minibatch_objective(policy, loss_cfg, coef, &mb).map(|step| {
                     adam.zero_grad();
                     step.objective.backward();

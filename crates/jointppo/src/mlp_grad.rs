@@ -91,8 +91,16 @@ impl MlpLayout {
                     y.extend_from_slice(l.bias(params));
                 }
                 // y [rows, out] += x [rows, in] . W^T, W being [out, in] row-major.
-                let x = Mat { data: input, rs: l.inputs, cs: 1 };
-                let w_t = Mat { data: l.weight(params), rs: 1, cs: l.inputs };
+                let x = Mat {
+                    data: input,
+                    rs: l.inputs,
+                    cs: 1,
+                };
+                let w_t = Mat {
+                    data: l.weight(params),
+                    rs: 1,
+                    cs: l.inputs,
+                };
                 gemm(rows, l.inputs, l.outputs, x, w_t, 1.0, &mut y);
                 if i + 1 < layers.len() {
                     activate(self.activation, &mut y);
@@ -120,8 +128,24 @@ impl MlpLayout {
         grad: &mut [f32],
     ) {
         assert_eq!(grad.len(), self.n_params, "the flat gradient buffer");
-        self.backward_net(&self.actor, params, obs, &tape.actor, tape.rows, d.outputs, grad);
-        self.backward_net(&self.critic, params, obs, &tape.critic, tape.rows, d.values, grad);
+        self.backward_net(
+            &self.actor,
+            params,
+            obs,
+            &tape.actor,
+            tape.rows,
+            d.outputs,
+            grad,
+        );
+        self.backward_net(
+            &self.critic,
+            params,
+            obs,
+            &tape.critic,
+            tape.rows,
+            d.values,
+            grad,
+        );
         if let Some(range) = &self.log_std {
             grad[range.clone()].copy_from_slice(d.log_std);
         }
@@ -142,10 +166,22 @@ impl MlpLayout {
         let mut delta = d_out.to_vec();
         for (i, l) in layers.iter().enumerate().rev() {
             let input = if i == 0 { obs } else { outs[i - 1].as_slice() };
-            let d = Mat { data: &delta, rs: l.outputs, cs: 1 };
+            let d = Mat {
+                data: &delta,
+                rs: l.outputs,
+                cs: 1,
+            };
             // dW [out, in] = delta^T [out, rows] . x [rows, in].
-            let delta_t = Mat { data: &delta, rs: 1, cs: l.outputs };
-            let x = Mat { data: input, rs: l.inputs, cs: 1 };
+            let delta_t = Mat {
+                data: &delta,
+                rs: 1,
+                cs: l.outputs,
+            };
+            let x = Mat {
+                data: input,
+                rs: l.inputs,
+                cs: 1,
+            };
             let dw = &mut grad[l.weight..l.weight + l.outputs * l.inputs];
             gemm(l.outputs, rows, l.inputs, delta_t, x, 0.0, dw);
             let db = &mut grad[l.bias..l.bias + l.outputs];
@@ -159,7 +195,11 @@ impl MlpLayout {
             // dx [rows, in] = delta [rows, out] . W [out, in], then back through the
             // activation, whose output `input` is.
             let mut dx = vec![0f32; rows * l.inputs];
-            let w = Mat { data: l.weight(params), rs: l.inputs, cs: 1 };
+            let w = Mat {
+                data: l.weight(params),
+                rs: l.inputs,
+                cs: 1,
+            };
             gemm(rows, l.outputs, l.inputs, d, w, 0.0, &mut dx);
             match self.activation {
                 Activation::Tanh => dx

@@ -98,7 +98,6 @@ fn value_loss(values: &[f32], mb: &Minibatch, clip: Option<f64>) -> (f64, Vec<f3
     (loss / n, grad)
 }
 
-
 /// `vf_coef` times [`value_loss`]'s gradient: the critic's part of `d loss / d values`.
 fn value_terms(values: &[f32], mb: &Minibatch, coef: Coefficients) -> (f64, Vec<f32>) {
     let (loss, grad) = value_loss(values, mb, coef.value_clip);
@@ -130,15 +129,35 @@ fn policy_terms(
     Ok((value as f64, stats, grad))
 }
 
-/// A Gaussian policy's loss terms besides the value loss, with the gradients of the loss with
-/// respect to the means `[B, k]` and the log-std `[k]`.
+/// A Gaussian policy's loss terms besides the value loss, with the loss's gradients.
+struct GaussianTerms {
+    policy_loss: f64,
+    stats: ClipStats,
+    entropy: f64,
+    /// With respect to the means `[B, k]`.
+    mean_grad: Vec<f32>,
+    /// With respect to the log-std `[k]`.
+    log_std_grad: Vec<f32>,
+}
+
+impl GaussianTerms {
+    fn with_value_loss(self, value_loss: f64) -> LossTerms {
+        LossTerms {
+            policy_loss: self.policy_loss,
+            value_loss,
+            entropy: self.entropy,
+            stats: self.stats,
+        }
+    }
+}
+
 fn gaussian_terms(
     mean: &[f32],
     log_std: &[f32],
     loss: &LossConfig,
     coef: Coefficients,
     mb: &Minibatch,
-) -> Result<(f64, ClipStats, f64, Vec<f32>, Vec<f32>)> {
+) -> Result<GaussianTerms> {
     let k = log_std.len();
     let z: Vec<f64> = mean
         .iter()
@@ -166,7 +185,13 @@ fn gaussian_terms(
         .iter()
         .map(|&s| s as f64 + 0.5 * (1.0 + LN_2PI))
         .sum();
-    Ok((policy_loss, stats, entropy, mean_grad, log_std_grad))
+    Ok(GaussianTerms {
+        policy_loss,
+        stats,
+        entropy,
+        mean_grad,
+        log_std_grad,
+    })
 }
 
 /// `sum(t * g)` with `g` a constant of `t`'s shape.
@@ -195,18 +220,12 @@ pub fn minibatch_objective(
                 .log_std
                 .as_ref()
                 .expect("continuous policies have a log-std");
-            let (policy_loss, stats, entropy, mean_grad, log_std_grad) =
-                gaussian_terms(&to_vec(&out.detach()), &to_vec(log_std_t), loss, coef, mb)?;
+            let g = gaussian_terms(&to_vec(&out.detach()), &to_vec(log_std_t), loss, coef, mb)?;
             Ok(MinibatchObjective {
-                objective: weighted_sum(&out, &mean_grad)
-                    + weighted_sum(log_std_t, &log_std_grad)
+                objective: weighted_sum(&out, &g.mean_grad)
+                    + weighted_sum(log_std_t, &g.log_std_grad)
                     + value_term,
-                terms: LossTerms {
-                    policy_loss,
-                    value_loss,
-                    entropy,
-                    stats,
-                },
+                terms: g.with_value_loss(value_loss),
             })
         }
         ActionSpace::Discrete(space) => {
@@ -258,18 +277,12 @@ pub fn plain_gradient(
         .expect("the plain backward covers Gaussian policies")];
     let tape = layout.forward_batch(params, mb.obs);
     let (value_loss, value_grad) = value_terms(tape.values(), mb, coef);
-    let (policy_loss, stats, entropy, mean_grad, log_std_grad) =
-        gaussian_terms(tape.outputs(), log_std, loss, coef, mb)?;
+    let g = gaussian_terms(tape.outputs(), log_std, loss, coef, mb)?;
     let d = OutputGrads {
-        outputs: &mean_grad,
+        outputs: &g.mean_grad,
         values: &value_grad,
-        log_std: &log_std_grad,
+        log_std: &g.log_std_grad,
     };
     layout.backward(params, mb.obs, &tape, d, grad);
-    Ok(LossTerms {
-        policy_loss,
-        value_loss,
-        entropy,
-        stats,
-    })
+    Ok(g.with_value_loss(value_loss))
 }

@@ -133,7 +133,12 @@ fn check(policy: &Policy, masks: &[bool], what: &str) -> usize {
             let ours = minibatch_objective(policy, &loss, coef, &mb).unwrap();
             let clip_frac = ours.terms.stats.clip_frac;
             assert!(clip_frac > 0.0, "{case}: nothing was clipped");
-            assert_close(&case, "libtorch", &expected, &gradients(policy, ours.objective));
+            assert_close(
+                &case,
+                "libtorch",
+                &expected,
+                &gradients(policy, ours.objective),
+            );
             if let Some(layout) = policy.plain_backward() {
                 let params: Vec<f32> = policy
                     .named_parameters()
@@ -142,7 +147,10 @@ fn check(policy: &Policy, masks: &[bool], what: &str) -> usize {
                     .collect();
                 let mut grad = vec![f32::NAN; params.len()];
                 let terms = plain_gradient(layout, &params, &loss, coef, &mb, &mut grad).unwrap();
-                assert_eq!(terms.stats.clip_frac, clip_frac, "{case}: plain clip fraction");
+                assert_eq!(
+                    terms.stats.clip_frac, clip_frac,
+                    "{case}: plain clip fraction"
+                );
                 let mut plain = Vec::new();
                 for (name, want) in &expected {
                     let rest = grad.split_off(want.len());
@@ -185,9 +193,16 @@ fn the_objective_has_the_textbook_gradient() {
         hidden: vec![32, 17, 9],
         activation: Activation::Relu,
     };
-    for (network, what) in [(&tanh, "gaussian tanh 64-64"), (&relu, "gaussian relu 32-17-9")] {
+    for (network, what) in [
+        (&tanh, "gaussian tanh 64-64"),
+        (&relu, "gaussian relu 32-17-9"),
+    ] {
         let gaussian = Policy::new(7, ActionSpace::Continuous { dim: 3 }, network, 5);
-        assert_eq!(check(&gaussian, &[], what), 8, "{what}: the plain backward covers it");
+        assert_eq!(
+            check(&gaussian, &[], what),
+            8,
+            "{what}: the plain backward covers it"
+        );
     }
 
     let path = format!(

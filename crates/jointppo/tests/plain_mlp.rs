@@ -124,7 +124,15 @@ fn plain_acting_matches_tch_after_training_and_loading() {
 #[test]
 fn plain_tanh_is_within_5e_7() {
     let mut x: Vec<f32> = (-240_000..=240_000).map(|i| i as f32 * 5e-5).collect();
-    x.extend([1e-30, -3e-4, 4e-4, 20.0, -1e4, f32::INFINITY, f32::NEG_INFINITY]);
+    x.extend([
+        1e-30,
+        -3e-4,
+        4e-4,
+        20.0,
+        -1e4,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+    ]);
     let mut y = x.clone();
     jointppo::plain_mlp::tanh_in_place(&mut y);
     for (&x, &y) in x.iter().zip(&y) {
