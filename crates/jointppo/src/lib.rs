@@ -17,6 +17,7 @@ pub mod gae;
 pub mod learner;
 pub mod limits;
 pub mod loss;
+pub mod mlp_grad;
 pub mod network;
 pub mod normalize;
 pub mod objective;
@@ -27,6 +28,7 @@ pub mod rng;
 pub mod space;
 pub mod stats;
 pub mod tensors;
+mod vectorise;
 
 pub use agent::Agent;
 
