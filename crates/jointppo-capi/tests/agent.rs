@@ -584,3 +584,55 @@ fn calls_on_one_agent_from_several_threads_are_serialised() {
     assert!(threads.into_iter().all(|t| t.join().unwrap()));
     assert_eq!(jp_agent_free(agent), JP_OK);
 }
+
+/// Inputs that used to end the host process or hang it are clean errors through the C ABI: a
+/// config past the machine, a checkpoint that is a device, a FIFO or a flipped bit.
+#[test]
+fn configs_past_the_machine_and_special_files_are_errors_not_crashes() {
+    let text = CString::new(format!("torch_threads = 100000\n{CONFIG}")).unwrap();
+    let mut agent = ptr::null_mut();
+    // SAFETY: a NUL-terminated string and a writable out pointer.
+    let rc = unsafe { jp_agent_new(text.as_ptr(), &mut agent) };
+    assert_fails(rc, JP_ERR_INVALID_CONFIG, "`torch_threads`");
+    assert!(agent.is_null(), "nothing written on failure");
+    let huge = CONFIG.replace("num_envs = 2", "num_envs = 1000000000");
+    let text = CString::new(huge.replace("total_timesteps = 64", "total_timesteps = 100000000000"))
+        .unwrap();
+    let mut agent = ptr::null_mut();
+    // SAFETY: as above.
+    let rc = unsafe { jp_agent_new(text.as_ptr(), &mut agent) };
+    assert_fails(rc, JP_ERR_INVALID_CONFIG, "memory limit");
+
+    let dir = temp_path("special");
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("fifo");
+    assert!(std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let good = new_agent(CONFIG);
+    let saved = dir.join("good.safetensors");
+    let c = c_path(&saved);
+    // SAFETY: a NUL-terminated path.
+    assert_eq!(unsafe { jp_agent_save(good, c.as_ptr()) }, JP_OK);
+    let mut bytes = std::fs::read(&saved).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 1;
+    let flipped = dir.join("flipped.safetensors");
+    std::fs::write(&flipped, bytes).unwrap();
+    for (path, fragment) in [
+        (std::path::PathBuf::from("/dev/zero"), "not a regular file"),
+        (fifo, "not a regular file"),
+        (flipped, "is corrupted"),
+    ] {
+        let c = c_path(&path);
+        let mut loaded = ptr::null_mut();
+        // SAFETY: a NUL-terminated path and a writable out pointer.
+        let rc = unsafe { jp_agent_load(c.as_ptr(), &mut loaded) };
+        assert_fails(rc, JP_ERR_CHECKPOINT, fragment);
+        assert!(loaded.is_null());
+    }
+    assert_eq!(jp_agent_free(good), JP_OK);
+    std::fs::remove_dir_all(dir).unwrap();
+}

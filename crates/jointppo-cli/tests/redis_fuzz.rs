@@ -126,8 +126,9 @@ fn forged_stream_entries_never_end_the_run_and_are_all_accounted_for() {
     let dir = tmp("fuzz");
     let redis = Redis::start(&dir.join("redis"));
     let out = dir.join("run");
-    // Twice the usual run, so that most forged entries are judged during it.
-    let trainer = trainer(&redis, &out, &["--set", "total_timesteps=24576"]);
+    // A run long enough (several times the forging's 5 s of pauses, even on a fast machine)
+    // that the forged entries are judged during it, not merely counted as run_ended.
+    let trainer = trainer(&redis, &out, &["--set", "total_timesteps=393216"]);
     let s1 = start_sampler(&redis, "s1", &[]);
     let s2 = start_sampler(&redis, "s2", &[]);
     let captured = redis.capture_segment();
@@ -173,10 +174,13 @@ fn forged_stream_entries_never_end_the_run_and_are_all_accounted_for() {
     let acc = assert_nothing_lost(&redis, &out);
     eprintln!("accounting {acc}, {:?} in all", started.elapsed());
     let stdout = String::from_utf8_lossy(&t.stdout);
-    assert!(
-        stdout.contains("trained 24") || stdout.contains("trained 25"),
-        "{stdout}"
-    );
+    let steps: u64 = stdout
+        .split("trained ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(steps >= 393216, "the run did not reach its total: {stdout}");
     for reason in ["malformed", "foreign", "duplicate", "from_the_future"] {
         assert!(dropped(&acc, reason) > 0, "no {reason} entries: {acc}");
     }

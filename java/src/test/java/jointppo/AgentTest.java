@@ -345,6 +345,17 @@ class AgentTest {
         step();
     }
 
+    /** Configs that used to end the JVM (libgomp, a failed allocation) are exceptions now. */
+    @Test
+    void configsPastTheMachineAreIllegalArguments() {
+        IllegalArgumentException threads = assertThrows(IllegalArgumentException.class,
+                () -> Agent.create(CONFIG, "torch_threads=100000"));
+        assertTrue(threads.getMessage().contains("`torch_threads`"), threads.getMessage());
+        IllegalArgumentException memory = assertThrows(IllegalArgumentException.class,
+                () -> Agent.create(CONFIG, "num_envs=1000000000", "total_timesteps=100000000000"));
+        assertTrue(memory.getMessage().contains("memory limit"), memory.getMessage());
+    }
+
     /** The native handle behind {@link #agent}, for calls below the public API. */
     private long agentHandle() {
         try {
