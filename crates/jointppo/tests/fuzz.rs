@@ -9,8 +9,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 use std::time::Instant;
 
-use common::{config, step};
-use jointppo::checkpoint::{self, Array};
+use common::{config, step, Parts};
+use jointppo::checkpoint;
 use jointppo::envs::VecEnv;
 use jointppo::rng::Rng;
 use jointppo::{Agent, Config};
@@ -122,46 +122,20 @@ fn numeric_leaves(value: &serde_json::Value, at: String, out: &mut Vec<String>) 
 /// Rewrites `ckpt` with one hostile change to its state JSON or to one tensor element, with a
 /// consistent checksum, so that the loader's validation (not the checksum) is what meets it.
 fn structured_mutation(ckpt: &checkpoint::Checkpoint, rng: &mut Rng, out: &Path) -> String {
-    let mut metadata = ckpt.metadata.clone();
-    for key in [
-        checkpoint::FORMAT_KEY,
-        checkpoint::VERSION_KEY,
-        checkpoint::CHECKSUM_KEY,
-    ] {
-        metadata.remove(key);
-    }
-    let mut names: Vec<&String> = ckpt.arrays.keys().collect();
-    names.sort();
-    let mut owned: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
-    let mut bools: Vec<(String, Vec<usize>, Vec<bool>)> = Vec::new();
-    for name in &names {
-        let a = &ckpt.arrays[*name];
-        match a.dtype {
-            safetensors::Dtype::U8 => bools.push((
-                (*name).clone(),
-                a.shape.clone(),
-                a.to_bool(&ckpt.path, name).unwrap(),
-            )),
-            _ => owned.push((
-                (*name).clone(),
-                a.shape.clone(),
-                a.to_f32(&ckpt.path, name).unwrap(),
-            )),
-        }
-    }
+    let mut parts = Parts::of(ckpt);
     let what = if rng.uniform() < 0.5 {
         let key = ["state", "config"][rng.below(2)];
-        let mut value: serde_json::Value = serde_json::from_str(&metadata[key]).unwrap();
+        let mut value: serde_json::Value = serde_json::from_str(&parts.metadata[key]).unwrap();
         let mut leaves = Vec::new();
         numeric_leaves(&value, String::new(), &mut leaves);
         let at = leaves[rng.below(leaves.len())].clone();
         let new = hostile_json(rng);
         *value.pointer_mut(&at).unwrap() = new.clone();
-        metadata.insert(key.into(), value.to_string());
+        parts.metadata.insert(key.into(), value.to_string());
         format!("{key}{at} = {new}")
     } else {
-        let i = rng.below(owned.len());
-        let (name, _, data) = &mut owned[i];
+        let i = rng.below(parts.f32s.len());
+        let (name, _, data) = &mut parts.f32s[i];
         if data.is_empty() {
             return "nothing (an empty tensor)".into();
         }
@@ -170,17 +144,7 @@ fn structured_mutation(ckpt: &checkpoint::Checkpoint, rng: &mut Rng, out: &Path)
         data[j] = new;
         format!("{name}[{j}] = {new}")
     };
-    let mut arrays = checkpoint::f32_arrays(&owned);
-    for (name, shape, data) in &bools {
-        arrays.push((
-            name.clone(),
-            Array::Bool {
-                shape: shape.clone(),
-                data,
-            },
-        ));
-    }
-    checkpoint::write(out, arrays, metadata).unwrap();
+    parts.write(out);
     what
 }
 

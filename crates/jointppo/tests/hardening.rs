@@ -7,8 +7,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use common::{config, run};
-use jointppo::checkpoint::{self, Array};
+use common::{config, run, Parts};
+use jointppo::checkpoint;
 use jointppo::envs::VecEnv;
 use jointppo::{Agent, Config, Error};
 
@@ -103,53 +103,17 @@ fn trained(dir: &Path, overrides: &[&str]) -> (PathBuf, Config) {
     (path, cfg)
 }
 
-/// Writes `path`'s checkpoint again with `edit` applied to its state JSON and arrays (a
-/// consistent checksum: what is tested is the validation, not the integrity check).
+/// Writes `path`'s checkpoint again with `edit` applied to its state JSON and f32 arrays.
 fn rewrite(
     path: &Path,
     out: &Path,
     edit: impl FnOnce(&mut serde_json::Value, &mut Vec<(String, Vec<usize>, Vec<f32>)>),
 ) {
-    let ckpt = checkpoint::read(path).unwrap();
-    let mut state: serde_json::Value = ckpt.meta_json("state").unwrap();
-    let mut f32s: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
-    let mut bools: Vec<(String, Vec<usize>, Vec<bool>)> = Vec::new();
-    for (name, a) in &ckpt.arrays {
-        if name.starts_with("rollout.")
-            && ["active", "head_masks", "terminated", "truncated"]
-                .iter()
-                .any(|b| name.ends_with(b))
-        {
-            bools.push((
-                name.clone(),
-                a.shape.clone(),
-                a.to_bool(path, name).unwrap(),
-            ));
-        } else {
-            f32s.push((name.clone(), a.shape.clone(), a.to_f32(path, name).unwrap()));
-        }
-    }
-    edit(&mut state, &mut f32s);
-    let mut metadata = ckpt.metadata.clone();
-    for key in [
-        checkpoint::FORMAT_KEY,
-        checkpoint::VERSION_KEY,
-        checkpoint::CHECKSUM_KEY,
-    ] {
-        metadata.remove(key);
-    }
-    metadata.insert("state".into(), state.to_string());
-    let mut arrays = checkpoint::f32_arrays(&f32s);
-    for (name, shape, data) in &bools {
-        arrays.push((
-            name.clone(),
-            Array::Bool {
-                shape: shape.clone(),
-                data,
-            },
-        ));
-    }
-    checkpoint::write(out, arrays, metadata).unwrap();
+    let mut parts = Parts::of(&checkpoint::read(path).unwrap());
+    let mut state: serde_json::Value = serde_json::from_str(&parts.metadata["state"]).unwrap();
+    edit(&mut state, &mut parts.f32s);
+    parts.metadata.insert("state".into(), state.to_string());
+    parts.write(out);
 }
 
 fn set_array(arrays: &mut [(String, Vec<usize>, Vec<f32>)], name: &str, f: impl Fn(&mut Vec<f32>)) {

@@ -1,6 +1,10 @@
 //! What the core's test files share: presets with overrides and the act/step/observe loop.
 #![allow(dead_code)] // each test file uses its own part
 
+use std::collections::HashMap;
+use std::path::Path;
+
+use jointppo::checkpoint::{self, Array, Checkpoint};
 use jointppo::envs::VecEnv;
 use jointppo::{Agent, Config};
 
@@ -33,5 +37,64 @@ pub fn step(agent: &mut Agent, envs: &mut VecEnv, obs: &mut Vec<f32>) -> bool {
 pub fn run(agent: &mut Agent, envs: &mut VecEnv, obs: &mut Vec<f32>, steps: usize) {
     for _ in 0..steps {
         step(agent, envs, obs);
+    }
+}
+
+/// A checkpoint taken apart to be edited: its metadata (less what the writer sets: format,
+/// version, checksum) and its arrays, f32 and byte ones, in name order.
+pub struct Parts {
+    pub metadata: HashMap<String, String>,
+    pub f32s: Vec<(String, Vec<usize>, Vec<f32>)>,
+    pub bools: Vec<(String, Vec<usize>, Vec<bool>)>,
+}
+
+impl Parts {
+    pub fn of(ckpt: &Checkpoint) -> Self {
+        let mut metadata = ckpt.metadata.clone();
+        for key in [
+            checkpoint::FORMAT_KEY,
+            checkpoint::VERSION_KEY,
+            checkpoint::CHECKSUM_KEY,
+        ] {
+            metadata.remove(key);
+        }
+        let mut names: Vec<&String> = ckpt.arrays.keys().collect();
+        names.sort();
+        let (mut f32s, mut bools) = (Vec::new(), Vec::new());
+        for name in names {
+            let a = &ckpt.arrays[name];
+            if a.dtype == safetensors::Dtype::U8 {
+                bools.push((
+                    name.clone(),
+                    a.shape.clone(),
+                    a.to_bool(&ckpt.path, name).unwrap(),
+                ));
+            } else {
+                f32s.push((
+                    name.clone(),
+                    a.shape.clone(),
+                    a.to_f32(&ckpt.path, name).unwrap(),
+                ));
+            }
+        }
+        Parts {
+            metadata,
+            f32s,
+            bools,
+        }
+    }
+
+    /// Writes them as a checkpoint at `out`, with a checksum that matches (so that what meets
+    /// an edit is the loader's validation, not the integrity check).
+    pub fn write(&self, out: &Path) {
+        let mut arrays = checkpoint::f32_arrays(&self.f32s);
+        for (name, shape, data) in &self.bools {
+            let array = Array::Bool {
+                shape: shape.clone(),
+                data,
+            };
+            arrays.push((name.clone(), array));
+        }
+        checkpoint::write(out, arrays, self.metadata.clone()).unwrap();
     }
 }
