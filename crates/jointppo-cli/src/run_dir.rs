@@ -45,23 +45,11 @@ pub fn new_run_dir(out: &Path, cfg: &Config) -> Result<String> {
     let path = out.join(CONFIG);
     std::fs::write(&path, toml_of(cfg)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    let id = new_run_id();
+    let id = format!("{:016x}", jointppo::rng::random_u64());
     let path = out.join(RUN_ID);
     std::fs::write(&path, format!("{id}\n"))
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(id)
-}
-
-/// A fresh run id: the time and the process, hashed into 16 hex digits.
-fn new_run_id() -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos());
-    let seed = format!("{nanos}-{}", std::process::id());
-    let hash = seed.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-    });
-    format!("{hash:016x}")
 }
 
 /// The run id of the directory `dir` (None for a directory made before run ids existed).

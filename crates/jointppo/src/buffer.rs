@@ -10,7 +10,7 @@ use std::path::Path;
 use crate::checkpoint::{Array, Checkpoint};
 use crate::error::{Error, Result};
 use crate::policy::ActOutput;
-use crate::space::ActionSpace;
+use crate::space::{first_invalid_choice, ActionSpace};
 
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RolloutBuffer {
@@ -244,19 +244,17 @@ impl RolloutBuffer {
         let ActionSpace::Discrete(d) = space else {
             return Ok(());
         };
-        for (j, (&a, &logp)) in self.actions.iter().zip(&self.logp).enumerate() {
-            let size = d.heads[j % self.n_sub] as f32;
-            if !(a.fract() == 0.0 && (0.0..size).contains(&a)) {
-                return Err(format!(
-                    "rollout.actions element {j} is {a}, not a choice of head {} (0..{size})",
-                    j % self.n_sub
-                ));
-            }
-            if logp > 0.0 {
-                return Err(format!(
-                    "rollout.logp element {j} is {logp}, above 0 (not a log-probability)"
-                ));
-            }
+        if let Some((j, a, size)) = first_invalid_choice(&d.heads, &self.actions) {
+            return Err(format!(
+                "rollout.actions element {j} is {a}, not a choice of head {} (0..{size})",
+                j % self.n_sub
+            ));
+        }
+        if let Some(j) = self.logp.iter().position(|&logp| logp > 0.0) {
+            return Err(format!(
+                "rollout.logp element {j} is {}, above 0 (not a log-probability)",
+                self.logp[j]
+            ));
         }
         Ok(())
     }

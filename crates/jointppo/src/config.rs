@@ -274,18 +274,22 @@ impl Config {
         self.num_envs.saturating_mul(self.num_steps)
     }
 
-    /// Refuses a config whose agent would need more memory than the limit, naming the part
-    /// that needs the most.
+    /// Refuses a config whose agent would need more memory than the limit, naming what makes
+    /// it too large: the network, or the rollout's size.
     fn check_memory(&self, obs_dim: usize, action: &ActionSpace) -> Result<()> {
-        let est = MemoryEstimate::of(
-            &self.network,
-            obs_dim,
-            action,
-            self.num_envs,
-            self.num_steps,
-            self.ppo.num_minibatches,
-        );
-        if let Some(total) = limits::physical_memory() {
+        let estimate = |network: &NetworkConfig| {
+            MemoryEstimate::of(
+                network,
+                obs_dim,
+                action,
+                self.num_envs,
+                self.num_steps,
+                self.ppo.num_minibatches,
+            )
+        };
+        let est = estimate(&self.network);
+        let physical = limits::physical_memory();
+        if let Some(total) = physical {
             let asked = self.memory_limit_mb as f64 * 1024.0 * 1024.0;
             check(asked <= total, "memory_limit_mb", || {
                 format!(
@@ -295,19 +299,12 @@ impl Config {
                 )
             })?;
         }
-        let (limit, why) = limits::memory_limit(self.memory_limit_mb);
+        let (limit, why) = limits::memory_limit(self.memory_limit_mb, physical);
         if est.total() <= limit {
             return Ok(());
         }
         // Blamed on the network when the default one would fit, else on the rollout's size.
-        let default_net = MemoryEstimate::of(
-            &NetworkConfig::default(),
-            obs_dim,
-            action,
-            self.num_envs,
-            self.num_steps,
-            self.ppo.num_minibatches,
-        );
+        let default_net = estimate(&NetworkConfig::default());
         let (key, largest) = if default_net.total() <= limit {
             ("network", "the network: its parameters and activations")
         } else {

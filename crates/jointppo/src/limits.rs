@@ -100,12 +100,12 @@ pub fn physical_memory() -> Option<f64> {
 }
 
 /// The memory limit of a config whose `memory_limit_mb` is `configured` (0 = the default:
-/// half of physical memory, or 8 GiB where it cannot be read), in bytes, with how it was set.
-pub fn memory_limit(configured: u64) -> (f64, String) {
+/// half of `physical` memory, or 8 GiB where it is unknown), in bytes, with how it was set.
+pub fn memory_limit(configured: u64, physical: Option<f64>) -> (f64, String) {
     if configured > 0 {
         return (configured as f64 * MIB, "memory_limit_mb".into());
     }
-    match physical_memory() {
+    match physical {
         Some(total) => (
             total / 2.0,
             format!(

@@ -85,3 +85,18 @@ impl Rng {
         last
     }
 }
+
+/// A random number (the standard library's per-process random hash keys, the clock and the
+/// process id), for run ids (asynchronous runs, CLI run directories) and sampler
+/// incarnations; not for cryptography.
+pub fn random_u64() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    h.write_u128(now);
+    h.write_u32(std::process::id());
+    h.finish()
+}

@@ -40,6 +40,17 @@ pub struct HeadCondition {
     pub values: Vec<usize>,
 }
 
+/// The first entry of row-major `[rows, heads]` actions that is not a choice of its head (a
+/// whole number below the head's size): its index, value and head size.
+pub fn first_invalid_choice(heads: &[usize], actions: &[f32]) -> Option<(usize, f32, usize)> {
+    actions
+        .iter()
+        .zip(heads.iter().cycle())
+        .enumerate()
+        .find(|(_, (&a, &h))| !(a.fract() == 0.0 && (0.0..h as f32).contains(&a)))
+        .map(|(i, (&a, &h))| (i, a, h))
+}
+
 impl DiscreteSpace {
     /// Total number of logits (sum of the head sizes).
     pub fn n_logits(&self) -> usize {

@@ -171,14 +171,16 @@ impl Agent {
                 "act called twice without observe in between".into(),
             ));
         }
-        let before = self.state.clone();
+        // Only a checkpoint written before updates moved into `observe` holds a full rollout:
+        // it is trained on here, bootstrapping from these observations, as then. Only then is
+        // there anything to put back if that fails.
+        let legacy_update = self.buffer.complete_steps() >= self.cfg.num_steps;
+        let before = legacy_update.then(|| self.state.clone());
         if let Some(norm) = &mut self.state.obs_norm {
             norm.stats.update(obs);
         }
         let obs = self.normalised(obs);
-        if self.buffer.complete_steps() >= self.cfg.num_steps {
-            // Only a checkpoint written before updates moved into `observe` holds a full
-            // rollout: it is trained on here, bootstrapping from these observations, as then.
+        if let Some(before) = before {
             if let Err(e) = self.train(&obs) {
                 self.state = before;
                 return Err(e);

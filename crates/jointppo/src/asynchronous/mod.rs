@@ -21,20 +21,6 @@ use crate::error::Result;
 
 pub use crate::config::AsyncConfig;
 
-/// A random number (the standard library's per-process random hash keys, the clock and the
-/// process id), for run ids and sampler incarnations; not for cryptography.
-pub fn random_u64() -> u64 {
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    h.write_u128(now);
-    h.write_u32(std::process::id());
-    h.finish()
-}
-
 /// Version of the segment and parameter wire formats; part of the fingerprint.
 pub const WIRE_VERSION: u32 = 2;
 

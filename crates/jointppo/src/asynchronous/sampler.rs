@@ -78,7 +78,7 @@ impl Sampler {
             obs,
             rng: Rng::new(seed),
             seq: 0,
-            incarnation: super::random_u64(),
+            incarnation: crate::rng::random_u64(),
             run: String::new(),
             previous_push: None,
         })

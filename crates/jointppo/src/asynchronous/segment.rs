@@ -193,10 +193,7 @@ impl Segment {
             ));
         }
         if !shape.heads.is_empty() {
-            let choices = self.actions.iter().zip(shape.heads.iter().cycle());
-            if let Some((i, (a, h))) = choices
-                .enumerate()
-                .find(|(_, (&a, &h))| a < 0.0 || a.fract() != 0.0 || a as usize >= h)
+            if let Some((i, a, h)) = crate::space::first_invalid_choice(&shape.heads, &self.actions)
             {
                 return Err(Error::arg(
                     format!("segment.actions[{i}]"),

@@ -112,7 +112,7 @@ impl Trainer {
         if store.holds_state()? {
             store.clear()?;
         }
-        let run = format!("{:016x}", super::random_u64());
+        let run = format!("{:016x}", crate::rng::random_u64());
         store.set_run_id(&run)?;
         Self::start(
             agent,
@@ -202,7 +202,7 @@ impl Trainer {
             (Some(ours), _) => ours,
             // A checkpoint from before run ids: it adopts the store's run, or starts one.
             (None, Some(theirs)) => theirs,
-            (None, None) => format!("{:016x}", super::random_u64()),
+            (None, None) => format!("{:016x}", crate::rng::random_u64()),
         };
         // A store that lost its data (a Redis restarted without persistence) gets the id again.
         store.set_run_id(&run)?;
