@@ -7,8 +7,7 @@
 //! while a run goes; a resume rewrites it (to a temporary file, then renamed) without the lines
 //! after its checkpoint, and without a line torn by a kill.
 
-use std::fs::{File, OpenOptions};
-use std::io::Write;
+use std::fs::OpenOptions;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
@@ -128,15 +127,8 @@ pub fn truncate_metrics(dir: &Path, updates: u64) -> Result<()> {
         })
         .map(|l| format!("{l}\n"))
         .collect();
-    let tmp = dir.join(format!(".{METRICS}.{}.partial", std::process::id()));
-    let written = File::create(&tmp)
-        .and_then(|mut f| f.write_all(kept.as_bytes()).and_then(|()| f.sync_all()))
-        .and_then(|()| std::fs::rename(&tmp, &path));
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e).with_context(|| format!("cannot rewrite {}", path.display()));
-    }
-    Ok(())
+    jointppo::checkpoint::replace_file(&path, kept.as_bytes())
+        .with_context(|| format!("cannot rewrite {}", path.display()))
 }
 
 /// Draws DIR/curve.png; a failure is reported, not fatal (the run is saved already).

@@ -202,6 +202,14 @@ pub fn write(
     metadata: HashMap<String, String>,
 ) -> Result<()> {
     let bytes = to_bytes(path, FORMAT, arrays, metadata)?;
+    replace_file(path, &bytes)
+}
+
+/// Writes `bytes` to `path` as a whole or not at all: into a temporary file of its own beside
+/// it (created exclusively), synced, then renamed over it; a failure removes the temporary file.
+/// A `path` that exists and is not a regular file is refused. Checkpoints and the CLI's
+/// rewritten metrics.jsonl are written this way.
+pub fn replace_file(path: &Path, bytes: &[u8]) -> Result<()> {
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| Error::Io { path, source }
@@ -221,7 +229,7 @@ pub fn write(
     };
     let (tmp, mut file) = create_temp_beside(path).map_err(io(path))?;
     let written = file
-        .write_all(&bytes)
+        .write_all(bytes)
         .and_then(|()| file.sync_all())
         .and_then(|()| std::fs::rename(&tmp, path));
     if let Err(source) = written {
