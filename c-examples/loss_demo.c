@@ -17,17 +17,7 @@
 #define N_SUB 3
 #define N (BATCH * N_SUB)
 
-static int failures = 0;
-
-#define CHECK(cond, ...)                                   \
-  do {                                                     \
-    if (!(cond)) {                                         \
-      failures++;                                          \
-      fprintf(stderr, "FAIL %s:%d: ", __FILE__, __LINE__); \
-      fprintf(stderr, __VA_ARGS__);                        \
-      fprintf(stderr, "\n");                               \
-    }                                                      \
-  } while (0)
+#include "check.h"
 
 /* The inputs: old and new log-probabilities whose ratios fall inside and outside the clip
  * range, advantages of both signs, one inactive sub-action. */

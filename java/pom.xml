@@ -96,6 +96,7 @@
         <configuration>
           <systemPropertyVariables>
             <jointppo.library.path>${jointppo.library.path}</jointppo.library.path>
+            <jointppo.policy.library.path>${repo.root}/target/release/libjointppo_policy_jni.so</jointppo.policy.library.path>
             <jointppo.microrts.home>${microrts.home}</jointppo.microrts.home>
             <jointppo.models>${repo.root}/models</jointppo.models>
             <java.awt.headless>true</java.awt.headless>

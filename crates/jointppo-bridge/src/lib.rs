@@ -1,10 +1,15 @@
-//! The plumbing both foreign-language bridges of jointppo need, written once: a registry that
+//! The plumbing the foreign-language bridges of jointppo need, written once: a registry that
 //! hands out handles (ids, never addresses) for live objects, with one rule for an object whose
-//! call panicked. `jointppo-capi` and `jointppo-jni` are thin layers over this and the core
-//! (whose `error::panic_message` both use to report a caught panic).
+//! call panicked; and, with feature `jni`, the Java side's exceptions and arrays ([`java`]).
+//! The C libraries (`jointppo-capi`, `jointppo-policy-capi`) and the JNI libraries
+//! (`jointppo-jni`, `jointppo-policy-jni`) are thin layers over this and the libraries they
+//! expose (whose `error::panic_message` reports a caught panic).
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+
+#[cfg(feature = "jni")]
+pub mod java;
 
 /// Why a handle could not be used.
 #[derive(Debug, Clone, PartialEq, Eq)]

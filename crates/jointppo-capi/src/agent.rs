@@ -12,6 +12,7 @@ use jointppo::policy::ActOutput;
 use jointppo::{ActionSpace, LossKind};
 
 use crate::args;
+use crate::core_error::CoreResult;
 use crate::error::{guard, Error, Result};
 use crate::handle::{self, Agent};
 
@@ -154,9 +155,9 @@ pub unsafe extern "C" fn jp_agent_new(
         // SAFETY: the caller promises a NUL-terminated string.
         let text = unsafe { args::text("config_toml", config_toml) }?;
         args::out("agent_out", agent_out)?;
-        let cfg = jointppo::Config::from_toml_with_overrides(text, &[])?;
+        let cfg = jointppo::Config::from_toml_with_overrides(text, &[]).c()?;
         // SAFETY: `agent_out` is checked above.
-        unsafe { publish(jointppo::Agent::new(cfg)?, agent_out) }
+        unsafe { publish(jointppo::Agent::new(cfg).c()?, agent_out) }
     })
 }
 
@@ -175,7 +176,7 @@ pub unsafe extern "C" fn jp_agent_load(path: *const c_char, agent_out: *mut *mut
         let path = unsafe { args::path("path", path) }?;
         args::out("agent_out", agent_out)?;
         // SAFETY: `agent_out` is checked above.
-        unsafe { publish(jointppo::Agent::load(path)?, agent_out) }
+        unsafe { publish(jointppo::Agent::load(path).c()?, agent_out) }
     })
 }
 
@@ -273,19 +274,8 @@ unsafe fn act(
         handle::with_agent(agent, |a| {
             let info = AgentInfo::from(&*a);
             let rows = arrays.rows;
-            let input = |name: &str, len: usize, width: usize, shape: &str| {
-                let expected = args::product(&format!("rows x {shape}"), rows, width)?;
-                if len == expected {
-                    Ok(())
-                } else {
-                    Err(Error::arg(
-                        &format!("{name}_len"),
-                        format!("is {len}, expected rows x {shape} = {rows} x {width}"),
-                    ))
-                }
-            };
-            input("obs", arrays.obs_len, info.obs_dim, "obs_dim")?;
-            input("masks", arrays.masks_len, info.mask_len, "mask_len")?;
+            args::rows_len("obs", arrays.obs_len, rows, info.obs_dim, "obs_dim")?;
+            args::rows_len("masks", arrays.masks_len, rows, info.mask_len, "mask_len")?;
             let per_sub = args::product("rows x n_sub", rows, info.n_sub)?;
             let sub_shape = "rows x n_sub";
             check_output(
@@ -312,7 +302,7 @@ unsafe fn act(
                 "rows",
                 false,
             )?;
-            let out = policy(a, obs, masks)?;
+            let out = policy(a, obs, masks).c()?;
             // SAFETY: checked above; the outputs are written after the inputs were last read.
             unsafe {
                 write_output("actions", arrays.actions, &out.actions)?;
@@ -466,7 +456,8 @@ pub unsafe extern "C" fn jp_agent_observe(
             args::out("updated_out", updated_out)?;
         }
         let updated = handle::with_agent(agent, |a| {
-            Ok(a.observe(rewards, terminated, truncated, next_obs, final_obs)?)
+            a.observe(rewards, terminated, truncated, next_obs, final_obs)
+                .c()
         })?;
         if !updated_out.is_null() {
             // SAFETY: checked non-NULL and aligned above.
@@ -502,7 +493,7 @@ pub unsafe extern "C" fn jp_agent_save(agent: *const Agent, path: *const c_char)
     guard("jp_agent_save", || {
         // SAFETY: the caller promises a NUL-terminated string.
         let path = unsafe { args::path("path", path) }?;
-        handle::with_agent(agent, |a| Ok(a.save(path)?))
+        handle::with_agent(agent, |a| a.save(path).c())
     })
 }
 

@@ -7,6 +7,7 @@ use jointppo::loss::ClipStats;
 use jointppo::{LossKind, Reduction};
 
 use crate::args;
+use crate::core_error::CoreResult;
 use crate::error::{guard, Error, Result, JP_ERR_INVALID_CONFIG};
 
 /// `JpLossConfig.kind`: clip the compound ratio `exp(sum_i d_i)` (standard PPO on the whole
@@ -176,7 +177,7 @@ pub unsafe extern "C" fn jp_policy_loss(
             adv,
             active,
         };
-        let (loss, stats) = kernel::policy_loss(&cfg, &loss_batch, grad)?;
+        let (loss, stats) = kernel::policy_loss(&cfg, &loss_batch, grad).c()?;
         // SAFETY: checked non-NULL and aligned; written only now that nothing can fail.
         unsafe {
             loss_out.write(loss);

@@ -1,10 +1,11 @@
 //! The `jointppo` command: train (serial, asynchronous in one process, or distributed as a
 //! trainer and samplers around Redis), resume, evaluate, replay MuJoCo rollouts, plot runs and
-//! run whole experiments.
+//! run whole experiments; export a checkpoint's policy for the play-only library.
 
 mod distributed;
 mod envs;
 mod experiment;
+mod export;
 mod plot;
 mod rollout;
 mod run_dir;
@@ -138,6 +139,9 @@ enum Command {
         #[arg(long)]
         doc: Option<PathBuf>,
     },
+    /// Write the policy file of a checkpoint: what acting needs, for the play-only library
+    /// (jointppo-policy; `jp_policy_*` in C, `jointppo.Policy` in Java), without libtorch.
+    Export(export::Args),
     /// Play episodes with a checkpoint on its config's environment and print the mean return.
     Eval {
         #[arg(long)]
@@ -264,6 +268,7 @@ fn main() -> Result<()> {
             seed,
         } => train::eval(&checkpoint, episodes, greedy, seed),
         Command::Rollout(args) => rollout::run(&args),
+        Command::Export(args) => export::run(&args),
         Command::Experiment {
             spec,
             out,

@@ -1,14 +1,12 @@
-//! What can go wrong in a native call, and the [`ErrorPolicy`] that turns it into the Java
-//! exception the Java API documents: `IllegalArgumentException` for a bad argument or config,
-//! `IllegalStateException` for a closed handle or a call out of order, `JointPpoException` for
-//! the rest (checkpoints, I/O, libtorch, and panics, which never cross into the JVM).
+//! What can go wrong in a native call, and the Java exception the Java API documents for it
+//! (thrown by `jointppo_bridge::java::call`): `IllegalArgumentException` for a bad argument or
+//! config, `IllegalStateException` for a closed handle or a call out of order,
+//! `JointPpoException` for the rest (checkpoints, I/O, libtorch, and panics, which never cross into the JVM).
 
-use std::any::Any;
-
-use jni::errors::ErrorPolicy;
-use jni::strings::{JNIStr, JNIString};
-use jni::{jni_str, Env};
-use jointppo::error::panic_message;
+use jni::strings::JNIStr;
+use jointppo_bridge::java::{
+    ArrayError, JavaError, ILLEGAL_ARGUMENT, ILLEGAL_STATE, JOINTPPO_EXCEPTION,
+};
 
 /// The error of a native call.
 #[derive(Debug, thiserror::Error)]
@@ -41,64 +39,27 @@ impl BridgeError {
     }
 }
 
-/// The Java exception class a [`BridgeError`] is thrown as.
-fn exception_class(err: &BridgeError) -> &'static JNIStr {
-    use jointppo::Error as Core;
-    match err {
-        BridgeError::Argument { .. }
-        | BridgeError::Core(
-            Core::InvalidArgument { .. } | Core::NonFinite { .. } | Core::Config { .. },
-        ) => {
-            jni_str!("java/lang/IllegalArgumentException")
+impl From<ArrayError> for BridgeError {
+    fn from(e: ArrayError) -> Self {
+        match e {
+            ArrayError::Argument { name, reason } => BridgeError::Argument { name, reason },
+            ArrayError::Jni(e) => BridgeError::Jni(e),
         }
-        BridgeError::Handle(_) | BridgeError::Core(Core::State(_)) => {
-            jni_str!("java/lang/IllegalStateException")
-        }
-        BridgeError::Core(_) | BridgeError::Sampler(_) | BridgeError::Jni(_) => JOINTPPO_EXCEPTION,
     }
 }
 
-const JOINTPPO_EXCEPTION: &JNIStr = jni_str!("jointppo/JointPpoException");
-
-/// Throws `class(message)`, unless an exception is already pending (which then wins).
-fn throw(env: &mut Env<'_>, class: &JNIStr, message: String) {
-    if env.exception_check() {
-        return;
-    }
-    let message = JNIString::from(message);
-    // `throw_new` reports the now pending exception as an error: that is the success case.
-    if env.throw_new(class, &message).is_err() && !env.exception_check() {
-        let _ = env.throw_new(jni_str!("java/lang/RuntimeException"), &message);
-    }
-}
-
-/// Maps every failure of a native method to a Java exception and a default return value.
-pub struct ThrowJavaException;
-
-impl<T: Default> ErrorPolicy<T, BridgeError> for ThrowJavaException {
-    type Captures<'unowned_env_local: 'native_method, 'native_method> = ();
-
-    fn on_error<'unowned_env_local: 'native_method, 'native_method>(
-        env: &mut Env<'unowned_env_local>,
-        _cap: &mut (),
-        err: BridgeError,
-    ) -> jni::errors::Result<T> {
-        throw(env, exception_class(&err), err.to_string());
-        Ok(T::default())
-    }
-
-    fn on_panic<'unowned_env_local: 'native_method, 'native_method>(
-        env: &mut Env<'unowned_env_local>,
-        _cap: &mut (),
-        payload: Box<dyn Any + Send + 'static>,
-    ) -> jni::errors::Result<T> {
-        let message = format!(
-            "internal error (panic in jointppo): {}",
-            panic_message(&*payload)
-        );
-        // Dropping a payload can itself panic; leaking it is the safe choice here.
-        std::mem::forget(payload);
-        throw(env, JOINTPPO_EXCEPTION, message);
-        Ok(T::default())
+impl JavaError for BridgeError {
+    fn exception_class(&self) -> &'static JNIStr {
+        use jointppo::Error as Core;
+        match self {
+            BridgeError::Argument { .. }
+            | BridgeError::Core(
+                Core::InvalidArgument { .. } | Core::NonFinite { .. } | Core::Config { .. },
+            ) => ILLEGAL_ARGUMENT,
+            BridgeError::Handle(_) | BridgeError::Core(Core::State(_)) => ILLEGAL_STATE,
+            BridgeError::Core(_) | BridgeError::Sampler(_) | BridgeError::Jni(_) => {
+                JOINTPPO_EXCEPTION
+            }
+        }
     }
 }

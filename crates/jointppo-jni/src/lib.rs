@@ -2,10 +2,10 @@
 //! `jointppo.Native`), over the same [`jointppo::Agent`] as the CLI and the C ABI.
 //!
 //! Agents live in a [`registry`] and Java holds their handles; every native call catches
-//! panics and maps errors to Java exceptions ([`error`]); arrays cross by copy ([`arrays`]).
+//! panics and maps errors to Java exceptions ([`error`], over `jointppo_bridge::java`); arrays
+//! cross by copy (`jointppo_bridge::java::arrays`).
 //! Asynchronous training runs the core's samplers over Java environments ([`async_training`]).
 
-mod arrays;
 mod async_training;
 mod error;
 mod natives;

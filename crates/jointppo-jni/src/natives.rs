@@ -1,7 +1,7 @@
 //! The native methods of `jointppo.Native` (java/src/main/java/jointppo/Native.java), one per
 //! Agent call. Plumbing only: arguments are copied in, the core does the work and the checks,
-//! results are copied out. Every body runs inside `with_env`, which catches panics, and ends in
-//! [`ThrowJavaException`], so whatever Java passes, the JVM gets a value or an exception.
+//! results are copied out. Every body runs inside the bridge's `call`, which catches panics and
+//! throws errors, so whatever Java passes, the JVM gets a value or an exception.
 
 use std::path::Path;
 
@@ -11,16 +11,17 @@ use jni::sys::{jboolean, jint, jlong};
 use jni::{Env, EnvUnowned};
 use jointppo::{Agent, Config};
 
-use crate::error::{BridgeError, Result, ThrowJavaException};
+use crate::async_training;
+use crate::error::{BridgeError, Result};
 use crate::registry::{self, with_agent};
-use crate::{arrays, async_training};
+use jointppo_bridge::java::{self, arrays};
 
-/// Runs one native call: the outcome, or a thrown exception and `T::default()`.
+/// [`java::call`] with this library's errors.
 fn call<'local, T: Default>(
     env: &mut EnvUnowned<'local>,
     body: impl FnOnce(&mut Env<'local>) -> Result<T>,
 ) -> T {
-    env.with_env(body).resolve::<ThrowJavaException>()
+    java::call(env, body)
 }
 
 /// `long create(String configToml, String[] overrides)`: a new agent from a TOML config with
@@ -93,6 +94,20 @@ pub extern "system" fn Java_jointppo_Native_save<'local>(
     call(&mut env, |env| {
         let path = arrays::string(env, "path", &path)?;
         with_agent(handle, |agent| Ok(agent.save(Path::new(&path))?))
+    })
+}
+
+/// `void exportPolicy(long handle, String path)`: the agent's policy file (for `jointppo.Policy`).
+#[unsafe(no_mangle)]
+pub extern "system" fn Java_jointppo_Native_exportPolicy<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    handle: jlong,
+    path: JString<'local>,
+) {
+    call(&mut env, |env| {
+        let path = arrays::string(env, "path", &path)?;
+        with_agent(handle, |agent| Ok(agent.export_policy(Path::new(&path))?))
     })
 }
 
@@ -173,7 +188,7 @@ pub extern "system" fn Java_jointppo_Native_act<'local>(
         })?;
         arrays::write(env, "actions", &actions_out, &out.actions)?;
         arrays::write(env, "logp", &logp_out, &out.logp)?;
-        arrays::write(env, "values", &values_out, &out.values)
+        Ok(arrays::write(env, "values", &values_out, &out.values)?)
     })
 }
 

@@ -61,36 +61,29 @@ impl Error {
     }
 }
 
+impl From<jointppo_policy::Error> for Error {
+    fn from(e: jointppo_policy::Error) -> Self {
+        use jointppo_policy::Error as P;
+        match e {
+            P::InvalidArgument { name, reason } => Error::InvalidArgument { name, reason },
+            P::NonFinite { name, index, value } => Error::NonFinite { name, index, value },
+            P::Config { path, reason } => Error::Config { path, reason },
+            P::Checkpoint { path, reason } | P::PolicyFile { path, reason } => {
+                Error::Checkpoint { path, reason }
+            }
+            P::Io { path, source } => Error::Io { path, source },
+        }
+    }
+}
+
 /// Checks that every value of `values` is finite, naming the first offender.
 pub fn check_finite(name: &str, values: &[f32]) -> Result<()> {
-    match values.iter().position(|v| !v.is_finite()) {
-        None => Ok(()),
-        Some(index) => Err(Error::NonFinite {
-            name: name.to_string(),
-            index,
-            value: values[index],
-        }),
-    }
+    Ok(jointppo_policy::error::check_finite(name, values)?)
 }
 
 /// Checks that `values` has exactly `expected` elements.
 pub fn check_len<T>(name: &str, values: &[T], expected: usize) -> Result<()> {
-    if values.len() == expected {
-        Ok(())
-    } else {
-        Err(Error::arg(
-            name,
-            format!("has {} elements, expected {expected}", values.len()),
-        ))
-    }
+    Ok(jointppo_policy::error::check_len(name, values, expected)?)
 }
 
-/// The message of a caught panic's payload (the bridges report panics with it; the agent
-/// reports an update that panicked with it).
-pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> &str {
-    payload
-        .downcast_ref::<&str>()
-        .copied()
-        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
-        .unwrap_or("(no message)")
-}
+pub use jointppo_policy::error::panic_message;

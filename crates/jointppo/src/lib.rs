@@ -19,18 +19,17 @@ pub mod limits;
 pub mod loss;
 pub mod mlp_grad;
 pub mod network;
-pub mod normalize;
 pub mod objective;
 pub mod optim;
 pub mod plain_mlp;
 pub mod policy;
-pub mod rng;
-pub mod space;
 pub mod stats;
 pub mod tensors;
-mod vectorise;
 
 pub use agent::Agent;
+pub(crate) use jointppo_policy::widest;
+/// The modules the play-only library (`jointppo-policy`) owns, under their old names.
+pub use jointppo_policy::{normalize, rng, space};
 
 /// Serde for `f32` statistics that may be NaN ("not measured yet"): NaN is written as JSON
 /// `null`, which JSON can hold, and read back as NaN.

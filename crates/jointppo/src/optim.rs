@@ -8,7 +8,7 @@
 
 use tch::{Kind, Tensor};
 
-use crate::vectorise::widest;
+use crate::widest;
 
 /// Adam over a fixed, ordered list of parameters.
 pub struct Adam {

@@ -1,9 +1,7 @@
-//! The MLP actor-critic in plain Rust: its layout in the optimiser's flat parameter buffer
-//! ([`MlpLayout`]), and a copy of its weights for acting ([`PlainMlp`]): a forward pass of a
-//! 64-64 network on one observation is a few microseconds here against tens through libtorch's
-//! per-operation dispatch, and acting is once per environment step. The copy is refreshed
-//! whenever the weights change and matches the `tch` forward within 1e-5 (tests/plain_mlp.rs);
-//! training's minibatch forward and backward over the same layout are in [`crate::mlp_grad`].
+//! The MLP actor-critic's layout in the optimiser's flat parameter buffer ([`MlpLayout`]), and
+//! the plain-Rust copy of its weights acting uses ([`PlainMlp`], from `jointppo-policy`, which
+//! also owns the layers and the activations); training's minibatch forward and backward over
+//! the same layout are in [`crate::mlp_grad`].
 
 use std::ops::Range;
 
@@ -11,30 +9,8 @@ use tch::Tensor;
 
 use crate::network::Activation;
 use crate::tensors::to_vec;
-use crate::vectorise::widest;
 
-/// Rows x parameters above which libtorch's matrix kernels beat these loops.
-const MAX_WORK: usize = 1 << 22;
-
-/// `y = W x + b` with `W` row-major `[outputs, inputs]` (the layout of `tch`'s `Linear`), as
-/// offsets into the flat parameter buffer.
-#[derive(Clone, Debug)]
-pub(crate) struct Layer {
-    pub weight: usize,
-    pub bias: usize,
-    pub inputs: usize,
-    pub outputs: usize,
-}
-
-impl Layer {
-    pub fn weight<'a>(&self, params: &'a [f32]) -> &'a [f32] {
-        &params[self.weight..self.weight + self.inputs * self.outputs]
-    }
-
-    pub fn bias<'a>(&self, params: &'a [f32]) -> &'a [f32] {
-        &params[self.bias..self.bias + self.outputs]
-    }
-}
+pub use jointppo_policy::plain_mlp::{activate, tanh_in_place, Layer, PlainMlp};
 
 /// Where an MLP policy's parameters lie in the buffer that concatenates its named parameters
 /// in order (the buffer [`crate::optim::Adam`] holds, when given them in that order).
@@ -95,134 +71,19 @@ impl MlpLayout {
         self.actor[0].inputs
     }
 
-    pub fn n_outputs(&self) -> usize {
-        self.actor.last().map_or(0, |l| l.outputs)
-    }
-
     /// The number of floats in the flat parameter buffer.
     pub fn n_params(&self) -> usize {
         self.n_params
     }
-}
 
-/// `activation(x)` in place.
-pub(crate) fn activate(activation: Activation, x: &mut [f32]) {
-    match activation {
-        Activation::Tanh => tanh_in_place(x),
-        Activation::Relu => x.iter_mut().for_each(|v| *v = v.max(0.0)),
-    }
-}
-
-widest! {
-    /// `tanh` of every element, within 5e-7 of the exact value (tests/plain_mlp.rs), vectorised:
-    /// libm's `tanhf`, one element at a time, was half of a training run's time. It is Eigen's
-    /// (and TensorFlow's) rational approximation: a degree-13 odd polynomial over a degree-6
-    /// even one on `[-7.905, 7.905]` (beyond, `tanh` is 1 to within f32 rounding), and `x`
-    /// itself below 4e-4.
-    pub fn tanh_in_place(x: &mut [f32]) {
-        const CLAMP: f32 = 7.905_311;
-        const ALPHA: [f32; 7] = [
-            4.893_524_6e-3,
-            6.372_619_3e-4,
-            1.485_722_4e-5,
-            5.122_297e-8,
-            -8.604_672e-11,
-            2.000_188e-13,
-            -2.760_768_5e-16,
-        ];
-        const BETA: [f32; 4] = [4.893_525e-3, 2.268_434_7e-3, 1.185_347_1e-4, 1.198_258_4e-6];
-        for v in x {
-            let c = v.clamp(-CLAMP, CLAMP);
-            let x2 = c * c;
-            let mut p = ALPHA[6];
-            for &a in ALPHA[..6].iter().rev() {
-                p = p * x2 + a;
-            }
-            let mut q = BETA[3];
-            for &b in BETA[..3].iter().rev() {
-                q = q * x2 + b;
-            }
-            let t = c * p / q;
-            *v = if v.abs() < 4e-4 { *v } else { t };
-        }
-    }
-}
-
-/// A dot product in eight independent lanes, so the compiler vectorises it.
-#[inline(always)]
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut lanes = [0f32; 8];
-    let (a8, a_rest) = a.split_at(a.len() / 8 * 8);
-    let (b8, b_rest) = b.split_at(a8.len());
-    for (ca, cb) in a8.chunks_exact(8).zip(b8.chunks_exact(8)) {
-        for i in 0..8 {
-            lanes[i] += ca[i] * cb[i];
-        }
-    }
-    let tail: f32 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
-    lanes.iter().sum::<f32>() + tail
-}
-
-/// A copy of an MLP actor-critic's weights, for acting.
-#[derive(Clone, Debug)]
-pub struct PlainMlp {
-    layout: MlpLayout,
-    /// The named parameters, concatenated in order.
-    params: Vec<f32>,
-}
-
-impl PlainMlp {
-    /// Copies the weights of `params` (a policy's named parameters) laid out as `layout`.
-    pub fn copy(layout: &MlpLayout, params: &[(String, Tensor)]) -> Self {
-        PlainMlp {
-            layout: layout.clone(),
-            params: params.iter().flat_map(|(_, t)| to_vec(t)).collect(),
-        }
-    }
-
-    /// Whether acting on `rows` observations is faster here than through libtorch.
-    pub fn worth_it(&self, rows: usize) -> bool {
-        rows.saturating_mul(self.layout.n_params) <= MAX_WORK
-    }
-
-    #[inline(always)]
-    fn run(&self, net: &[Layer], x: &[f32], out: &mut Vec<f32>, scratch: &mut Vec<f32>) {
-        out.clear();
-        out.extend_from_slice(x);
-        for (i, layer) in net.iter().enumerate() {
-            scratch.clear();
-            // A loop rather than `extend`, which would not be inlined into `forward_rows`'s
-            // vectorised versions.
-            let weight = layer.weight(&self.params).chunks_exact(layer.inputs);
-            for (row, &b) in weight.zip(layer.bias(&self.params)) {
-                scratch.push(dot(row, out) + b);
-            }
-            if i + 1 < net.len() {
-                activate(self.layout.activation, scratch);
-            }
-            std::mem::swap(out, scratch);
-        }
-    }
-
-    /// Actor outputs `[rows, n_outputs]` and values `[rows]` for row-major observations.
-    pub fn forward(&self, obs: &[f32]) -> (Vec<f32>, Vec<f32>) {
-        forward_rows(self, obs)
-    }
-}
-
-widest! {
-    /// [`PlainMlp::forward`], vectorised.
-    fn forward_rows(mlp: &PlainMlp, obs: &[f32]) -> (Vec<f32>, Vec<f32>) {
-        let rows = obs.len() / mlp.layout.obs_dim();
-        let mut outputs = Vec::with_capacity(rows * mlp.layout.n_outputs());
-        let mut values = Vec::with_capacity(rows);
-        let (mut y, mut scratch) = (Vec::new(), Vec::new());
-        for x in obs.chunks_exact(mlp.layout.obs_dim()) {
-            mlp.run(&mlp.layout.actor, x, &mut y, &mut scratch);
-            outputs.extend_from_slice(&y);
-            mlp.run(&mlp.layout.critic, x, &mut y, &mut scratch);
-            values.push(y[0]);
-        }
-        (outputs, values)
+    /// A plain-Rust copy of the weights of `params` (the policy's named parameters, laid out
+    /// as this layout says), for acting.
+    pub fn plain(&self, params: &[(String, Tensor)]) -> PlainMlp {
+        PlainMlp::new(
+            self.actor.clone(),
+            self.critic.clone(),
+            self.activation,
+            params.iter().flat_map(|(_, t)| to_vec(t)).collect(),
+        )
     }
 }

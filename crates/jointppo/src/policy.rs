@@ -3,7 +3,7 @@
 
 use tch::{nn, Device, Kind, Tensor};
 
-use crate::checkpoint::{Checkpoint, NamedArray};
+use crate::checkpoint::{Checkpoint, CopyInto, NamedArray};
 use crate::distributions::{
     categorical_entropy, categorical_log_prob, categorical_log_prob_rows, categorical_sample,
     gaussian_entropy, gaussian_log_prob, gaussian_log_prob_rows, gaussian_sample,
@@ -93,7 +93,7 @@ impl Policy {
     pub fn weights_changed(&mut self) {
         self.log_std = self.net.log_std.as_ref().map(to_vec).unwrap_or_default();
         if let Some(layout) = &self.layout {
-            self.plain = Some(PlainMlp::copy(layout, &self.named_parameters()));
+            self.plain = Some(layout.plain(&self.named_parameters()));
         }
     }
 

@@ -14,7 +14,7 @@ mod state;
 use state::AgentState;
 
 use crate::buffer::RolloutBuffer;
-use crate::checkpoint::{self, f32_arrays};
+use crate::checkpoint::{self, f32_arrays, CopyInto};
 use crate::config::Config;
 use crate::episodes::EpisodeTracker;
 use crate::error::{check_finite, check_len, panic_message, Error, Result};
@@ -119,29 +119,7 @@ impl Agent {
 
     /// Checks observations and masks of any number of rows; returns the row count.
     fn rows_of(&self, obs: &[f32], masks: &[bool]) -> Result<usize> {
-        let d = self.obs_dim;
-        if obs.is_empty() || obs.len() % d != 0 {
-            return Err(Error::arg(
-                "obs",
-                format!(
-                    "has {} values, not a whole number of observations of obs_dim {d}",
-                    obs.len()
-                ),
-            ));
-        }
-        let rows = obs.len() / d;
-        let mask_len = self.space.mask_len();
-        if masks.len() != rows * mask_len {
-            return Err(Error::arg(
-                "masks",
-                format!(
-                    "has {} entries, expected {rows} observations x mask_len {mask_len}",
-                    masks.len()
-                ),
-            ));
-        }
-        check_finite("obs", obs)?;
-        Ok(rows)
+        Ok(self.space.rows_of(self.obs_dim, obs, masks, true)?)
     }
 
     /// Raw observations as the policy sees them (normalised with this agent's statistics).
@@ -379,11 +357,41 @@ impl Agent {
             "state".into(),
             serde_json::to_string(&self.state).map_err(json)?,
         );
-        checkpoint::write(path, arrays, metadata)
+        Ok(checkpoint::write(path, arrays, metadata)?)
     }
 
     pub fn save(&self, path: &Path) -> Result<()> {
         self.save_with(path, &HashMap::new())
+    }
+
+    /// The play-only policy of this agent: its actor's weights, spaces, network and
+    /// observation statistics (what [`Agent::export_policy`] writes).
+    pub fn play_policy(&self) -> Result<jointppo_policy::Policy> {
+        let meta = jointppo_policy::PolicyMeta::new(
+            self.obs_dim,
+            self.space.clone(),
+            self.cfg.network.clone(),
+            self.state.obs_norm.clone(),
+        );
+        let arrays = self.policy.parameter_arrays();
+        let origin = Path::new("<agent>");
+        Ok(jointppo_policy::Policy::from_tensors(
+            meta,
+            origin,
+            |name, shape| match arrays.iter().find(|(n, ..)| n == name) {
+                Some((_, s, data)) if s == shape => Ok(data.clone()),
+                _ => Err(jointppo_policy::Error::PolicyFile {
+                    path: origin.to_path_buf(),
+                    reason: format!("the agent has no parameter `{name}` of shape {shape:?}"),
+                }),
+            },
+        )?)
+    }
+
+    /// Writes a policy file (`jointppo_policy::Policy::load` reads it; no optimiser, rollout
+    /// or critic) to `path`, whole or not at all.
+    pub fn export_policy(&self, path: &Path) -> Result<()> {
+        Ok(self.play_policy()?.save(path)?)
     }
 
     /// Loads an agent saved by [`Agent::save`], with its config; returns the metadata too.

@@ -30,12 +30,12 @@ pub fn encode(
         ("run".to_string(), run.to_string()),
         ("obs_norm".to_string(), obs_norm),
     ]);
-    checkpoint::to_bytes(
+    Ok(checkpoint::to_bytes(
         Path::new("parameters"),
         PARAMS_FORMAT,
         f32_arrays(&owned),
         metadata,
-    )
+    )?)
 }
 
 /// Parameters as a sampler receives them.

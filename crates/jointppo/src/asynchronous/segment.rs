@@ -265,7 +265,12 @@ impl Segment {
             ("n_envs".to_string(), self.n_envs.to_string()),
             ("steps".to_string(), self.steps.to_string()),
         ]);
-        checkpoint::to_bytes(Path::new("segment"), SEGMENT_FORMAT, arrays, metadata)
+        Ok(checkpoint::to_bytes(
+            Path::new("segment"),
+            SEGMENT_FORMAT,
+            arrays,
+            metadata,
+        )?)
     }
 
     /// Parses the wire form; `origin` names the entry in errors. Lengths are checked by

@@ -159,6 +159,15 @@ public final class Agent implements AutoCloseable {
         return maskLen;
     }
 
+    /**
+     * Writes the policy file of this agent (what acting needs: the actor's weights, the
+     * observation statistics, the action space; no optimiser, critic or rollout), which
+     * {@link Policy#load} reads without libtorch. Whole or not at all, as {@link #save}.
+     */
+    public void exportPolicy(Path policyFile) {
+        Native.exportPolicy(handle, policyFile.toString());
+    }
+
     /** Frees the native agent; later calls throw {@link IllegalStateException}. Idempotent. */
     @Override
     public void close() {

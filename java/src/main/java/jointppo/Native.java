@@ -21,6 +21,8 @@ final class Native {
 
     static native void save(long handle, String path);
 
+    static native void exportPolicy(long handle, String path);
+
     static native void close(long handle);
 
     /** {num_envs, obs_dim, n_sub, mask_len}. */

@@ -1,15 +1,15 @@
 //! Copying Java arrays and strings in and out, with a null check that names the argument.
-//! Lengths are the core's business: it checks them and says what it expected.
+//! Lengths are the library's business: it checks them and says what it expected.
 
 use jni::objects::{JFloatArray, JObject, JObjectArray, JPrimitiveArray, JString, TypeArray};
 use jni::refs::Reference;
 use jni::Env;
 
-use crate::error::{BridgeError, Result};
+use super::{ArrayError, Result};
 
 fn non_null(name: &'static str, value: &JObject<'_>) -> Result<()> {
     if value.is_null() {
-        Err(BridgeError::argument(name, "is null"))
+        Err(ArrayError::argument(name, "is null"))
     } else {
         Ok(())
     }
@@ -50,7 +50,7 @@ pub fn check_output<T: TypeArray>(
     non_null(name, out)?;
     let len = out.len(env)?;
     if len != expected {
-        return Err(BridgeError::argument(
+        return Err(ArrayError::argument(
             name,
             format!("has {len} elements, expected {expected}"),
         ));

@@ -1,11 +1,13 @@
 //! Status codes, the thread-local last error, and the guard that every entry point runs its body
-//! in, so that neither a Rust error nor a panic crosses the C boundary unreported.
+//! in, so that neither a Rust error nor a panic crosses the C boundary unreported. Shared by the
+//! play-only library and the full one (`jointppo-capi` re-exports this module and maps the
+//! core's errors with its `from_core`), so both report through one `jp_last_error`.
 
 use std::cell::RefCell;
 use std::ffi::{c_char, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use jointppo::error::panic_message;
+use jointppo_policy::error::panic_message;
 
 /// Success.
 pub const JP_OK: i32 = 0;
@@ -22,14 +24,14 @@ pub const JP_ERR_INVALID_CONFIG: i32 = -5;
 /// Another argument is unusable: a buffer of the wrong length, a flag other than 0 or 1, a
 /// misaligned pointer, overlapping input and output arrays, text that is not UTF-8.
 pub const JP_ERR_INVALID_ARGUMENT: i32 = -6;
-/// An agent handle that is not live: already freed, or never returned by `jp_agent_new` or
-/// `jp_agent_load`.
+/// An agent or policy handle that is not live: already freed, or never returned by
+/// `jp_agent_new`, `jp_agent_load` or `jp_policy_load`.
 pub const JP_ERR_INVALID_HANDLE: i32 = -7;
 /// A call the agent's state does not allow now, such as `act` twice without `observe`.
 pub const JP_ERR_INVALID_STATE: i32 = -8;
 /// A file could not be read or written.
 pub const JP_ERR_IO: i32 = -9;
-/// A checkpoint file is malformed or does not fit the agent it describes.
+/// A checkpoint or policy file is malformed or does not fit the agent it describes.
 pub const JP_ERR_CHECKPOINT: i32 = -10;
 /// An internal failure: a panic caught at the boundary, or an error from libtorch.
 pub const JP_ERR_INTERNAL: i32 = -11;
@@ -61,18 +63,15 @@ impl Error {
     }
 }
 
-impl From<jointppo::Error> for Error {
-    fn from(e: jointppo::Error) -> Self {
-        use jointppo::Error as E;
+impl From<jointppo_policy::Error> for Error {
+    fn from(e: jointppo_policy::Error) -> Self {
+        use jointppo_policy::Error as E;
         let code = match &e {
             E::InvalidArgument { .. } => JP_ERR_INVALID_ARGUMENT,
             E::NonFinite { .. } => JP_ERR_NON_FINITE,
             E::Config { .. } => JP_ERR_INVALID_CONFIG,
-            E::Checkpoint { .. } => JP_ERR_CHECKPOINT,
-            E::State(_) => JP_ERR_INVALID_STATE,
+            E::Checkpoint { .. } | E::PolicyFile { .. } => JP_ERR_CHECKPOINT,
             E::Io { .. } => JP_ERR_IO,
-            // libtorch's errors, and kinds the C ABI has no code of its own for (yet).
-            _ => JP_ERR_INTERNAL,
         };
         Error::new(code, e.to_string())
     }
@@ -94,7 +93,7 @@ fn set_last_error(message: Option<String>) {
 /// message stored for [`jp_last_error`]. A panic becomes [`JP_ERR_INTERNAL`].
 pub fn guard(function: &str, body: impl FnOnce() -> Result<()>) -> i32 {
     // AssertUnwindSafe: the state a body can leave half-updated when it panics is an agent, and
-    // its lock is then poisoned; `handle` refuses poisoned agents (see `handle::with_agent`).
+    // its lock is then poisoned; the registries refuse poisoned objects (`jointppo_bridge::Registry`).
     let outcome = catch_unwind(AssertUnwindSafe(body)).unwrap_or_else(|payload| {
         Err(Error::new(
             JP_ERR_INTERNAL,

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{check_finite, Error, Result};
 
 /// A compound action: `n_sub()` sub-actions, each with its own log-probability.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -152,6 +152,40 @@ impl ActionSpace {
             ActionSpace::Continuous { dim } => *dim,
             ActionSpace::Discrete(d) => d.n_logits(),
         }
+    }
+
+    /// Checks row-major observations `[rows, obs_dim]` (any number of rows, at least one; finite
+    /// values) and, with `check_masks`, masks `[rows, mask_len]`; returns the row count.
+    pub fn rows_of(
+        &self,
+        obs_dim: usize,
+        obs: &[f32],
+        masks: &[bool],
+        check_masks: bool,
+    ) -> Result<usize> {
+        let d = obs_dim;
+        if obs.is_empty() || obs.len() % d != 0 {
+            return Err(Error::arg(
+                "obs",
+                format!(
+                    "has {} values, not a whole number of observations of obs_dim {d}",
+                    obs.len()
+                ),
+            ));
+        }
+        let rows = obs.len() / d;
+        let mask_len = self.mask_len();
+        if check_masks && masks.len() != rows * mask_len {
+            return Err(Error::arg(
+                "masks",
+                format!(
+                    "has {} entries, expected {rows} observations x mask_len {mask_len}",
+                    masks.len()
+                ),
+            ));
+        }
+        check_finite("obs", obs)?;
+        Ok(rows)
     }
 
     /// Checks the space, reporting problems at key path `path`.

@@ -3,6 +3,9 @@
 //! as wide. Neither version uses fused multiply-adds, so both give the same bits.
 
 /// Defines `fn $name` from its body twice (baseline and AVX2) and calls the one the CPU runs.
+/// Exported for the core's own hot loops (Adam, the gradient norm).
+#[doc(hidden)]
+#[macro_export]
 macro_rules! widest {
     ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
         $(#[$meta])*
@@ -24,5 +27,3 @@ macro_rules! widest {
         }
     };
 }
-
-pub(crate) use widest;

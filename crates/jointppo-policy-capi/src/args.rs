@@ -34,6 +34,20 @@ pub fn product(name: &str, a: usize, b: usize) -> Result<usize> {
     })
 }
 
+/// Checks that the array `name` (`len` elements) holds `rows` rows of `width` (the `shape`
+/// names it, e.g. `obs_dim`), as `{name}_len`.
+pub fn rows_len(name: &str, len: usize, rows: usize, width: usize, shape: &str) -> Result<()> {
+    let expected = product(&format!("rows x {shape}"), rows, width)?;
+    if len == expected {
+        Ok(())
+    } else {
+        Err(Error::arg(
+            &format!("{name}_len"),
+            format!("is {len}, expected rows x {shape} = {rows} x {width}"),
+        ))
+    }
+}
+
 /// Checks what `std::slice::from_raw_parts` requires of a pointer to `len` elements, short of
 /// the memory actually being there.
 pub fn check_array<T>(name: &str, ptr: *const T, len: usize) -> Result<()> {
@@ -194,7 +208,7 @@ pub unsafe fn path<'a>(name: &str, ptr: *const c_char) -> Result<&'a Path> {
 
 /// Checks that `values` are finite, as [`JP_ERR_NON_FINITE`] (the core's own check).
 pub fn finite(name: &str, values: &[f32]) -> Result<()> {
-    Ok(jointppo::error::check_finite(name, values)?)
+    Ok(jointppo_policy::error::check_finite(name, values)?)
 }
 
 /// The bytes an array occupies, for [`disjoint`].

@@ -1,0 +1,32 @@
+//! The play-only C ABI of jointppo: a trained policy behind a `JpPolicy*` handle ([`policy`]),
+//! acting without libtorch. Built as `libjointppo_policy.so` / `.a` by `artifact/`; the full
+//! library (`jointppo-capi`, `libjointppo.so`) exports the same functions. Declared in
+//! `include/jointppo.h`, which cbindgen writes from `jointppo-capi` and this crate.
+//!
+//! Also what the two C libraries share: the status codes, `jp_last_error` and the guard every
+//! entry point runs in ([`error`]), the checks of raw arguments ([`args`]) and handles over the
+//! bridge's registry ([`handle`]).
+
+// In the order the header declares them (cbindgen follows the source).
+pub mod args;
+pub mod error;
+pub mod handle;
+pub mod policy;
+
+pub use error::*;
+pub use policy::*;
+
+/// The version of the ABI this header describes; `jp_abi_version()` returns the library's.
+/// A library with another value may lay out structs or take arguments differently.
+/// Version 2: `jp_agent_act` and `jp_agent_act_greedy` take a row count, `jp_agent_observe`
+/// takes the next observations and reports whether it trained, `jp_agent_train_pending` is
+/// gone (the update runs inside `jp_agent_observe`), and `jp_agent_save` works between `act`
+/// and `observe`. Version 3: the play-only `jp_policy_*` functions (in `libjointppo.so` and
+/// `libjointppo_policy.so`); nothing of version 2 changed.
+pub const JP_ABI_VERSION: u32 = 3;
+
+/// The ABI version of the loaded library; compare it with `JP_ABI_VERSION`. Thread-safe.
+#[no_mangle]
+pub extern "C" fn jp_abi_version() -> u32 {
+    JP_ABI_VERSION
+}

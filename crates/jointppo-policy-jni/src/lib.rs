@@ -1,0 +1,161 @@
+//! The play-only JNI library of jointppo: the native methods of `jointppo.Policy`
+//! (java/src/main/java/jointppo/Policy.java) over [`jointppo_policy::Policy`], without
+//! libtorch. Policies live in the bridge's registry and Java holds their handles; every native
+//! call catches panics and turns errors into the exceptions `jointppo.Agent` documents
+//! (`jointppo_bridge::java`): `IllegalArgumentException` for a bad argument,
+//! `IllegalStateException` for a closed handle, `JointPpoException` for the rest (files).
+
+use std::path::Path;
+
+use jni::objects::{JBooleanArray, JClass, JFloatArray, JIntArray, JString};
+use jni::strings::JNIStr;
+use jni::sys::{jboolean, jlong};
+use jni::{Env, EnvUnowned};
+use jointppo_bridge::java::{
+    self, arrays, ArrayError, JavaError, ILLEGAL_ARGUMENT, ILLEGAL_STATE, JOINTPPO_EXCEPTION,
+};
+use jointppo_bridge::{HandleError, Registry};
+use jointppo_policy::Policy;
+
+/// The error of a native call.
+#[derive(Debug, thiserror::Error)]
+enum Error {
+    /// The play-only library refused the call.
+    #[error(transparent)]
+    Policy(#[from] jointppo_policy::Error),
+    /// An argument is unusable before the library sees it (null, the wrong length).
+    #[error(transparent)]
+    Array(#[from] ArrayError),
+    /// The handle names no live policy (closed, or never created), or one a panic left unusable.
+    #[error("policy {0}")]
+    Handle(#[from] HandleError),
+}
+
+impl JavaError for Error {
+    fn exception_class(&self) -> &'static JNIStr {
+        use jointppo_policy::Error as P;
+        match self {
+            Error::Array(ArrayError::Argument { .. })
+            | Error::Policy(P::InvalidArgument { .. } | P::NonFinite { .. }) => ILLEGAL_ARGUMENT,
+            Error::Handle(_) => ILLEGAL_STATE,
+            Error::Policy(_) | Error::Array(ArrayError::Jni(_)) => JOINTPPO_EXCEPTION,
+        }
+    }
+}
+
+impl From<jni::errors::Error> for Error {
+    fn from(e: jni::errors::Error) -> Self {
+        Error::Array(ArrayError::Jni(e))
+    }
+}
+
+type Result<T> = std::result::Result<T, Error>;
+
+static POLICIES: Registry<Policy> = Registry::new();
+
+/// [`java::call`] with this library's errors.
+fn call<'local, T: Default>(
+    env: &mut EnvUnowned<'local>,
+    body: impl FnOnce(&mut Env<'local>) -> Result<T>,
+) -> T {
+    java::call(env, body)
+}
+
+fn with_policy<T>(handle: jlong, f: impl FnOnce(&mut Policy) -> Result<T>) -> Result<T> {
+    let id = u64::try_from(handle).map_err(|_| HandleError::NotLive(handle as u64))?;
+    POLICIES.with(id, f)
+}
+
+/// `long load(String path)`: a policy from a policy file or a checkpoint.
+#[unsafe(no_mangle)]
+pub extern "system" fn Java_jointppo_Policy_load<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    path: JString<'local>,
+) -> jlong {
+    call(&mut env, |env| {
+        let path = arrays::string(env, "path", &path)?;
+        let id = POLICIES.insert(Policy::load(Path::new(&path))?)?;
+        Ok(i64::try_from(id).map_err(|_| HandleError::Exhausted)?)
+    })
+}
+
+/// `void close(long handle)`: frees the policy; the handle is dead from then on.
+#[unsafe(no_mangle)]
+pub extern "system" fn Java_jointppo_Policy_close<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    handle: jlong,
+) {
+    call(&mut env, |_| {
+        let id = u64::try_from(handle).map_err(|_| HandleError::NotLive(handle as u64))?;
+        Ok(POLICIES.remove(id)?)
+    })
+}
+
+/// `int[] shape(long handle)`: `{obs_dim, n_sub, mask_len}`.
+#[unsafe(no_mangle)]
+pub extern "system" fn Java_jointppo_Policy_shape<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    handle: jlong,
+) -> JIntArray<'local> {
+    call(&mut env, |env| {
+        let dims = with_policy(handle, |p| Ok([p.obs_dim(), p.n_sub(), p.mask_len()]))?;
+        let dims: Vec<i32> = dims
+            .iter()
+            .map(|&d| i32::try_from(d).unwrap_or(i32::MAX))
+            .collect();
+        let out = env.new_int_array(dims.len())?;
+        out.set_region(env, 0, &dims)?;
+        Ok(out)
+    })
+}
+
+/// `void seed(long handle, long seed)`: restarts the random stream sampling draws from.
+#[unsafe(no_mangle)]
+pub extern "system" fn Java_jointppo_Policy_seed<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    handle: jlong,
+    seed: jlong,
+) {
+    call(&mut env, |_| {
+        with_policy(handle, |p| {
+            p.seed(seed as u64);
+            Ok(())
+        })
+    })
+}
+
+/// `void act(long handle, float[] obs, boolean[] masks, boolean greedy, float[] actions)`:
+/// acts on `obs.length / obs_dim` rows; `actions` must hold `rows * n_sub`.
+#[unsafe(no_mangle)]
+pub extern "system" fn Java_jointppo_Policy_act<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    handle: jlong,
+    obs: JFloatArray<'local>,
+    masks: JBooleanArray<'local>,
+    greedy: jboolean,
+    actions: JFloatArray<'local>,
+) {
+    call(&mut env, |env| {
+        let obs = arrays::read(env, "obs", &obs)?;
+        let masks = arrays::read(env, "masks", &masks)?;
+        let chosen = with_policy(handle, |p| {
+            // The output is checked first, so that a sampling call that cannot deliver draws
+            // nothing from the random stream.
+            let d = p.obs_dim();
+            if !obs.is_empty() && obs.len() % d == 0 {
+                arrays::check_output(env, "actions", &actions, obs.len() / d * p.n_sub())?;
+            }
+            Ok(if greedy {
+                p.act_greedy(&obs, &masks)?
+            } else {
+                p.act(&obs, &masks)?
+            })
+        })?;
+        Ok(arrays::write(env, "actions", &actions, &chosen)?)
+    })
+}

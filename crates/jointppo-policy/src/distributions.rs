@@ -1,0 +1,174 @@
+//! The action distributions on row-major slices, for acting: the diagonal Gaussian and the
+//! masked multi-categorical with autoregressive entity masks; sampling uses [`Rng`] so a seed
+//! fixes it. Their differentiable tensor forms, for training, are in the core
+//! (`jointppo::distributions`).
+
+use crate::error::{Error, Result};
+use crate::rng::Rng;
+use crate::space::DiscreteSpace;
+
+/// `ln(2 pi)`.
+pub const LN_2PI: f64 = 1.837_877_066_409_345_3;
+
+/// Per-dimension log-density `[B, K]` of `actions` under N(mean, exp(log_std)^2), row-major
+/// (the core's `gaussian_log_prob` on tensors).
+pub fn gaussian_log_prob_rows(mean: &[f32], log_std: &[f32], actions: &[f32]) -> Vec<f32> {
+    let k = log_std.len();
+    mean.iter()
+        .zip(actions)
+        .enumerate()
+        .map(|(j, (&m, &a))| {
+            let ls = log_std[j % k] as f64;
+            let z = (a as f64 - m as f64) / ls.exp();
+            (-0.5 * z * z - ls - 0.5 * LN_2PI) as f32
+        })
+        .collect()
+}
+
+/// Samples `mean + std * N(0, 1)` row-major, from `rng`.
+pub fn gaussian_sample(mean: &[f32], log_std: &[f32], rng: &mut Rng) -> Vec<f32> {
+    let k = log_std.len();
+    mean.iter()
+        .enumerate()
+        .map(|(j, &m)| m + (log_std[j % k] as f64).exp() as f32 * rng.normal() as f32)
+        .collect()
+}
+
+/// Discrete actions sampled for a batch, with what training needs to evaluate them again.
+#[derive(Clone, Debug, Default)]
+pub struct DiscreteSample {
+    /// `[B, K]` chosen indices (0 for an inactive head).
+    pub actions: Vec<i64>,
+    /// `[B, n_logits]`: the mask each head was sampled under (for autoregressive spaces, the
+    /// entity head's mask followed by the chosen entity's masks).
+    pub head_masks: Vec<bool>,
+    /// `[B, K]`: whether each head takes part in the action.
+    pub active: Vec<bool>,
+}
+
+/// Samples every head of every sample from `logits` (`[B, n_logits]`, row-major) under `masks`
+/// (`[B, mask_len]`, see [`DiscreteSpace`]), never choosing a masked-out entry. Without `rng`,
+/// each head takes its most likely legal entry instead.
+pub fn categorical_sample(
+    space: &DiscreteSpace,
+    logits: &[f32],
+    masks: &[bool],
+    mut rng: Option<&mut Rng>,
+) -> Result<DiscreteSample> {
+    let (n_logits, k) = (space.n_logits(), space.heads.len());
+    let batch = logits.len() / n_logits;
+    let mask_len = space.mask_len();
+    if masks.len() != batch * mask_len {
+        return Err(Error::arg(
+            "masks",
+            format!(
+                "has {} entries, expected {batch} samples x {mask_len}",
+                masks.len()
+            ),
+        ));
+    }
+    let offsets = space.offsets();
+    let mut out = DiscreteSample {
+        actions: vec![0; batch * k],
+        head_masks: vec![false; batch * n_logits],
+        active: vec![false; batch * k],
+    };
+    let mut weights = Vec::new();
+    for b in 0..batch {
+        let row_logits = &logits[b * n_logits..(b + 1) * n_logits];
+        let row_mask = &masks[b * mask_len..(b + 1) * mask_len];
+        let head_mask = &mut out.head_masks[b * n_logits..(b + 1) * n_logits];
+        if space.autoregressive {
+            head_mask[..space.heads[0]].copy_from_slice(&row_mask[..space.heads[0]]);
+        } else {
+            head_mask.copy_from_slice(row_mask);
+        }
+        for (h, &start_h) in offsets.iter().enumerate() {
+            if h == 1 && space.autoregressive {
+                // The later heads take the masks of the entity head 0 picked.
+                let entity = out.actions[b * k] as usize;
+                let rest = n_logits - space.heads[0];
+                let start = space.heads[0] + entity * rest;
+                head_mask[space.heads[0]..].copy_from_slice(&row_mask[start..start + rest]);
+            }
+            let gate_open = space.active_when.iter().filter(|c| c.head == h).all(|c| {
+                out.active[b * k + c.if_head]
+                    && c.values
+                        .contains(&(out.actions[b * k + c.if_head] as usize))
+            });
+            let range = start_h..start_h + space.heads[h];
+            let legal = &head_mask[range.clone()];
+            if !gate_open || !legal.iter().any(|&m| m) {
+                continue;
+            }
+            let head_logits = &row_logits[range];
+            let max = head_logits
+                .iter()
+                .zip(legal)
+                .filter(|(_, &m)| m)
+                .map(|(&l, _)| l as f64)
+                .fold(f64::NEG_INFINITY, f64::max);
+            weights.clear();
+            weights.extend(head_logits.iter().zip(legal).map(|(&l, &m)| {
+                if m {
+                    (l as f64 - max).exp()
+                } else {
+                    0.0
+                }
+            }));
+            out.actions[b * k + h] = match rng.as_deref_mut() {
+                Some(rng) => rng.categorical(&weights),
+                None => argmax(&weights),
+            } as i64;
+            out.active[b * k + h] = true;
+        }
+    }
+    Ok(out)
+}
+
+fn argmax(weights: &[f64]) -> usize {
+    weights
+        .iter()
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |best, (i, &w)| {
+            if w > best.1 {
+                (i, w)
+            } else {
+                best
+            }
+        })
+        .0
+}
+
+/// The core's `categorical_log_prob` of a [`DiscreteSample`] drawn from row-major `logits`, for acting:
+/// each active head's chosen logit minus the log-sum-exp of its legal logits.
+pub fn categorical_log_prob_rows(
+    space: &DiscreteSpace,
+    logits: &[f32],
+    sample: &DiscreteSample,
+) -> Vec<f32> {
+    let (n_logits, k) = (space.n_logits(), space.heads.len());
+    let offsets = space.offsets();
+    let mut logp = vec![0f32; sample.actions.len()];
+    for (b, row) in logits.chunks_exact(n_logits).enumerate() {
+        let mask = &sample.head_masks[b * n_logits..(b + 1) * n_logits];
+        for (h, &start) in offsets.iter().enumerate() {
+            if !sample.active[b * k + h] {
+                continue;
+            }
+            let range = start..start + space.heads[h];
+            let legal = || row[range.clone()].iter().zip(&mask[range.clone()]);
+            let max = legal()
+                .filter(|(_, &m)| m)
+                .map(|(&l, _)| l as f64)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let sum: f64 = legal()
+                .filter(|(_, &m)| m)
+                .map(|(&l, _)| (l as f64 - max).exp())
+                .sum();
+            let chosen = row[start + sample.actions[b * k + h] as usize] as f64;
+            logp[b * k + h] = (chosen - max - sum.ln()) as f32;
+        }
+    }
+    logp
+}

@@ -1,0 +1,91 @@
+//! The play-only library's error: every public entry point says what was wrong and where. The
+//! core's `jointppo::Error` has a variant for each of these and converts from it.
+
+use std::path::PathBuf;
+
+/// Errors returned by the play-only library.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// An argument of a public call is unusable (wrong shape or length, not finite, out of range).
+    #[error("invalid argument `{name}`: {reason}")]
+    InvalidArgument { name: String, reason: String },
+    /// A floating-point input holds NaN or an infinity: `name` is the argument, `index` the
+    /// first offending element.
+    #[error("invalid argument `{name}`: element {index} is {value} (values must be finite)")]
+    NonFinite {
+        name: String,
+        index: usize,
+        value: f32,
+    },
+    /// A configuration value is missing, of the wrong type or out of range; `path` is its key path.
+    #[error("config error at `{path}`: {reason}")]
+    Config { path: String, reason: String },
+    /// A checkpoint file could not be read or does not match what is loading it.
+    #[error("checkpoint {path}: {reason}")]
+    Checkpoint { path: PathBuf, reason: String },
+    /// A policy file (or the checkpoint a policy is loaded from) is unusable for acting.
+    #[error("policy file {path}: {reason}")]
+    PolicyFile { path: PathBuf, reason: String },
+    /// An I/O failure, with the file it concerned.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Result alias of the play-only library.
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// An [`Error::InvalidArgument`] for argument `name`.
+    pub fn arg(name: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::InvalidArgument {
+            name: name.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// An [`Error::Config`] at key path `path`.
+    pub fn config(path: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::Config {
+            path: path.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Checks that every value of `values` is finite, naming the first offender.
+pub fn check_finite(name: &str, values: &[f32]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(Error::NonFinite {
+            name: name.to_string(),
+            index,
+            value: values[index],
+        }),
+    }
+}
+
+/// Checks that `values` has exactly `expected` elements.
+pub fn check_len<T>(name: &str, values: &[T], expected: usize) -> Result<()> {
+    if values.len() == expected {
+        Ok(())
+    } else {
+        Err(Error::arg(
+            name,
+            format!("has {} elements, expected {expected}", values.len()),
+        ))
+    }
+}
+
+/// The message of a caught panic's payload (the bridges report panics with it; the agent
+/// reports an update that panicked with it).
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> &str {
+    payload
+        .downcast_ref::<&str>()
+        .copied()
+        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("(no message)")
+}

@@ -1,0 +1,468 @@
+//! A trained policy for acting only: loaded from a policy file (what `jointppo export` writes)
+//! or straight from a full checkpoint, it acts (sampled or greedy, masks applied) in plain
+//! Rust for any number of rows, normalising observations as the agent that trained it did.
+//!
+//! A policy file is a safetensors container (see [`crate::container`]) with `format` =
+//! [`FORMAT`] and one JSON metadata entry, [`META_KEY`]: [`PolicyMeta`] (its own format name
+//! and version, `obs_dim`, the action space, the network config and the observation
+//! normaliser's statistics). Its tensors are the actor's parameters under the checkpoint's
+//! names (`actor.0.weight`, ..., or `actor_trunk.conv1.weight`, ..., `actor_head.weight`) and,
+//! for continuous actions, `log_std`; no critic, optimiser or rollout.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::cnn::{PlainCnn, TrunkSizes, CONV1, CONV2, FEATURES};
+use crate::container::{self, Array, Checkpoint, NamedArray};
+use crate::distributions::{categorical_sample, gaussian_sample};
+use crate::error::{Error, Result};
+use crate::network::NetworkConfig;
+use crate::normalize::{normalised, ObsNormalizer};
+use crate::plain_mlp::{Layer, PlainMlp};
+use crate::rng::Rng;
+use crate::space::ActionSpace;
+
+/// The container format of a policy file.
+pub const FORMAT: &str = "jointppo-policy";
+/// The metadata entry holding [`PolicyMeta`] as JSON.
+pub const META_KEY: &str = "policy";
+/// The version of [`PolicyMeta`] this build writes, and the only one it reads.
+pub const VERSION: u32 = 1;
+/// The seed a loaded policy's random stream starts from (see [`Policy::seed`]).
+pub const DEFAULT_SEED: u64 = 0;
+
+/// What a policy file says besides its tensors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyMeta {
+    /// [`FORMAT`].
+    pub format: String,
+    /// [`VERSION`].
+    pub version: u32,
+    pub obs_dim: usize,
+    pub action: ActionSpace,
+    pub network: NetworkConfig,
+    /// The statistics raw observations are normalised with (none: used as they are).
+    pub obs_norm: Option<ObsNormalizer>,
+}
+
+impl PolicyMeta {
+    /// The metadata of a policy of this build's version.
+    pub fn new(
+        obs_dim: usize,
+        action: ActionSpace,
+        network: NetworkConfig,
+        obs_norm: Option<ObsNormalizer>,
+    ) -> Self {
+        PolicyMeta {
+            format: FORMAT.into(),
+            version: VERSION,
+            obs_dim,
+            action,
+            network,
+            obs_norm,
+        }
+    }
+
+    /// Checks everything acting relies on; the reason names the field.
+    fn validate(&self) -> std::result::Result<(), String> {
+        if self.obs_dim == 0 {
+            return Err("obs_dim is 0".into());
+        }
+        self.action.validate("action").map_err(|e| e.to_string())?;
+        if let ActionSpace::Discrete(d) = &self.action {
+            // Sizes a hostile file could make overflow (the tensors' shapes bound the rest).
+            let n_logits = d.heads.iter().try_fold(0usize, |a, &h| a.checked_add(h));
+            let mask_len = n_logits.and_then(|n| d.heads[0].checked_mul(1 + n - d.heads[0]));
+            if n_logits.is_none() || mask_len.is_none() {
+                return Err("action.heads are too large".into());
+            }
+        }
+        self.network
+            .validate("network", self.obs_dim)
+            .map_err(|e| e.to_string())?;
+        if let Some(norm) = &self.obs_norm {
+            let s = &norm.stats;
+            if s.mean.len() != self.obs_dim || s.var.len() != self.obs_dim {
+                return Err(format!(
+                    "obs_norm has {} means and {} variances, expected obs_dim {}",
+                    s.mean.len(),
+                    s.var.len(),
+                    self.obs_dim
+                ));
+            }
+            if let Some(i) = s.mean.iter().position(|v| !v.is_finite()) {
+                return Err(format!("obs_norm mean element {i} is {}", s.mean[i]));
+            }
+            if let Some(i) = s.var.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(format!(
+                    "obs_norm variance element {i} is {} (must be finite and >= 0)",
+                    s.var[i]
+                ));
+            }
+            if !(norm.clip.is_finite() && norm.clip > 0.0) {
+                return Err(format!("obs_norm clip is {} (must be > 0)", norm.clip));
+            }
+        }
+        Ok(())
+    }
+
+    /// The tensors acting needs, with their shapes, in the order they are stored.
+    pub fn tensors(&self) -> Vec<(String, Vec<usize>)> {
+        let n_out = self.action.n_outputs();
+        let mut out = Vec::new();
+        let mut linear = |name: &str, inputs: usize, outputs: usize| {
+            out.push((format!("{name}.weight"), vec![outputs, inputs]));
+            out.push((format!("{name}.bias"), vec![outputs]));
+        };
+        match &self.network {
+            NetworkConfig::Mlp { hidden, .. } => {
+                let widths: Vec<usize> = std::iter::once(self.obs_dim)
+                    .chain(hidden.iter().copied())
+                    .chain(std::iter::once(n_out))
+                    .collect();
+                for (i, w) in widths.windows(2).enumerate() {
+                    linear(&format!("actor.{i}"), w[0], w[1]);
+                }
+            }
+            NetworkConfig::Cnn { obs_shape, .. } => {
+                let s = TrunkSizes::new(*obs_shape);
+                linear("actor_trunk.fc", s.flat(), FEATURES);
+                linear("actor_head", FEATURES, n_out);
+                out.splice(
+                    0..0,
+                    [
+                        (
+                            "actor_trunk.conv1.weight".into(),
+                            vec![CONV1, s.channels, 3, 3],
+                        ),
+                        ("actor_trunk.conv1.bias".into(), vec![CONV1]),
+                        ("actor_trunk.conv2.weight".into(), vec![CONV2, CONV1, 2, 2]),
+                        ("actor_trunk.conv2.bias".into(), vec![CONV2]),
+                    ],
+                );
+            }
+        }
+        if matches!(self.action, ActionSpace::Continuous { .. }) {
+            out.push(("log_std".into(), vec![n_out]));
+        }
+        out
+    }
+}
+
+/// The actor's forward pass.
+#[derive(Clone, Debug)]
+enum Actor {
+    Mlp(PlainMlp),
+    Cnn(PlainCnn),
+}
+
+/// A trained policy, for acting. See the module documentation.
+#[derive(Clone, Debug)]
+pub struct Policy {
+    meta: PolicyMeta,
+    /// The tensors of [`PolicyMeta::tensors`], in that order (kept for [`Policy::save`]).
+    arrays: Vec<NamedArray>,
+    actor: Actor,
+    log_std: Vec<f32>,
+    rng: Rng,
+}
+
+fn bad(path: &Path, reason: impl Into<String>) -> Error {
+    Error::PolicyFile {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+impl Policy {
+    /// A policy of `meta` whose tensors `tensor(name, shape)` gives (it checks the shape and
+    /// that the values are finite); `origin` names the source in errors.
+    pub fn from_tensors(
+        meta: PolicyMeta,
+        origin: &Path,
+        mut tensor: impl FnMut(&str, &[usize]) -> Result<Vec<f32>>,
+    ) -> Result<Policy> {
+        meta.validate().map_err(|r| bad(origin, r))?;
+        let arrays = meta
+            .tensors()
+            .into_iter()
+            .map(|(name, shape)| {
+                let data = tensor(&name, &shape)?;
+                Ok((name, shape, data))
+            })
+            .collect::<Result<Vec<NamedArray>>>()?;
+        let mut by_name: HashMap<&str, &Vec<f32>> =
+            arrays.iter().map(|(n, _, d)| (n.as_str(), d)).collect();
+        let mut take = |name: &str| by_name.remove(name).cloned().unwrap_or_default();
+        let actor = match &meta.network {
+            NetworkConfig::Mlp { hidden, activation } => {
+                let mut params = Vec::new();
+                let mut layers = Vec::new();
+                for (i, (_, shape, _)) in arrays
+                    .chunks(2)
+                    .take(hidden.len() + 1)
+                    .map(|c| &c[0])
+                    .enumerate()
+                {
+                    let weight = params.len();
+                    params.extend(take(&format!("actor.{i}.weight")));
+                    let bias = params.len();
+                    params.extend(take(&format!("actor.{i}.bias")));
+                    layers.push(Layer {
+                        weight,
+                        bias,
+                        inputs: shape[1],
+                        outputs: shape[0],
+                    });
+                }
+                Actor::Mlp(PlainMlp::new(layers, Vec::new(), *activation, params))
+            }
+            NetworkConfig::Cnn { obs_shape, .. } => {
+                let mut pair = |name: &str| {
+                    (
+                        take(&format!("{name}.weight")),
+                        take(&format!("{name}.bias")),
+                    )
+                };
+                Actor::Cnn(PlainCnn::new(
+                    *obs_shape,
+                    pair("actor_trunk.conv1"),
+                    pair("actor_trunk.conv2"),
+                    pair("actor_trunk.fc"),
+                    pair("actor_head"),
+                ))
+            }
+        };
+        let log_std = take("log_std");
+        Ok(Policy {
+            meta,
+            arrays,
+            actor,
+            log_std,
+            rng: Rng::new(DEFAULT_SEED),
+        })
+    }
+
+    /// Loads a policy file, or the acting part of a full jointppo checkpoint (format version 2
+    /// or 1: the config's spaces and network, the actor's weights, the observation statistics;
+    /// the critic, the optimiser and the rollout are ignored).
+    pub fn load(path: &Path) -> Result<Policy> {
+        let bytes = container::read_bytes(path)?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// [`Policy::load`] from the bytes of a file; `origin` names it in errors.
+    pub fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Policy> {
+        let format = container::format_of(bytes, origin)?;
+        let (ckpt, meta) = match format.as_deref() {
+            Some(FORMAT) => {
+                let ckpt = container::from_bytes(bytes, FORMAT, origin)?;
+                let meta = policy_meta(&ckpt)?;
+                (ckpt, meta)
+            }
+            Some(container::FORMAT) => {
+                let ckpt = container::from_bytes(bytes, container::FORMAT, origin)?;
+                let meta = checkpoint_meta(&ckpt)?;
+                (ckpt, meta)
+            }
+            Some(other) => {
+                return Err(bad(
+                    origin,
+                    format!("holds a `{other}`, neither a `{FORMAT}` nor a `{}`", container::FORMAT),
+                ))
+            }
+            None => {
+                return Err(bad(
+                    origin,
+                    "a safetensors file, but neither a jointppo policy file nor a checkpoint (no `format` metadata)",
+                ))
+            }
+        };
+        Self::from_tensors(meta, origin, |name, shape| {
+            ckpt.f32_array(name, shape)
+                .map_err(|e| bad(origin, without_prefix(e)))
+        })
+    }
+
+    /// The policy file's bytes; `origin` names the destination in errors.
+    pub fn to_bytes(&self, origin: &Path) -> Result<Vec<u8>> {
+        let json = serde_json::to_string(&self.meta)
+            .map_err(|e| bad(origin, format!("cannot serialise the policy: {e}")))?;
+        let metadata = HashMap::from([(META_KEY.to_string(), json)]);
+        let arrays: Vec<(String, Array)> = container::f32_arrays(&self.arrays);
+        container::to_bytes(origin, FORMAT, arrays, metadata)
+    }
+
+    /// Writes the policy file to `path`, whole or not at all (as checkpoints are written).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        container::replace_file(path, &self.to_bytes(path)?)
+    }
+
+    pub fn meta(&self) -> &PolicyMeta {
+        &self.meta
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.meta.obs_dim
+    }
+
+    pub fn action_space(&self) -> &ActionSpace {
+        &self.meta.action
+    }
+
+    /// Mask entries per row (0 for continuous actions).
+    pub fn mask_len(&self) -> usize {
+        self.meta.action.mask_len()
+    }
+
+    /// Action entries per row: sub-actions (dimensions or heads).
+    pub fn n_sub(&self) -> usize {
+        self.meta.action.n_sub()
+    }
+
+    /// Restarts the random stream sampled actions draw from ([`DEFAULT_SEED`] after loading).
+    pub fn seed(&mut self, seed: u64) {
+        self.rng = Rng::new(seed);
+    }
+
+    /// Actor outputs (Gaussian means or concatenated logits, `[rows, n_outputs]`) for raw
+    /// observations `[rows, obs_dim]` (normalised here as the agent does).
+    pub fn actor_outputs(&self, obs: &[f32]) -> Result<Vec<f32>> {
+        self.meta
+            .action
+            .rows_of(self.meta.obs_dim, obs, &[], false)?;
+        Ok(self.forward(obs))
+    }
+
+    fn forward(&self, raw: &[f32]) -> Vec<f32> {
+        let obs = normalised(self.meta.obs_norm.as_ref(), raw);
+        match &self.actor {
+            Actor::Mlp(mlp) => mlp.actor_outputs(&obs),
+            Actor::Cnn(cnn) => cnn.actor_outputs(&obs),
+        }
+    }
+
+    /// Sampled actions `[rows, n_sub]` (discrete choices as whole numbers, 0 for a head that
+    /// takes no part) for raw observations `[rows, obs_dim]` under `masks` `[rows, mask_len]`
+    /// (empty for continuous actions): Gaussian `mean + std * noise`, or each head's choice
+    /// drawn from its legal entries.
+    pub fn act(&mut self, obs: &[f32], masks: &[bool]) -> Result<Vec<f32>> {
+        let mut rng = self.rng.clone();
+        let actions = self.act_with(obs, masks, Some(&mut rng))?;
+        self.rng = rng;
+        Ok(actions)
+    }
+
+    /// Greedy actions (Gaussian means, each head's most likely legal choice); as [`Policy::act`].
+    pub fn act_greedy(&self, obs: &[f32], masks: &[bool]) -> Result<Vec<f32>> {
+        self.act_with(obs, masks, None)
+    }
+
+    fn act_with(&self, obs: &[f32], masks: &[bool], rng: Option<&mut Rng>) -> Result<Vec<f32>> {
+        self.meta
+            .action
+            .rows_of(self.meta.obs_dim, obs, masks, true)?;
+        let out = self.forward(obs);
+        match &self.meta.action {
+            ActionSpace::Continuous { .. } => Ok(match rng {
+                Some(rng) => gaussian_sample(&out, &self.log_std, rng),
+                None => out,
+            }),
+            ActionSpace::Discrete(space) => {
+                let sample = categorical_sample(space, &out, masks, rng)?;
+                // A head that always takes part but was not chosen had no legal entry.
+                let k = space.heads.len();
+                let gated = |h: usize| space.active_when.iter().any(|c| c.head == h);
+                if let Some(i) =
+                    (0..sample.active.len()).find(|&i| !sample.active[i] && !gated(i % k))
+                {
+                    let (row, head) = (i / k, i % k);
+                    let whose = if space.autoregressive && head > 0 {
+                        format!(" for the entity head 0 chose ({})", sample.actions[row * k])
+                    } else {
+                        String::new()
+                    };
+                    return Err(Error::arg(
+                        "masks",
+                        format!("row {row}: head {head} has no legal choice{whose} (its mask entries are all false)"),
+                    ));
+                }
+                Ok(sample.actions.iter().map(|&a| a as f32).collect())
+            }
+        }
+    }
+}
+
+/// An error's reason without the `checkpoint PATH:` its display starts with.
+fn without_prefix(e: Error) -> String {
+    match e {
+        Error::Checkpoint { reason, .. } | Error::PolicyFile { reason, .. } => reason,
+        e => e.to_string(),
+    }
+}
+
+/// The [`PolicyMeta`] of a policy file.
+fn policy_meta(ckpt: &Checkpoint) -> Result<PolicyMeta> {
+    let value: serde_json::Value = ckpt.meta_json(META_KEY)?;
+    let version = value.get("version").and_then(serde_json::Value::as_u64);
+    if value.get("format").and_then(serde_json::Value::as_str) != Some(FORMAT) {
+        return Err(bad(
+            &ckpt.path,
+            format!("metadata `{META_KEY}` does not name the format `{FORMAT}`"),
+        ));
+    }
+    if version != Some(VERSION as u64) {
+        return Err(bad(
+            &ckpt.path,
+            format!(
+                "policy format version {}; this build reads version {VERSION}",
+                version.map_or_else(|| "none".to_string(), |v| v.to_string())
+            ),
+        ));
+    }
+    serde_json::from_value(value).map_err(|e| {
+        bad(
+            &ckpt.path,
+            format!("metadata `{META_KEY}` is unreadable: {e}"),
+        )
+    })
+}
+
+/// What acting needs from a full checkpoint's `config` and `state` entries.
+fn checkpoint_meta(ckpt: &Checkpoint) -> Result<PolicyMeta> {
+    #[derive(Deserialize)]
+    struct Config {
+        obs_dim: Option<usize>,
+        action: Option<ActionSpace>,
+        #[serde(default)]
+        network: NetworkConfig,
+        env: Option<serde_json::Value>,
+    }
+    #[derive(Deserialize)]
+    struct State {
+        obs_norm: Option<ObsNormalizer>,
+    }
+    let cfg: Config = ckpt.meta_json("config")?;
+    let state: State = ckpt.meta_json("state")?;
+    let (Some(obs_dim), Some(action)) = (cfg.obs_dim, cfg.action) else {
+        let env = cfg
+            .env
+            .as_ref()
+            .and_then(|e| e.get("id"))
+            .and_then(serde_json::Value::as_str)
+            .map_or_else(String::new, |id| format!(" (env `{id}` gives them)"));
+        return Err(bad(
+            &ckpt.path,
+            format!("its config has no obs_dim or action{env}; write a policy file from it with `jointppo export`"),
+        ));
+    };
+    Ok(PolicyMeta::new(
+        obs_dim,
+        action,
+        cfg.network,
+        state.obs_norm,
+    ))
+}

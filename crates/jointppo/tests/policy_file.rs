@@ -1,0 +1,396 @@
+//! The play-only runtime (`jointppo-policy`) against the libtorch agent it stands in for: for
+//! every network kind (MLP tanh and relu, CNN with a shared or a separate critic) and both kinds
+//! of action space (continuous; discrete with autoregressive masks; the config allows the CNN
+//! for discrete actions only), after a few updates, the
+//! actor outputs agree within 1e-5 on many observations, greedy actions are equal and sampled
+//! ones legal under the masks; from the agent in memory, its policy file and its checkpoint.
+//! And the committed microRTS model and its export act greedily as the libtorch agent does.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{config, run};
+use jointppo::envs::VecEnv;
+use jointppo::rng::Rng;
+use jointppo::space::DiscreteSpace;
+use jointppo::{ActionSpace, Agent, Config};
+use jointppo_policy::Policy;
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!(
+        "jointppo-policy-file-{}-{name}",
+        std::process::id()
+    ))
+}
+
+/// The largest absolute difference; asserts each is within 1e-5 (relative above 1).
+fn assert_close(what: &str, plain: &[f32], tch: &[f32]) -> f32 {
+    assert_eq!(plain.len(), tch.len(), "{what}: lengths");
+    let mut max = 0f32;
+    for (i, (x, y)) in plain.iter().zip(tch).enumerate() {
+        let tol = 1e-5 * x.abs().max(y.abs()).max(1.0);
+        assert!((x - y).abs() <= tol, "{what}[{i}]: plain {x} vs tch {y}");
+        max = max.max((x - y).abs());
+    }
+    max
+}
+
+/// Masks as a game gives them: at least one legal entity, and for each entity a legal choice
+/// in every head that always takes part.
+fn masks_for(space: &ActionSpace, rows: usize, rng: &mut Rng) -> Vec<bool> {
+    let ActionSpace::Discrete(d) = space else {
+        return Vec::new();
+    };
+    let mut masks: Vec<bool> = (0..rows * d.mask_len())
+        .map(|_| rng.uniform() < 0.3)
+        .collect();
+    let ungated: Vec<usize> = (0..d.heads.len())
+        .filter(|&h| !d.active_when.iter().any(|c| c.head == h))
+        .collect();
+    let offsets = d.offsets();
+    for row in masks.chunks_exact_mut(d.mask_len()) {
+        let mut ensure = |start: usize, n: usize, row: &mut [bool]| {
+            if !row[start..start + n].iter().any(|&m| m) {
+                row[start + rng.below(n)] = true;
+            }
+        };
+        if d.autoregressive {
+            ensure(0, d.heads[0], row);
+            let rest = d.n_logits() - d.heads[0];
+            for e in 0..d.heads[0] {
+                for &h in ungated.iter().filter(|&&h| h > 0) {
+                    let start = d.heads[0] + e * rest + offsets[h] - d.heads[0];
+                    ensure(start, d.heads[h], row);
+                }
+            }
+        } else {
+            for &h in &ungated {
+                ensure(offsets[h], d.heads[h], row);
+            }
+        }
+    }
+    masks
+}
+
+/// Whether `actions` (one row) are legal under `mask` (one row): each head that takes part
+/// chose a legal entry, each that does not is 0.
+fn legal(d: &DiscreteSpace, actions: &[f32], mask: &[bool]) -> bool {
+    let offsets = d.offsets();
+    let rest = d.n_logits() - d.heads[0];
+    (0..d.heads.len()).all(|h| {
+        let a = actions[h] as usize;
+        let open = d
+            .active_when
+            .iter()
+            .filter(|c| c.head == h)
+            .all(|c| c.values.contains(&(actions[c.if_head] as usize)));
+        let at = if d.autoregressive && h > 0 {
+            d.heads[0] + actions[0] as usize * rest + offsets[h] - d.heads[0] + a
+        } else {
+            offsets[h] + a
+        };
+        if open {
+            mask[at] || !mask[at - a..at - a + d.heads[h]].iter().any(|&m| m)
+        } else {
+            a == 0
+        }
+    })
+}
+
+/// The play-only policy against `agent` on `obs` / `masks`; returns the largest difference of
+/// the actor outputs.
+fn check(agent: &Agent, play: &mut Policy, obs: &[f32], masks: &[bool], what: &str) -> f32 {
+    let (tch_out, _) = agent.policy().forward_tch(&agent.normalised(obs));
+    let diff = assert_close(
+        &format!("{what}: actor outputs"),
+        &play.actor_outputs(obs).unwrap(),
+        &tch_out,
+    );
+    assert_eq!(
+        play.act_greedy(obs, masks).unwrap(),
+        agent.act_greedy(obs, masks).unwrap().actions,
+        "{what}: greedy actions"
+    );
+    let sampled = play.act(obs, masks).unwrap();
+    let space = agent.action_space();
+    assert_eq!(sampled.len(), obs.len() / agent.obs_dim() * space.n_sub());
+    assert!(sampled.iter().all(|a| a.is_finite()), "{what}: sampled");
+    if let ActionSpace::Discrete(d) = space {
+        let (k, m) = (d.heads.len(), d.mask_len());
+        for (r, row) in sampled.chunks_exact(k).enumerate() {
+            assert!(
+                legal(d, row, &masks[r * m..(r + 1) * m]),
+                "{what}: sampled row {r} {row:?} is not legal"
+            );
+        }
+    }
+    diff
+}
+
+/// Observations in the range of `env`'s (a builtin one's, or random 0/1 planes without one).
+fn observations(agent: &Agent, seen: &[f32], rows: usize, rng: &mut Rng) -> Vec<f32> {
+    let d = agent.obs_dim();
+    let mut obs = seen.to_vec();
+    while obs.len() < rows * d {
+        if seen.is_empty() {
+            obs.push((rng.uniform() < 0.2) as u8 as f32);
+        } else {
+            // Perturbed copies of what the environments showed.
+            let i = obs.len() % seen.len();
+            obs.push(seen[i] + (rng.uniform() as f32 - 0.5) * 0.5);
+        }
+    }
+    obs.truncate(rows * d);
+    obs
+}
+
+/// Trains `cfg` a few updates: on its builtin environment, or (without one) on random 0/1
+/// observations, masks and rewards. Returns the agent and the last observations.
+fn trained(cfg: Config) -> (Agent, Vec<f32>) {
+    let updates = 3;
+    if let Some(env) = cfg.env.clone() {
+        let mut envs = VecEnv::from_config(&env, cfg.num_envs, cfg.seed).unwrap();
+        let mut agent = Agent::new(cfg).unwrap();
+        let mut obs = envs.reset();
+        let steps = agent.config().num_steps * updates + 1;
+        run(&mut agent, &mut envs, &mut obs, steps);
+        assert!(agent.stats().updates >= updates as u64);
+        return (agent, obs);
+    }
+    let n = cfg.num_envs;
+    let mut agent = Agent::new(cfg).unwrap();
+    let mut rng = Rng::new(11);
+    let space = agent.action_space().clone();
+    let mut obs = observations(&agent, &[], n, &mut rng);
+    while agent.stats().updates < updates as u64 {
+        let masks = masks_for(&space, n, &mut rng);
+        let out = agent.act(&obs, &masks).unwrap();
+        // Reward the entity head's choice, so the update has something to follow.
+        let rewards: Vec<f32> = (0..n)
+            .map(|r| (out.actions[r * space.n_sub()] as usize % 3) as f32 - 1.0)
+            .collect();
+        obs = observations(&agent, &[], n, &mut rng);
+        agent
+            .observe(&rewards, &vec![false; n], &vec![false; n], &obs, None)
+            .unwrap();
+    }
+    (agent, obs)
+}
+
+fn microrts(extra: &[&str]) -> Config {
+    let text = std::fs::read_to_string(format!(
+        "{}/../../configs/paper-microrts.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let mut overrides: Vec<String> = [
+        "num_envs=4",
+        "num_steps=8",
+        "ppo.num_minibatches=2",
+        "ppo.update_epochs=2",
+        "ppo.learning_rate=3e-3",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    overrides.extend(extra.iter().map(|s| s.to_string()));
+    Config::from_toml_with_overrides(&text, &overrides).unwrap()
+}
+
+#[test]
+fn the_play_only_runtime_matches_libtorch_for_every_network_kind() {
+    let cases: Vec<(&str, Config)> = vec![
+        (
+            "mlp tanh, continuous",
+            config("smoke", &["num_envs=8", "num_steps=64"]),
+        ),
+        (
+            "mlp relu, continuous",
+            config(
+                "smoke",
+                &[
+                    "num_envs=3",
+                    "num_steps=64",
+                    "network.kind=\"mlp\"",
+                    "network.hidden=[32, 17, 9]",
+                    "network.activation=\"relu\"",
+                ],
+            ),
+        ),
+        (
+            "mlp tanh, discrete autoregressive",
+            config("code-lock", &["num_envs=8", "num_steps=64"]),
+        ),
+        (
+            "mlp relu, microRTS heads",
+            microrts(&["network={ kind = \"mlp\", hidden = [64, 32], activation = \"relu\" }"]),
+        ),
+        (
+            "cnn shared critic, microRTS heads",
+            microrts(&["network.shared_critic=true"]),
+        ),
+        (
+            "cnn separate critic, microRTS heads",
+            microrts(&["network.shared_critic=false"]),
+        ),
+    ];
+    for (what, cfg) in cases {
+        let (agent, seen) = trained(cfg);
+        let mut rng = Rng::new(5);
+        let rows = 64;
+        let obs = observations(&agent, &seen, rows, &mut rng);
+        let masks = masks_for(agent.action_space(), rows, &mut rng);
+
+        let mut from_agent = agent.play_policy().unwrap();
+        let d0 = check(
+            &agent,
+            &mut from_agent,
+            &obs,
+            &masks,
+            &format!("{what} (in memory)"),
+        );
+
+        let file = tmp(&format!(
+            "{}.policy.safetensors",
+            what.replace([' ', ','], "_")
+        ));
+        agent.export_policy(&file).unwrap();
+        let mut from_file = Policy::load(&file).unwrap();
+        let d1 = check(
+            &agent,
+            &mut from_file,
+            &obs,
+            &masks,
+            &format!("{what} (policy file)"),
+        );
+
+        let ckpt = tmp(&format!(
+            "{}.ckpt.safetensors",
+            what.replace([' ', ','], "_")
+        ));
+        agent.save(&ckpt).unwrap();
+        // A checkpoint loads as it is when its config names the spaces; one whose built-in
+        // environment gives them says to export it.
+        let d2 = if agent.config().env.is_none() {
+            let mut from_ckpt = Policy::load(&ckpt).unwrap();
+            check(
+                &agent,
+                &mut from_ckpt,
+                &obs,
+                &masks,
+                &format!("{what} (checkpoint)"),
+            )
+        } else {
+            let e = Policy::load(&ckpt).unwrap_err().to_string();
+            assert!(e.contains("jointppo export"), "{what}: {e}");
+            f32::NAN
+        };
+        let (file_len, ckpt_len) = (len(&file), len(&ckpt));
+        assert!(
+            file_len < ckpt_len,
+            "{what}: policy {file_len} bytes, checkpoint {ckpt_len}"
+        );
+        std::fs::remove_file(&file).unwrap();
+        std::fs::remove_file(&ckpt).unwrap();
+
+        // One row at a time acts as the batch does.
+        let d = agent.obs_dim();
+        let m = agent.action_space().mask_len();
+        let k = agent.action_space().n_sub();
+        let batch = from_file.act_greedy(&obs, &masks).unwrap();
+        for r in [0, rows / 2, rows - 1] {
+            let one = from_file
+                .act_greedy(&obs[r * d..(r + 1) * d], &masks[r * m..(r + 1) * m])
+                .unwrap();
+            assert_eq!(one, batch[r * k..(r + 1) * k], "{what}: row {r} alone");
+        }
+        // Seeded sampling is reproducible.
+        from_file.seed(9);
+        let a = from_file.act(&obs, &masks).unwrap();
+        from_file.seed(9);
+        assert_eq!(
+            a,
+            from_file.act(&obs, &masks).unwrap(),
+            "{what}: seeded sampling"
+        );
+        println!(
+            "{what}: max |plain - libtorch| = {:.2e} / {:.2e} / {:.2e} (memory / file / checkpoint); {rows} rows",
+            d0, d1, d2
+        );
+    }
+}
+
+fn len(p: &Path) -> u64 {
+    std::fs::metadata(p).unwrap().len()
+}
+
+fn model() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/microrts-10x10-coacai.safetensors")
+}
+
+/// The committed microRTS model (a version 1 checkpoint) and its export act greedily as the
+/// libtorch agent does, and the export is a few MB.
+#[test]
+fn the_committed_microrts_model_and_its_export_act_as_the_agent() {
+    let agent = Agent::load(&model()).unwrap();
+    let mut rng = Rng::new(3);
+    let rows = 16;
+    let obs = observations(&agent, &[], rows, &mut rng);
+    let masks = masks_for(agent.action_space(), rows, &mut rng);
+    let mut from_ckpt = Policy::load(&model()).unwrap();
+    let d0 = check(&agent, &mut from_ckpt, &obs, &masks, "committed model");
+    let file = tmp("microrts.policy.safetensors");
+    agent.export_policy(&file).unwrap();
+    let mut exported = Policy::load(&file).unwrap();
+    let d1 = check(
+        &agent,
+        &mut exported,
+        &obs,
+        &masks,
+        "committed model, exported",
+    );
+    let size = len(&file);
+    std::fs::remove_file(&file).unwrap();
+    assert!(size < 5 << 20, "the export is {size} bytes");
+    println!(
+        "committed model: max |plain - libtorch| = {d0:.2e} (checkpoint) / {d1:.2e} (export); export {size} bytes, checkpoint {} bytes",
+        len(&model())
+    );
+}
+
+/// Acting time per row on the committed model: the play-only runtime against the libtorch
+/// agent's `act_greedy` (one process, same machine; printed, not asserted).
+#[test]
+fn act_time_per_row_on_the_committed_model() {
+    let agent = Agent::load(&model()).unwrap();
+    let play = Policy::load(&model()).unwrap();
+    let mut rng = Rng::new(8);
+    for rows in [1usize, 24] {
+        let obs = observations(&agent, &[], rows, &mut rng);
+        let masks = masks_for(agent.action_space(), rows, &mut rng);
+        let time = |f: &dyn Fn()| {
+            f();
+            let reps = 200 / rows.min(8) + 1;
+            let t = std::time::Instant::now();
+            for _ in 0..reps {
+                f();
+            }
+            t.elapsed().as_secs_f64() / (reps * rows) as f64 * 1e6
+        };
+        let tch = time(&|| {
+            agent.act_greedy(&obs, &masks).unwrap();
+        });
+        let plain = time(&|| {
+            play.act_greedy(&obs, &masks).unwrap();
+        });
+        // The agent acts through its own plain-Rust copy of an MLP where that is faster (small
+        // batches); this is its libtorch forward alone.
+        let forward_tch = time(&|| {
+            agent.policy().forward_tch(&obs);
+        });
+        println!(
+            "act_greedy, {rows} rows: libtorch agent {tch:.1} us/row (its libtorch forward alone {forward_tch:.1}), play-only {plain:.1} us/row"
+        );
+    }
+}

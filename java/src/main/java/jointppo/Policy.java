@@ -1,0 +1,112 @@
+package jointppo;
+
+import java.lang.ref.Cleaner;
+import java.nio.file.Path;
+
+/**
+ * A trained policy for acting only, in the play-only native library (libjointppo_policy_jni.so,
+ * which needs no libtorch): loaded from a policy file ({@code jointppo export}, or
+ * {@link Agent#exportPolicy}) or straight from a checkpoint, it acts on any number of rows,
+ * sampled ({@link #act}) or greedy ({@link #actGreedy}), masks applied, raw observations
+ * normalised as the agent that trained it did. Greedy actions are the libtorch agent's
+ * ({@link Agent#actGreedy}) on the same observations.
+ *
+ * <p>Arrays are row-major: observations {@code [rows * obsDim]}, masks {@code [rows * maskLen]}
+ * (empty for continuous actions). The returned {@link Action} holds {@code [rows *
+ * numSubActions]} actions; a policy has no critic and reports no log-probabilities, so its
+ * {@code logp} and {@code values} are empty. Every method checks its arguments in the native
+ * library and throws, as {@link Agent} does,
+ * <ul>
+ *   <li>{@link IllegalArgumentException} for a null or wrong-length array, a non-finite value,
+ *       or a mask row that leaves a head no legal choice (the message names the argument);
+ *   <li>{@link IllegalStateException} once the policy is closed;
+ *   <li>{@link JointPpoException} for anything else (a missing, corrupted or foreign file).
+ * </ul>
+ * A call that threw leaves the policy as it was. One policy may be used from several threads
+ * (calls are serialised); different policies act in parallel.
+ */
+public final class Policy implements AutoCloseable {
+    static {
+        NativeLibrary.ensurePolicyLoaded();
+    }
+
+    private final long handle;
+    private final int obsDim;
+    private final int numSubActions;
+    private final int maskLen;
+    /** Frees the native policy on {@link #close}, or once this object is unreachable. */
+    private final Cleaner.Cleanable release;
+
+    private static final Cleaner CLEANER = Cleaner.create();
+
+    private Policy(long handle) {
+        this.handle = handle;
+        this.release = CLEANER.register(this, () -> close(handle));
+        int[] shape = shape(handle);
+        this.obsDim = shape[0];
+        this.numSubActions = shape[1];
+        this.maskLen = shape[2];
+    }
+
+    /** A policy file, or the acting part of a checkpoint (its critic, optimiser and rollout are ignored). */
+    public static Policy load(Path file) {
+        if (file == null) {
+            throw new IllegalArgumentException("invalid argument `file`: is null");
+        }
+        return new Policy(load(file.toString()));
+    }
+
+    /** Samples actions for {@code obs.length / obsDim} rows (with as many masks). */
+    public Action act(float[] obs, boolean[] masks) {
+        return act(obs, masks, false);
+    }
+
+    /** The most likely legal actions (Gaussian means) for {@code obs.length / obsDim} rows. */
+    public Action actGreedy(float[] obs, boolean[] masks) {
+        return act(obs, masks, true);
+    }
+
+    private Action act(float[] obs, boolean[] masks, boolean greedy) {
+        // Sized for the rows given; for an unusable obs the native call throws before it writes.
+        boolean wholeRows = obs != null && obs.length > 0 && obs.length % obsDim == 0;
+        int rows = wholeRows ? obs.length / obsDim : 1;
+        float[] actions = new float[rows * numSubActions];
+        act(handle, obs, masks, greedy, actions);
+        return new Action(actions, new float[0], new float[0], numSubActions);
+    }
+
+    /** Restarts the random stream {@link #act} samples from: same seed, same calls, same actions. */
+    public void seed(long seed) {
+        seed(handle, seed);
+    }
+
+    public int obsDim() {
+        return obsDim;
+    }
+
+    public int numSubActions() {
+        return numSubActions;
+    }
+
+    public int maskLen() {
+        return maskLen;
+    }
+
+    /** Frees the native policy; later calls throw {@link IllegalStateException}. Idempotent. */
+    @Override
+    public void close() {
+        release.clean();
+    }
+
+    // The natives of crates/jointppo-policy-jni; handles are registry ids.
+    private static native long load(String path);
+
+    private static native void close(long handle);
+
+    /** {obs_dim, n_sub, mask_len}. */
+    private static native int[] shape(long handle);
+
+    private static native void seed(long handle, long seed);
+
+    private static native void act(long handle, float[] obs, boolean[] masks, boolean greedy, float[] actions);
+}

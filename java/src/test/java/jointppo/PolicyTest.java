@@ -1,0 +1,135 @@
+package jointppo;
+
+import static org.junit.jupiter.api.Assertions.assertArrayEquals;
+import static org.junit.jupiter.api.Assertions.assertEquals;
+import static org.junit.jupiter.api.Assertions.assertThrows;
+import static org.junit.jupiter.api.Assertions.assertTrue;
+
+import java.nio.file.Files;
+import java.nio.file.Path;
+import java.util.Random;
+
+import org.junit.jupiter.api.Test;
+import org.junit.jupiter.api.io.TempDir;
+
+/**
+ * The play-only Policy (libjointppo_policy_jni.so, no libtorch) on the committed microRTS model
+ * and on its export: it acts as the libtorch Agent does, refuses bad input with the exceptions
+ * Agent throws, and the JVM goes on.
+ */
+class PolicyTest {
+    static final int ROWS = 3;
+
+    static Path model() {
+        Path model = Path.of(System.getProperty("jointppo.models", "../models"))
+                .resolve("microrts-10x10-coacai.safetensors");
+        assertTrue(Files.isRegularFile(model), "no committed model at " + model);
+        return model;
+    }
+
+    /** Sparse 0/1 planes, as the microRTS encoder gives. */
+    static float[] obs(int rows, int obsDim, Random rng) {
+        float[] o = new float[rows * obsDim];
+        for (int i = 0; i < o.length; i++) {
+            o[i] = rng.nextFloat() < 0.1f ? 1f : 0f;
+        }
+        return o;
+    }
+
+    /** Masks in the microRTS layout: 100 cells, then each cell's 78 unit-action entries; a few units free. */
+    static boolean[] masks(int rows, int maskLen, Random rng) {
+        boolean[] m = new boolean[rows * maskLen];
+        int cells = 100;
+        int unit = (maskLen - cells) / cells;
+        for (int r = 0; r < rows; r++) {
+            int base = r * maskLen;
+            for (int u = 0; u < 3; u++) {
+                int cell = rng.nextInt(cells);
+                m[base + cell] = true;
+                int at = base + cells + cell * unit;
+                m[at] = true; // the action type NOOP
+                for (int j = 1; j < unit; j++) {
+                    m[at + j] = rng.nextFloat() < 0.3f;
+                }
+            }
+        }
+        return m;
+    }
+
+    @Test
+    void theCommittedModelAndItsExportActAsTheAgent(@TempDir Path dir) {
+        Path exported = dir.resolve("policy.safetensors");
+        Random rng = new Random(7);
+        try (Agent agent = Agent.load(model())) {
+            agent.exportPolicy(exported);
+            assertTrue(Files.isRegularFile(exported));
+            float[] o = obs(ROWS, agent.obsDim(), rng);
+            boolean[] m = masks(ROWS, agent.maskLen(), rng);
+            float[] expected = agent.actGreedy(o, m).actions();
+            for (Path file : new Path[] {model(), exported}) {
+                try (Policy policy = Policy.load(file)) {
+                    assertEquals(agent.obsDim(), policy.obsDim());
+                    assertEquals(agent.maskLen(), policy.maskLen());
+                    assertEquals(agent.numSubActions(), policy.numSubActions());
+                    Action greedy = policy.actGreedy(o, m);
+                    assertArrayEquals(expected, greedy.actions(), file + ": greedy actions");
+                    assertEquals(0, greedy.logp().length);
+                    // One row alone acts as in the batch.
+                    float[] one = policy.actGreedy(java.util.Arrays.copyOfRange(o, 0, policy.obsDim()),
+                            java.util.Arrays.copyOfRange(m, 0, policy.maskLen())).actions();
+                    assertArrayEquals(java.util.Arrays.copyOfRange(expected, 0, policy.numSubActions()), one);
+                    // Sampled actions: a free unit's cell, reproducible from a seed.
+                    policy.seed(5);
+                    Action sampled = policy.act(o, m);
+                    assertEquals(ROWS * policy.numSubActions(), sampled.actions().length);
+                    for (int r = 0; r < ROWS; r++) {
+                        assertTrue(m[r * policy.maskLen() + sampled.choice(r, 0)], "a legal cell");
+                    }
+                    policy.seed(5);
+                    assertArrayEquals(sampled.actions(), policy.act(o, m).actions());
+                }
+            }
+        }
+    }
+
+    @Test
+    void badInputIsAnExceptionAndThePolicyGoesOn(@TempDir Path dir) throws Exception {
+        Random rng = new Random(3);
+        Policy policy = Policy.load(model());
+        int d = policy.obsDim();
+        int ml = policy.maskLen();
+        float[] o = obs(1, d, rng);
+        boolean[] m = masks(1, ml, rng);
+        float[] before = policy.actGreedy(o, m).actions();
+
+        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                () -> policy.actGreedy(new float[d - 1], m));
+        assertTrue(e.getMessage().contains("obs"), e.getMessage());
+        e = assertThrows(IllegalArgumentException.class, () -> policy.act(o, new boolean[ml + 1]));
+        assertTrue(e.getMessage().contains("masks"), e.getMessage());
+        assertThrows(IllegalArgumentException.class, () -> policy.act(null, m));
+        assertThrows(IllegalArgumentException.class, () -> policy.act(o, null));
+        float[] nan = o.clone();
+        nan[5] = Float.NaN;
+        e = assertThrows(IllegalArgumentException.class, () -> policy.actGreedy(nan, m));
+        assertTrue(e.getMessage().contains("finite"), e.getMessage());
+        e = assertThrows(IllegalArgumentException.class, () -> policy.act(o, new boolean[ml]));
+        assertTrue(e.getMessage().contains("no legal choice"), e.getMessage());
+        assertArrayEquals(before, policy.actGreedy(o, m).actions(), "still acts as before");
+
+        // Files that are no policy: a missing one, garbage, a truncated copy.
+        assertThrows(JointPpoException.class, () -> Policy.load(dir.resolve("missing.safetensors")));
+        Path garbage = dir.resolve("garbage.safetensors");
+        Files.write(garbage, new byte[] {1, 2, 3, 4, 5, 6, 7, 8, 9});
+        assertThrows(JointPpoException.class, () -> Policy.load(garbage));
+        Path truncated = dir.resolve("truncated.safetensors");
+        byte[] bytes = Files.readAllBytes(model());
+        Files.write(truncated, java.util.Arrays.copyOf(bytes, bytes.length / 2));
+        assertThrows(JointPpoException.class, () -> Policy.load(truncated));
+        assertThrows(IllegalArgumentException.class, () -> Policy.load(null));
+
+        policy.close();
+        policy.close(); // closing twice is fine
+        assertThrows(IllegalStateException.class, () -> policy.actGreedy(o, m));
+    }
+}
