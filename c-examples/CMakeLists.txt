@@ -84,7 +84,7 @@ set_tests_properties(policy_demo policy_demo_static policy_demo_full
                      PROPERTIES FIXTURES_REQUIRED exported_model)
 # The play-only library and its programs need no libtorch (nor the C++ runtime).
 add_test(NAME policy_lib_needs_no_libtorch
-         COMMAND sh -c "readelf -d \"$1\" \"$2\" | grep NEEDED && ! readelf -d \"$1\" \"$2\" | grep -E 'libtorch|libc10|libstdc'"
+         COMMAND sh -c "readelf -d \"$1\" \"$2\" | grep NEEDED && ! readelf -d \"$1\" \"$2\" | grep NEEDED | grep -E 'libtorch|libc10|libstdc'"
                  sh ${JOINTPPO_LIB_DIR}/libjointppo_policy.so $<TARGET_FILE:policy_demo_static>)
 
 find_program(VALGRIND valgrind REQUIRED)

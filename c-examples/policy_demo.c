@@ -181,6 +181,7 @@ int main(int argc, char **argv) {
   EXPECT_ERR(jp_policy_act_greedy(p, ROWS, obs, n_obs, masks, n_masks, greedy, n_act),
              JP_ERR_INVALID_HANDLE, "not live");
   CHECK(jp_policy_free(NULL) == JP_OK, "free(NULL)");
+  int cell = (int)greedy[0], type = (int)greedy[1];
   free(obs);
   free(masks);
   free(greedy);
@@ -189,7 +190,6 @@ int main(int argc, char **argv) {
     fprintf(stderr, "%d checks failed\n", failures);
     return 1;
   }
-  printf("policy_demo: all checks passed (greedy row 0: cell %d, type %d)\n", (int)greedy[0],
-         (int)greedy[1]);
+  printf("policy_demo: all checks passed (greedy row 0: cell %d, type %d)\n", cell, type);
   return 0;
 }
