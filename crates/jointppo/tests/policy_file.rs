@@ -394,3 +394,136 @@ fn act_time_per_row_on_the_committed_model() {
         );
     }
 }
+
+/// A policy file taken apart, changed by `edit`, and written back (checksummed anew unless
+/// `edit` breaks the bytes themselves).
+fn rewritten(
+    good: &Path,
+    name: &str,
+    edit: impl FnOnce(&mut Vec<(String, Vec<usize>, Vec<f32>)>, &mut serde_json::Value),
+) -> PathBuf {
+    use jointppo::checkpoint;
+    use jointppo_policy::policy::{FORMAT, META_KEY};
+    let bytes = std::fs::read(good).unwrap();
+    let ckpt = checkpoint::from_bytes(&bytes, FORMAT, good).unwrap();
+    let mut arrays: Vec<(String, Vec<usize>, Vec<f32>)> = ckpt
+        .arrays
+        .iter()
+        .map(|(n, a)| (n.clone(), a.shape.clone(), a.to_f32(good, n).unwrap()))
+        .collect();
+    arrays.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut meta: serde_json::Value = serde_json::from_str(&ckpt.metadata[META_KEY]).unwrap();
+    edit(&mut arrays, &mut meta);
+    let metadata = std::collections::HashMap::from([(META_KEY.to_string(), meta.to_string())]);
+    let out = tmp(name);
+    let bytes =
+        checkpoint::to_bytes(&out, FORMAT, checkpoint::f32_arrays(&arrays), metadata).unwrap();
+    std::fs::write(&out, bytes).unwrap();
+    out
+}
+
+/// Corrupted and hostile policy files are refused with an error that names the problem;
+/// nothing panics.
+#[test]
+fn hostile_policy_files_are_refused_by_name() {
+    let agent = Agent::new(config("code-lock", &["num_envs=4", "num_steps=32"])).unwrap();
+    let good = tmp("hostile-good.policy.safetensors");
+    agent.export_policy(&good).unwrap();
+    Policy::load(&good).unwrap();
+    let refused = |path: &Path, needle: &str| {
+        let e = Policy::load(path).unwrap_err().to_string();
+        assert!(e.contains(needle), "expected `{needle}` in: {e}");
+        std::fs::remove_file(path).unwrap();
+    };
+    let bytes = std::fs::read(&good).unwrap();
+    let raw = |name: &str, bytes: &[u8]| {
+        let p = tmp(name);
+        std::fs::write(&p, bytes).unwrap();
+        p
+    };
+    refused(
+        &raw("truncated", &bytes[..bytes.len() / 2]),
+        "truncated or corrupted",
+    );
+    refused(&raw("header", &bytes[..7]), "not a safetensors file");
+    let mut flipped = bytes.clone();
+    *flipped.last_mut().unwrap() ^= 0x40;
+    refused(&raw("flipped", &flipped), "checksum");
+    refused(&raw("empty", b""), "not a safetensors file");
+
+    refused(
+        &rewritten(&good, "shape", |a, _| {
+            let w = a.iter_mut().find(|t| t.0 == "actor.0.weight").unwrap();
+            w.1.reverse();
+        }),
+        "tensor `actor.0.weight` has shape",
+    );
+    refused(&rewritten(&good, "nan", |a, _| a[0].2[0] = f32::NAN), "NaN");
+    refused(
+        &rewritten(&good, "missing", |a, _| a.retain(|t| t.0 != "actor.1.bias")),
+        "has no tensor `actor.1.bias`",
+    );
+    refused(
+        &rewritten(&good, "version", |_, m| m["version"] = 2.into()),
+        "policy format version 2",
+    );
+    refused(
+        &rewritten(&good, "format", |_, m| {
+            m["format"] = "something-else".into()
+        }),
+        "does not name the format",
+    );
+    refused(
+        &rewritten(&good, "unknown-field", |_, m| m["extra"] = 1.into()),
+        "unreadable",
+    );
+    refused(
+        &rewritten(&good, "heads", |_, m| {
+            m["action"]["heads"] = serde_json::json!([u64::MAX, u64::MAX, 3])
+        }),
+        "too large",
+    );
+    refused(
+        &rewritten(&good, "obs-dim", |_, m| m["obs_dim"] = 7.into()),
+        "expected obs_dim 7",
+    );
+    refused(
+        &rewritten(&good, "variance", |_, m| {
+            m["obs_norm"]["stats"]["var"][0] = (-1.0).into()
+        }),
+        "variance element 0",
+    );
+    refused(
+        &rewritten(&good, "norm-len", |_, m| {
+            m["obs_norm"]["stats"]["mean"].as_array_mut().unwrap().pop();
+        }),
+        "obs_norm has",
+    );
+    let dir = tmp("a-directory");
+    std::fs::create_dir_all(&dir).unwrap();
+    let e = Policy::load(&dir).unwrap_err().to_string();
+    assert!(e.contains("not a regular file"), "{e}");
+    std::fs::remove_dir(&dir).unwrap();
+    let e = Policy::load(&tmp("does-not-exist"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("No such file"), "{e}");
+
+    // Bad input to a good policy.
+    let policy = Policy::load(&good).unwrap();
+    let (d, m) = (policy.obs_dim(), policy.mask_len());
+    let obs = vec![0.5f32; 2 * d];
+    let masks = vec![true; 2 * m];
+    policy.act_greedy(&obs, &masks).unwrap();
+    let err = |r: jointppo_policy::Result<Vec<f32>>| r.unwrap_err().to_string();
+    assert!(err(policy.act_greedy(&obs[..d + 1], &masks)).contains("obs_dim"));
+    assert!(err(policy.act_greedy(&[], &[])).contains("obs"));
+    assert!(err(policy.act_greedy(&obs, &masks[1..])).contains("masks"));
+    let mut nan = obs.clone();
+    nan[d + 2] = f32::INFINITY;
+    assert!(err(policy.act_greedy(&nan, &masks)).contains("finite"));
+    let mut none = masks.clone();
+    none[m..].iter_mut().for_each(|b| *b = false);
+    assert!(err(policy.act_greedy(&obs, &none)).contains("row 1: head 0 has no legal choice"));
+    std::fs::remove_file(&good).unwrap();
+}
