@@ -71,8 +71,8 @@ fn matmul(
     sb: (usize, usize),
     c: &mut [f32],
 ) {
-    assert!(a.len() >= (m - 1) * sa.0 + (k - 1) * sa.1 + 1);
-    assert!(b.len() >= (k - 1) * sb.0 + (n - 1) * sb.1 + 1);
+    assert!(a.len() > (m - 1) * sa.0 + (k - 1) * sa.1);
+    assert!(b.len() > (k - 1) * sb.0 + (n - 1) * sb.1);
     assert_eq!(c.len(), m * n);
     // SAFETY: the asserts above keep every index sgemm reads or writes inside the slices.
     unsafe {
