@@ -61,7 +61,7 @@ pub struct PlainCnn {
 /// `c[m, n] = a[m, k] b[k, n]` with the given (row, column) strides of `a` and `b`; `c` is
 /// row-major and overwritten.
 #[allow(clippy::too_many_arguments)]
-fn matmul(
+pub(crate) fn matmul(
     m: usize,
     k: usize,
     n: usize,
@@ -96,8 +96,8 @@ fn matmul(
 }
 
 /// Adds `bias[i]` to each row `i` of `[bias.len(), n]` (a convolution's channel) or, with
-/// `per_column`, to each column of `[rows, bias.len()]`; then ReLU unless `linear`.
-fn bias_relu(x: &mut [f32], bias: &[f32], per_column: bool, relu: bool) {
+/// `per_column`, to each column of `[rows, bias.len()]`; then ReLU if `relu`.
+pub(crate) fn bias_relu(x: &mut [f32], bias: &[f32], per_column: bool, relu: bool) {
     let n = if per_column {
         bias.len()
     } else {

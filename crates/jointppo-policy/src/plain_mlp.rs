@@ -5,6 +5,7 @@
 //! the libtorch forward within 1e-5 (the core's tests/plain_mlp.rs and tests/policy_file.rs).
 //! The layout of an MLP in the optimiser's flat buffer is the core's (`jointppo::plain_mlp`).
 
+use crate::cnn::{bias_relu, matmul};
 use crate::network::Activation;
 use crate::widest;
 
@@ -158,6 +159,37 @@ impl PlainMlp {
     /// Actor outputs `[rows, n_outputs]` only.
     pub fn actor_outputs(&self, obs: &[f32]) -> Vec<f32> {
         forward_rows(self, obs, false).0
+    }
+
+    /// [`PlainMlp::actor_outputs`] as one matrix product per layer over all rows
+    /// (`matrixmultiply`), which batches of more than a few rows of a large network want.
+    pub fn actor_outputs_batched(&self, obs: &[f32]) -> Vec<f32> {
+        let rows = obs.len() / self.obs_dim();
+        let mut x = obs.to_vec();
+        if rows == 0 {
+            return Vec::new();
+        }
+        for (i, layer) in self.actor.iter().enumerate() {
+            let (k, n) = (layer.inputs, layer.outputs);
+            let mut y = vec![0f32; rows * n];
+            // x [rows, k] times W^T, W row-major [n, k].
+            matmul(
+                rows,
+                k,
+                n,
+                &x,
+                (k, 1),
+                layer.weight(&self.params),
+                (1, k),
+                &mut y,
+            );
+            bias_relu(&mut y, layer.bias(&self.params), true, false);
+            if i + 1 < self.actor.len() {
+                activate(self.activation, &mut y);
+            }
+            x = y;
+        }
+        x
     }
 }
 

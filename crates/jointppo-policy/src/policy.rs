@@ -340,7 +340,11 @@ impl Policy {
     fn forward(&self, raw: &[f32]) -> Vec<f32> {
         let obs = normalised(self.meta.obs_norm.as_ref(), raw);
         match &self.actor {
-            Actor::Mlp(mlp) => mlp.actor_outputs(&obs),
+            // One row at a time below the size where a product over all rows pays off.
+            Actor::Mlp(mlp) if mlp.worth_it(obs.len() / self.meta.obs_dim) => {
+                mlp.actor_outputs(&obs)
+            }
+            Actor::Mlp(mlp) => mlp.actor_outputs_batched(&obs),
             Actor::Cnn(cnn) => cnn.actor_outputs(&obs),
         }
     }
