@@ -1,14 +1,20 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- The Java side of jointppo: the Agent API over the native library (crates/jointppo-jni),
      the Gym-microRTS environment, a training main, an evaluation main and JointPPOBot.
-     microrts.jar and Coac.jar are in no Maven repository: they come from .deps/microrts/
-     (scripts/setup), microrts.jar first because Coac.jar bundles older engine classes. -->
+     `mvn install` puts into the local Maven repository jointppo:jointppo (the classes) and
+     jointppo:jointppo:natives-linux-x86_64 (libjointppo_jni.so and the libtorch libraries it
+     needs, as resources that jointppo.NativeLibrary extracts at first load; made by
+     `scripts/package natives`, which builds them with cargo). -DskipNatives leaves the natives
+     jar out (java/run and quick packaging). The tests load the library of the cargo build.
+     microRTS's jars (engine, CoacAI, the competition bots) are in no public Maven repository:
+     scripts/setup installs them into the local one as org.microrts:NAME:gym-microrts-0.3.2.
+     microrts first, because Coac.jar and the bots' jars bundle older engine classes. -->
 <project xmlns="http://maven.apache.org/POM/4.0.0"
          xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
          xsi:schemaLocation="http://maven.apache.org/POM/4.0.0 http://maven.apache.org/xsd/maven-4.0.0.xsd">
   <modelVersion>4.0.0</modelVersion>
   <groupId>jointppo</groupId>
-  <artifactId>jointppo-java</artifactId>
+  <artifactId>jointppo</artifactId>
   <version>0.1.0</version>
   <name>jointppo Java API and microRTS bots</name>
 
@@ -17,6 +23,7 @@
     <project.build.sourceEncoding>UTF-8</project.build.sourceEncoding>
     <repo.root>${project.basedir}/..</repo.root>
     <microrts.home>${repo.root}/.deps/microrts</microrts.home>
+    <microrts.version>gym-microrts-0.3.2</microrts.version>
     <!-- Where the tests load the native library from; cargo build -release puts it here. -->
     <jointppo.library.path>${repo.root}/target/release/libjointppo_jni.so</jointppo.library.path>
   </properties>
@@ -54,16 +61,55 @@
     <dependency>
       <groupId>org.microrts</groupId>
       <artifactId>microrts</artifactId>
-      <version>gym-microrts-0.3.2</version>
-      <scope>system</scope>
-      <systemPath>${microrts.home}/microrts.jar</systemPath>
+      <version>${microrts.version}</version>
     </dependency>
     <dependency>
       <groupId>org.microrts</groupId>
       <artifactId>coac</artifactId>
-      <version>gym-microrts-0.3.2</version>
-      <scope>system</scope>
-      <systemPath>${microrts.home}/Coac.jar</systemPath>
+      <version>${microrts.version}</version>
+    </dependency>
+    <!-- The competition bots, constructed by name (reflection): needed when running only. -->
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>droplet</artifactId>
+      <version>${microrts.version}</version>
+      <scope>runtime</scope>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>grojoa3n</artifactId>
+      <version>${microrts.version}</version>
+      <scope>runtime</scope>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>izanagi</artifactId>
+      <version>${microrts.version}</version>
+      <scope>runtime</scope>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>mixedbot</artifactId>
+      <version>${microrts.version}</version>
+      <scope>runtime</scope>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>rojobot</artifactId>
+      <version>${microrts.version}</version>
+      <scope>runtime</scope>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>tiamatbot</artifactId>
+      <version>${microrts.version}</version>
+      <scope>runtime</scope>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>umsbot</artifactId>
+      <version>${microrts.version}</version>
+      <scope>runtime</scope>
     </dependency>
   </dependencies>
 
@@ -125,11 +171,59 @@
             <goals><goal>build-classpath</goal></goals>
             <configuration>
               <outputFile>${project.build.directory}/classpath.txt</outputFile>
-              <includeScope>compile</includeScope>
+              <includeScope>runtime</includeScope>
             </configuration>
           </execution>
         </executions>
       </plugin>
     </plugins>
   </build>
+
+  <profiles>
+    <!-- The natives jar (jointppo-VERSION-natives-linux-x86_64.jar): on unless -DskipNatives. -->
+    <profile>
+      <id>natives</id>
+      <activation>
+        <property><name>!skipNatives</name></property>
+      </activation>
+      <build>
+        <plugins>
+          <plugin>
+            <groupId>org.codehaus.mojo</groupId>
+            <artifactId>exec-maven-plugin</artifactId>
+            <version>3.5.0</version>
+            <executions>
+              <execution>
+                <id>natives</id>
+                <phase>prepare-package</phase>
+                <goals><goal>exec</goal></goals>
+                <configuration>
+                  <executable>bash</executable>
+                  <arguments>
+                    <argument>${repo.root}/scripts/package</argument>
+                    <argument>natives</argument>
+                  </arguments>
+                </configuration>
+              </execution>
+            </executions>
+          </plugin>
+          <plugin>
+            <groupId>org.apache.maven.plugins</groupId>
+            <artifactId>maven-jar-plugin</artifactId>
+            <executions>
+              <execution>
+                <id>natives</id>
+                <phase>package</phase>
+                <goals><goal>jar</goal></goals>
+                <configuration>
+                  <classifier>natives-linux-x86_64</classifier>
+                  <classesDirectory>${project.build.directory}/natives</classesDirectory>
+                </configuration>
+              </execution>
+            </executions>
+          </plugin>
+        </plugins>
+      </build>
+    </profile>
+  </profiles>
 </project>
