@@ -1,8 +1,11 @@
-# The C and C++ examples of jointppo, built against the committed headers (include/) and the
-# libraries cargo builds (`cargo build --release -p libjointppo`): target/release/libjointppo.so
-# and libjointppo.a. Run by scripts/test:
+# The C and C++ examples of jointppo. By default (JOINTPPO_FROM=checkout) they are built against
+# the committed headers (include/) and the libraries cargo builds (`cargo build --release -p
+# libjointppo`): target/release/libjointppo.so and libjointppo.a. Run by scripts/test:
 #   cmake -S c-examples -B target/c-examples && cmake --build target/c-examples
 #   ctest --test-dir target/c-examples --output-on-failure
+# Against an installed SDK (scripts/package's tarball unpacked into PREFIX; scripts/test-sdk):
+#   cmake -S c-examples -B build -DJOINTPPO_FROM=package -DCMAKE_PREFIX_PATH=PREFIX   (find_package)
+#   PKG_CONFIG_PATH=PREFIX/lib/pkgconfig cmake -S c-examples -B build -DJOINTPPO_FROM=pkg-config
 # The `memcheck` tests run the examples (train_c_env and cpp_demo in their --quick mode) under
 # Valgrind: any invalid access or definite, indirect or possible leak fails them.
 cmake_minimum_required(VERSION 3.16)
@@ -17,35 +20,64 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 add_compile_options(-Wall -Wextra -Wpedantic -Werror)
 
-get_filename_component(JOINTPPO_ROOT "${CMAKE_CURRENT_SOURCE_DIR}/.." ABSOLUTE)
-set(JOINTPPO_LIB_DIR "${JOINTPPO_ROOT}/target/release" CACHE PATH "where cargo put libjointppo")
-set(LIBTORCH_LIB_DIR "${JOINTPPO_ROOT}/.deps/libtorch/lib" CACHE PATH "libtorch's libraries")
+set(JOINTPPO_FROM checkout CACHE STRING "where jointppo comes from: checkout, package (find_package) or pkg-config")
+set_property(CACHE JOINTPPO_FROM PROPERTY STRINGS checkout package pkg-config)
 
-# The shared library finds libtorch through its own rpath; the programs find it by theirs.
-add_library(jointppo SHARED IMPORTED)
-set_target_properties(jointppo PROPERTIES
-  IMPORTED_LOCATION "${JOINTPPO_LIB_DIR}/libjointppo.so"
-  INTERFACE_INCLUDE_DIRECTORIES "${JOINTPPO_ROOT}/include")
+if(JOINTPPO_FROM STREQUAL "checkout")
+  get_filename_component(JOINTPPO_ROOT "${CMAKE_CURRENT_SOURCE_DIR}/.." ABSOLUTE)
+  set(JOINTPPO_LIB_DIR "${JOINTPPO_ROOT}/target/release" CACHE PATH "where cargo put libjointppo")
+  set(LIBTORCH_LIB_DIR "${JOINTPPO_ROOT}/.deps/libtorch/lib" CACHE PATH "libtorch's libraries")
 
-# The static library bundles the Rust code; libtorch, the C++ runtime and the system libraries
-# come on the link line.
-add_library(jointppo_static STATIC IMPORTED)
-set_target_properties(jointppo_static PROPERTIES
-  IMPORTED_LOCATION "${JOINTPPO_LIB_DIR}/libjointppo.a"
-  INTERFACE_INCLUDE_DIRECTORIES "${JOINTPPO_ROOT}/include"
-  INTERFACE_LINK_DIRECTORIES "${LIBTORCH_LIB_DIR}"
-  INTERFACE_LINK_LIBRARIES "torch_cpu;c10;stdc++;pthread;dl;m")
+  # The shared library finds libtorch through its own rpath; the programs find it by theirs.
+  add_library(jointppo SHARED IMPORTED)
+  set_target_properties(jointppo PROPERTIES
+    IMPORTED_LOCATION "${JOINTPPO_LIB_DIR}/libjointppo.so"
+    INTERFACE_INCLUDE_DIRECTORIES "${JOINTPPO_ROOT}/include")
 
-set(CMAKE_BUILD_RPATH "${JOINTPPO_LIB_DIR};${LIBTORCH_LIB_DIR}")
+  # The static library bundles the Rust code; libtorch, the C++ runtime and the system libraries
+  # come on the link line.
+  add_library(jointppo_static STATIC IMPORTED)
+  set_target_properties(jointppo_static PROPERTIES
+    IMPORTED_LOCATION "${JOINTPPO_LIB_DIR}/libjointppo.a"
+    INTERFACE_INCLUDE_DIRECTORIES "${JOINTPPO_ROOT}/include"
+    INTERFACE_LINK_DIRECTORIES "${LIBTORCH_LIB_DIR}"
+    INTERFACE_LINK_LIBRARIES "torch_cpu;c10;stdc++;pthread;dl;m")
+
+  set(CMAKE_BUILD_RPATH "${JOINTPPO_LIB_DIR};${LIBTORCH_LIB_DIR}")
+  set(JP_SHARED jointppo)
+  set(JP_STATIC jointppo_static)
+elseif(JOINTPPO_FROM STREQUAL "package")
+  # The SDK's CMake package (lib/cmake/jointppo); CMake puts its lib/ in the build rpath.
+  find_package(jointppo 0.1 CONFIG REQUIRED)
+  message(STATUS "jointppo ${jointppo_VERSION} from ${jointppo_DIR}")
+  set(JP_SHARED jointppo::jointppo)
+  set(JP_STATIC jointppo::jointppo_static)
+elseif(JOINTPPO_FROM STREQUAL "pkg-config")
+  # The SDK's pkg-config files (lib/pkgconfig; PKG_CONFIG_PATH): their flags, as they are.
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(JP REQUIRED jointppo)
+  pkg_check_modules(JPS REQUIRED jointppo-static)
+  message(STATUS "jointppo ${JP_VERSION} by pkg-config: ${JP_LDFLAGS}")
+  add_library(jp_pc_shared INTERFACE)
+  target_include_directories(jp_pc_shared INTERFACE ${JP_INCLUDE_DIRS})
+  target_link_libraries(jp_pc_shared INTERFACE ${JP_LDFLAGS})
+  add_library(jp_pc_static INTERFACE)
+  target_include_directories(jp_pc_static INTERFACE ${JPS_INCLUDE_DIRS})
+  target_link_libraries(jp_pc_static INTERFACE ${JPS_LDFLAGS})
+  set(JP_SHARED jp_pc_shared)
+  set(JP_STATIC jp_pc_static)
+else()
+  message(FATAL_ERROR "JOINTPPO_FROM is '${JOINTPPO_FROM}': checkout, package or pkg-config")
+endif()
 
 add_executable(loss_demo loss_demo.c)
-target_link_libraries(loss_demo PRIVATE jointppo m)
+target_link_libraries(loss_demo PRIVATE ${JP_SHARED} m)
 add_executable(loss_demo_static loss_demo.c)
-target_link_libraries(loss_demo_static PRIVATE jointppo_static)
+target_link_libraries(loss_demo_static PRIVATE ${JP_STATIC})
 add_executable(train_c_env train_c_env.c)
-target_link_libraries(train_c_env PRIVATE jointppo m)
+target_link_libraries(train_c_env PRIVATE ${JP_SHARED} m)
 add_executable(cpp_demo cpp_demo.cpp)
-target_link_libraries(cpp_demo PRIVATE jointppo)
+target_link_libraries(cpp_demo PRIVATE ${JP_SHARED})
 
 enable_testing()
 add_test(NAME loss_demo COMMAND loss_demo)
