@@ -65,6 +65,56 @@
       <scope>system</scope>
       <systemPath>${microrts.home}/Coac.jar</systemPath>
     </dependency>
+    <!-- The other competition bots of the gym-microrts 0.3.2 sdist, built by class name (Opponent). -->
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>droplet</artifactId>
+      <version>gym-microrts-0.3.2</version>
+      <scope>system</scope>
+      <systemPath>${microrts.home}/Droplet.jar</systemPath>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>grojoa3n</artifactId>
+      <version>gym-microrts-0.3.2</version>
+      <scope>system</scope>
+      <systemPath>${microrts.home}/GRojoA3N.jar</systemPath>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>izanagi</artifactId>
+      <version>gym-microrts-0.3.2</version>
+      <scope>system</scope>
+      <systemPath>${microrts.home}/Izanagi.jar</systemPath>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>mixedbot</artifactId>
+      <version>gym-microrts-0.3.2</version>
+      <scope>system</scope>
+      <systemPath>${microrts.home}/MixedBot.jar</systemPath>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>rojobot</artifactId>
+      <version>gym-microrts-0.3.2</version>
+      <scope>system</scope>
+      <systemPath>${microrts.home}/RojoBot.jar</systemPath>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>tiamatbot</artifactId>
+      <version>gym-microrts-0.3.2</version>
+      <scope>system</scope>
+      <systemPath>${microrts.home}/TiamatBot.jar</systemPath>
+    </dependency>
+    <dependency>
+      <groupId>org.microrts</groupId>
+      <artifactId>umsbot</artifactId>
+      <version>gym-microrts-0.3.2</version>
+      <scope>system</scope>
+      <systemPath>${microrts.home}/UMSBot.jar</systemPath>
+    </dependency>
   </dependencies>
 
   <build>

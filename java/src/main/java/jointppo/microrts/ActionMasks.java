@@ -21,13 +21,15 @@ public final class ActionMasks {
     }
 
     /**
-     * Writes one environment's mask into {@code out[offset ..]}: {@code cells[k]} is a free unit's
-     * cell ({@code y * w + x}) and {@code unitMasks[k]} its 78 entries (0/1).
+     * Writes one environment's mask into {@code out[offset ..]} as {@code seat} sees the board:
+     * {@code cells[k]} is a free unit's board cell ({@code y * w + x}) and {@code unitMasks[k]}
+     * its 78 entries (0/1), which are turned in place for the turned seat.
      */
-    public static void write(boolean[] out, int offset, int numCells, int[] cells, int[][] unitMasks) {
+    public static void write(boolean[] out, int offset, int numCells, int[] cells, int[][] unitMasks, Seat seat) {
         java.util.Arrays.fill(out, offset, offset + size(numCells), false);
         for (int k = 0; k < cells.length; k++) {
-            int cell = cells[k];
+            int cell = seat.cell(cells[k], numCells);
+            seat.turnUnitMask(unitMasks[k]);
             out[offset + cell] = true;
             int base = offset + numCells + cell * UNIT_MASK;
             for (int j = 0; j < UNIT_MASK; j++) {

@@ -1,44 +1,82 @@
 package jointppo.microrts;
 
 import java.nio.file.Path;
+import java.util.ArrayList;
+import java.util.List;
 import java.util.Locale;
 import java.util.Set;
 
 import rts.units.UnitTypeTable;
 
-/** Plays N games of a checkpoint ({@link JointPPOBot}, player 0) against a bot; prints the tally. */
+/**
+ * Plays N games of a checkpoint ({@link JointPPOBot}) against a bot from one seat or both, in
+ * microRTS's own game loop and a fresh opponent per game; prints the tally per seat and how long
+ * the bot's {@code getAction} took (p50, p99, max over every cycle of every game).
+ */
 public final class Evaluate {
     static final String USAGE = """
-            usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--map 10x10]
-                            [--max-cycles 5000] [--greedy]
-              --greedy takes the most likely actions instead of sampling them as in training""";
+            usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--side 0|1|both]
+                            [--map 10x10] [--max-cycles 5000] [--greedy]
+              --games is per seat; --greedy takes the most likely actions instead of sampling them
+              as in training; --opponent takes any bot Opponent knows, by short name or class name""";
 
     private Evaluate() {}
 
     public static void main(String[] args) throws Exception {
         CommandLine.run(USAGE, () -> {
-            CommandLine cl = new CommandLine(args, Set.of("checkpoint", "opponent", "games", "map", "max-cycles"),
-                    Set.of("greedy"));
+            CommandLine cl = new CommandLine(args, Set.of("checkpoint", "opponent", "games", "map", "max-cycles",
+                    "side"), Set.of("greedy"));
             Path checkpoint = Path.of(cl.required("checkpoint"));
             Opponent opponent = Opponent.parse(cl.get("opponent", "coacai"));
             GameMap map = GameMap.parse(cl.get("map", "10x10"));
+            List<Seat> seats = Seat.parse(cl.get("side", "0"), "--side");
             int games = cl.getInt("games", 50);
             int maxCycles = cl.getInt("max-cycles", 5000);
+            if (games < 1 || maxCycles < 1) {
+                throw new IllegalArgumentException("--games and --max-cycles must be at least 1");
+            }
             UnitTypeTable utt = new UnitTypeTable();
-            GameRecord record = new GameRecord(games);
             JointPPOBot bot = new JointPPOBot(utt, checkpoint, cl.has("greedy"));
+            List<Long> nanos = new ArrayList<>();
             try {
-                for (int g = 0; g < games; g++) {
-                    GameOutcome o = Match.play(MicrortsHome.locate(), map, utt, bot, opponent.create(utt), maxCycles);
-                    record.record(o);
-                    System.out.printf(Locale.ROOT, "game %d: %s%n", g + 1, o);
+                for (Seat seat : seats) {
+                    GameRecord record = new GameRecord(games);
+                    for (int g = 0; g < games; g++) {
+                        Match.Result r = seat == Seat.PLAYER_0
+                                ? Match.playTimed(MicrortsHome.locate(), map, utt, bot, opponent.create(utt), maxCycles)
+                                : Match.playTimed(MicrortsHome.locate(), map, utt, opponent.create(utt), bot, maxCycles);
+                        GameOutcome o = r.outcomeFor(seat.player());
+                        nanos.addAll(r.getActionNanos().get(seat.player()));
+                        record.record(o);
+                        System.out.printf(Locale.ROOT, "game %d as player %d: %s after %d cycles%n", g + 1,
+                                seat.player(), o, r.cycles());
+                    }
+                    System.out.printf(Locale.ROOT,
+                            "%s vs %s on %s as player %d, %d games: %d wins, %d draws, %d losses (win rate %.2f)%n",
+                            bot, opponent.cliName(), map.path(), seat.player(), games, record.wins(), record.draws(),
+                            record.losses(), record.winRate());
                 }
             } finally {
                 bot.close();
             }
-            System.out.printf(Locale.ROOT, "%s vs %s on %s, %d games: %d wins, %d draws, %d losses (win rate %.2f)%n",
-                    bot, opponent.cliName(), map.path(), games, record.wins(), record.draws(), record.losses(),
-                    record.winRate());
+            System.out.println(timing(nanos));
         });
+    }
+
+    /** "getAction over N calls: p50 .. ms, p99 .. ms, max .. ms". */
+    static String timing(List<Long> nanos) {
+        long[] sorted = nanos.stream().mapToLong(Long::longValue).sorted().toArray();
+        if (sorted.length == 0) {
+            return "getAction: no calls";
+        }
+        return String.format(Locale.ROOT, "getAction over %d calls: p50 %.2f ms, p99 %.2f ms, max %.2f ms",
+                sorted.length, percentile(sorted, 0.50) / 1e6, percentile(sorted, 0.99) / 1e6,
+                sorted[sorted.length - 1] / 1e6);
+    }
+
+    /** The nearest-rank percentile {@code q} of ascending {@code sorted}. */
+    static long percentile(long[] sorted, double q) {
+        int rank = (int) Math.ceil(q * sorted.length);
+        return sorted[Math.max(0, Math.min(sorted.length, rank) - 1)];
     }
 }

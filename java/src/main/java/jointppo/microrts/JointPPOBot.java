@@ -14,15 +14,18 @@ import jointppo.Agent;
 import jointppo.BuildTree;
 import rts.GameState;
 import rts.PlayerAction;
+import rts.ResourceUsage;
 import rts.UnitAction;
 import rts.units.Unit;
 import rts.units.UnitTypeTable;
+import util.Pair;
 
 /**
  * A microRTS bot that plays a jointppo checkpoint: every cycle it issues one action per free unit,
  * choosing them one after another exactly as Gym-microRTS 0.3.2 presents them to the agent in
  * training (the first unit sees the game state; each later one sees the state one cycle after
  * the actions chosen so far, the opponent idle, as {@code JNIClient.simulateStep} shows it).
+ * It plays either seat: player 1 sees the board turned as in training ({@link Seat}).
  *
  * <p>Built reflectively by tournaments with {@code (UnitTypeTable)}: the checkpoint then comes
  * from the system property {@code jointppo.bot.checkpoint}, else the committed 10x10 model, and
@@ -56,6 +59,7 @@ public class JointPPOBot extends AI {
 
     @Override
     public PlayerAction getAction(int player, GameState gs) throws Exception {
+        Seat seat = Seat.of(player);
         int w = gs.getPhysicalGameState().getWidth();
         int cells = w * gs.getPhysicalGameState().getHeight();
         int obsDim = agent.obsDim();
@@ -74,7 +78,7 @@ public class JointPPOBot extends AI {
         boolean[] masks = new boolean[agent.maskLen()];
         while (!free.isEmpty()) {
             GameState seen = chosen.isEmpty() ? gs : afterOneCycle(gs, chosen, player);
-            ObservationEncoder.encode(seen.getMatrixObservation(player), obs, 0);
+            ObservationEncoder.encode(seen.getMatrixObservation(player), seat, obs, 0);
             int[] freeCells = new int[free.size()];
             int[][] unitMasks = new int[free.size()][];
             int k = 0;
@@ -84,12 +88,13 @@ public class JointPPOBot extends AI {
                 UnitAction.getValidActionArray(u, gs, utt, unitMasks[k], maxAttackRadius, 0);
                 k++;
             }
-            ActionMasks.write(masks, 0, cells, freeCells, unitMasks);
+            ActionMasks.write(masks, 0, cells, freeCells, unitMasks, seat);
             Action a = greedy ? agent.actGreedy(obs, masks) : agent.act(obs, masks);
             int[] action = new int[MicroRtsVecEnv.SUB_ACTIONS];
             for (int j = 0; j < action.length; j++) {
                 action[j] = a.choice(0, j);
             }
+            seat.turnAction(action, cells);
             chosen.add(action);
             int cell = action[0];
             free.removeIf(u -> u.getY() * w + u.getX() == cell);
@@ -97,9 +102,33 @@ public class JointPPOBot extends AI {
         return playerAction(gs, chosen, player);
     }
 
+    /**
+     * The chosen actions as one player action that microRTS executes whole (see {@link #consistent}).
+     */
     private PlayerAction playerAction(GameState gs, List<int[]> chosen, int player) {
-        PlayerAction pa = PlayerAction.fromActionArrays(chosen.toArray(new int[0][]), gs, utt, player,
-                maxAttackRadius).m_a;
+        return consistent(PlayerAction.fromActionArrays(chosen.toArray(new int[0][]), gs, utt, player,
+                maxAttackRadius).m_a, gs, player);
+    }
+
+    /**
+     * {@code decoded} without the actions whose cells or resources an earlier one of them, or a
+     * unit busy since an earlier cycle, already claims (the masks come from the state before any
+     * of this cycle's choices): such a unit does nothing this cycle, where microRTS would drop the
+     * action with an "Inconsistent actions were executed!" report.
+     */
+    static PlayerAction consistent(PlayerAction decoded, GameState gs, int player) {
+        PlayerAction pa = new PlayerAction();
+        ResourceUsage claimed = gs.getResourceUsage().clone();
+        ResourceUsage mine = new ResourceUsage();
+        for (Pair<Unit, UnitAction> ua : decoded.getActions()) {
+            ResourceUsage needs = ua.m_b.resourceUsage(ua.m_a, gs.getPhysicalGameState());
+            if (needs.consistentWith(claimed, gs)) {
+                claimed.merge(needs);
+                mine.merge(needs);
+                pa.addUnitAction(ua.m_a, ua.m_b);
+            }
+        }
+        pa.setResourceUsage(mine);
         pa.fillWithNones(gs, player, 1);
         return pa;
     }

@@ -1,15 +1,35 @@
 package jointppo.microrts;
 
 import java.nio.file.Path;
+import java.util.ArrayList;
+import java.util.List;
 
 import ai.core.AI;
 import rts.GameState;
 import rts.PhysicalGameState;
+import rts.PlayerAction;
 import rts.units.UnitTypeTable;
 
-/** One microRTS game between two bots, the way microRTS's own game loop runs it. */
+/**
+ * One microRTS game between two bots, the way microRTS's own game loop runs it: every cycle both
+ * bots choose on the same state, then both actions are issued and the game advances.
+ */
 public final class Match {
     private Match() {}
+
+    /**
+     * How a game ended for player 0, and how long each {@code getAction} call took, per player
+     * ({@code getActionNanos.get(p)}: one entry per cycle).
+     */
+    public record Result(GameOutcome outcome, int cycles, List<List<Long>> getActionNanos) {
+        /** The outcome for {@code player}. */
+        public GameOutcome outcomeFor(int player) {
+            if (player == 0 || outcome == GameOutcome.DRAW) {
+                return outcome;
+            }
+            return outcome == GameOutcome.WIN ? GameOutcome.LOSS : GameOutcome.WIN;
+        }
+    }
 
     /**
      * Plays {@code player0} against {@code player1} on {@code map} until one side is eliminated
@@ -17,22 +37,39 @@ public final class Match {
      */
     public static GameOutcome play(Path micrortsHome, GameMap map, UnitTypeTable utt, AI player0, AI player1,
             int maxCycles) throws Exception {
+        return playTimed(micrortsHome, map, utt, player0, player1, maxCycles).outcome();
+    }
+
+    /** {@link #play}, with the cycle count and every {@code getAction} call's wall time. */
+    public static Result playTimed(Path micrortsHome, GameMap map, UnitTypeTable utt, AI player0, AI player1,
+            int maxCycles) throws Exception {
         PhysicalGameState pgs = PhysicalGameState.load(micrortsHome.resolve(map.path()).toString(), utt);
         GameState gs = new GameState(pgs, utt);
-        player0.reset();
-        player1.reset();
+        AI[] bots = {player0, player1};
+        List<List<Long>> nanos = List.of(new ArrayList<>(), new ArrayList<>());
+        for (AI bot : bots) {
+            bot.reset();
+        }
         boolean over = false;
+        PlayerAction[] actions = new PlayerAction[2];
         while (!over && gs.getTime() < maxCycles) {
-            gs.issueSafe(player0.getAction(0, gs));
-            gs.issueSafe(player1.getAction(1, gs));
+            for (int p = 0; p < 2; p++) {
+                long start = System.nanoTime();
+                actions[p] = bots[p].getAction(p, gs);
+                nanos.get(p).add(System.nanoTime() - start);
+            }
+            gs.issueSafe(actions[0]);
+            gs.issueSafe(actions[1]);
             over = gs.cycle();
         }
-        player0.gameOver(gs.winner());
-        player1.gameOver(gs.winner());
-        return switch (gs.winner()) {
+        for (AI bot : bots) {
+            bot.gameOver(gs.winner());
+        }
+        GameOutcome outcome = switch (gs.winner()) {
             case 0 -> GameOutcome.WIN;
             case 1 -> GameOutcome.LOSS;
             default -> GameOutcome.DRAW;
         };
+        return new Result(outcome, gs.getTime(), nanos);
     }
 }

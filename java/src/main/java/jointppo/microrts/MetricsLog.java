@@ -8,6 +8,7 @@ import java.nio.file.Files;
 import java.nio.file.Path;
 import java.nio.file.StandardOpenOption;
 import java.util.EnumMap;
+import java.util.LinkedHashMap;
 import java.util.List;
 import java.util.Locale;
 import java.util.Map;
@@ -17,50 +18,60 @@ import jointppo.Stats;
 
 /**
  * A training run's metrics.jsonl (one line per PPO update) and progress lines: the win rate of
- * the last {@value #RECENT_GAMES} games, overall and per opponent, with the learner's statistics.
+ * the last {@value #RECENT_GAMES} games, overall, per opponent and per seat, with the learner's
+ * statistics.
  */
 final class MetricsLog implements Closeable {
     static final int RECENT_GAMES = 100;
 
     private final PrintWriter out;
     private final GameRecord all = new GameRecord(RECENT_GAMES);
-    private final Map<Opponent, GameRecord> byOpponent = new EnumMap<>(Opponent.class);
+    private final Map<String, GameRecord> byOpponent = new LinkedHashMap<>();
+    private final Map<Seat, GameRecord> bySeat = new EnumMap<>(Seat.class);
     private final long startStep;
     private final long startNanos = System.nanoTime();
 
-    MetricsLog(Path file, List<Opponent> opponents, long startStep) throws IOException {
+    MetricsLog(Path file, List<Opponent> opponents, List<Seat> seats, long startStep) throws IOException {
         this.out = new PrintWriter(Files.newBufferedWriter(file, StandardCharsets.UTF_8,
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND));
-        opponents.forEach(o -> byOpponent.putIfAbsent(o, new GameRecord(RECENT_GAMES)));
+        opponents.forEach(o -> byOpponent.putIfAbsent(o.cliName(), new GameRecord(RECENT_GAMES)));
+        seats.forEach(s -> bySeat.putIfAbsent(s, new GameRecord(RECENT_GAMES)));
         this.startStep = startStep;
     }
 
-    /** Records a finished game against {@code opponent} (any thread). */
-    void record(Opponent opponent, GameOutcome outcome) {
+    /** Records a finished game against {@code opponent}, the agent in {@code seat} (any thread). */
+    void record(Opponent opponent, Seat seat, GameOutcome outcome) {
         all.record(outcome);
-        byOpponent.get(opponent).record(outcome);
+        byOpponent.get(opponent.cliName()).record(outcome);
+        bySeat.get(seat).record(outcome);
     }
 
     /** Writes the line of the update {@code s} ends; {@code extra} is more JSON fields or "". */
     void update(Stats s, String extra) {
         double sps = (s.globalStep() - startStep) / ((System.nanoTime() - startNanos) / 1e9);
-        String perOpponent = byOpponent.entrySet().stream()
-                .map(e -> String.format(Locale.ROOT, "\"%s\": {\"win_rate\": %s, \"recent_games\": %d, \"games\": %d}",
-                        e.getKey().cliName(), json(e.getValue().winRate()), e.getValue().recentCount(),
-                        e.getValue().total()))
-                .collect(Collectors.joining(", ", "{", "}"));
+        String perOpponent = records(byOpponent);
+        Map<String, GameRecord> seats = new LinkedHashMap<>();
+        bySeat.forEach((seat, r) -> seats.put("p" + seat.player(), r));
+        String perSeat = records(seats);
         out.printf(Locale.ROOT,
                 "{\"global_step\": %d, \"update\": %d, \"win_rate\": %s, \"recent_games\": %d, \"games\": %d,"
                         + " \"wins\": %d, \"losses\": %d, \"draws\": %d, \"episodic_return_mean\": %s,"
-                        + " \"env_steps_per_s\": %.1f, \"by_opponent\": %s, %s\"learner\": %s}%n",
+                        + " \"env_steps_per_s\": %.1f, \"by_opponent\": %s, \"by_seat\": %s, %s\"learner\": %s}%n",
                 s.globalStep(), s.updates(), json(all.winRate()), all.recentCount(), all.total(), all.wins(),
-                all.losses(), all.draws(), json(s.episodicReturnMean()), sps, perOpponent,
+                all.losses(), all.draws(), json(s.episodicReturnMean()), sps, perOpponent, perSeat,
                 extra.isEmpty() ? "" : extra + ", ", s.json());
         out.flush();
         System.out.printf(Locale.ROOT, "update %d  step %d  win rate %.2f over %d games  %.0f steps/s  %s%n",
                 s.updates(), s.globalStep(), all.winRate(), all.recentCount(), sps,
                 byOpponent.entrySet().stream().map(e -> String.format(Locale.ROOT, "%s %.2f",
-                        e.getKey().cliName(), e.getValue().winRate())).collect(Collectors.joining(", ")));
+                        e.getKey(), e.getValue().winRate())).collect(Collectors.joining(", ")));
+    }
+
+    private static String records(Map<String, GameRecord> byKey) {
+        return byKey.entrySet().stream()
+                .map(e -> String.format(Locale.ROOT, "\"%s\": {\"win_rate\": %s, \"recent_games\": %d, \"games\": %d}",
+                        e.getKey(), json(e.getValue().winRate()), e.getValue().recentCount(), e.getValue().total()))
+                .collect(Collectors.joining(", ", "{", "}"));
     }
 
     private static String json(double v) {

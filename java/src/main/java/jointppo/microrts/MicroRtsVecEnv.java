@@ -1,6 +1,7 @@
 package jointppo.microrts;
 
 import java.nio.file.Path;
+import java.util.Collections;
 import java.util.List;
 
 import ai.core.AI;
@@ -18,8 +19,9 @@ import tests.JNIVecClient;
 /**
  * Gym-microRTS 0.3.2's {@code MicroRTSVecEnv}, driven from Java through {@code tests.JNIVecClient}:
  * one step issues one unit's action in every env (the game advances once the last free unit
- * of a cycle has acted), the agent plays player 0 against one built-in bot per env, and an env
- * that ends (or reaches {@code maxSteps} steps) starts a new game at once.
+ * of a cycle has acted), the agent plays one seat of each env against a microRTS bot in the
+ * other, and an env that ends (or reaches {@code maxSteps} steps) starts a new game at once.
+ * Observations, masks and actions are as the env's {@link Seat} sees the board.
  */
 public final class MicroRtsVecEnv implements AutoCloseable {
     /** Weights of WinLoss, ResourceGather, ProduceWorker, ProduceBuilding, Attack, ProduceCombatUnit. */
@@ -30,16 +32,26 @@ public final class MicroRtsVecEnv implements AutoCloseable {
     private final JNIVecClient client;
     private final GameMap map;
     private final int maxSteps;
+    private final Seat[] seats;
     private final int[] players;
 
-    /** {@code opponents.get(i)} plays env {@code i}; episodes are cut at {@code maxSteps} steps. */
+    /** The agent as player 0 of every env; see the general constructor. */
     public MicroRtsVecEnv(Path micrortsHome, GameMap map, List<Opponent> opponents, int maxSteps) {
-        if (opponents.isEmpty() || maxSteps < 1) {
-            throw new IllegalArgumentException("need at least one env and maxSteps >= 1");
+        this(micrortsHome, map, opponents, Collections.nCopies(opponents.size(), Seat.PLAYER_0), maxSteps);
+    }
+
+    /**
+     * {@code opponents.get(i)} plays env {@code i} against the agent in {@code seats.get(i)};
+     * episodes are cut at {@code maxSteps} steps.
+     */
+    public MicroRtsVecEnv(Path micrortsHome, GameMap map, List<Opponent> opponents, List<Seat> seats, int maxSteps) {
+        if (opponents.isEmpty() || maxSteps < 1 || seats.size() != opponents.size()) {
+            throw new IllegalArgumentException("need at least one env, a seat per env and maxSteps >= 1");
         }
         this.map = map;
         this.maxSteps = maxSteps;
-        this.players = new int[opponents.size()];
+        this.seats = seats.toArray(new Seat[0]);
+        this.players = seats.stream().mapToInt(Seat::player).toArray();
         UnitTypeTable utt = new UnitTypeTable();
         RewardFunctionInterface[] rewards = {
             new WinLossRewardFunction(), new ResourceGatherRewardFunction(),
@@ -78,6 +90,11 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         return step(r, new float[n], new boolean[n], new boolean[n], new GameOutcome[n]);
     }
 
+    /** The agent's seat in env {@code i}. */
+    public Seat seat(int i) {
+        return seats[i];
+    }
+
     /** Issues the agent's actions ({@code [numEnvs * 8]}, see {@link Action}). */
     public Step step(Action action) {
         int[][] actions = new int[numEnvs()][SUB_ACTIONS];
@@ -89,9 +106,14 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         return step(actions);
     }
 
-    /** Issues one {@code int[8]} action per env. */
-    public Step step(int[][] actions) {
+    /** Issues one {@code int[8]} action per env, each as its env's seat sees the board. */
+    public Step step(int[][] seen) {
         int n = numEnvs();
+        int[][] actions = new int[n][];
+        for (int i = 0; i < n; i++) {
+            actions[i] = seen[i].clone();
+            seats[i].turnAction(actions[i], map.cells());
+        }
         int[] stepsBefore = client.envSteps.clone();
         JNIVecClient.Responses r = engine(() -> client.step(actions, players));
         float[] rewards = new float[n];
@@ -120,7 +142,7 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         int n = numEnvs();
         float[] obs = new float[n * obsDim()];
         for (int i = 0; i < n; i++) {
-            ObservationEncoder.encode(r.observation[i], obs, i * obsDim());
+            ObservationEncoder.encode(r.observation[i], seats[i], obs, i * obsDim());
         }
         return new Step(obs, masks(), rewards, terminated, truncated, outcomes);
     }
@@ -138,7 +160,7 @@ public final class MicroRtsVecEnv implements AutoCloseable {
             final int env = i;
             int[][] unitMasks = cells.length == 0 ? new int[0][]
                     : engine(() -> client.clients[env].getUnitActionMasks(units));
-            ActionMasks.write(out, i * maskLen(), map.cells(), cells, unitMasks);
+            ActionMasks.write(out, i * maskLen(), map.cells(), cells, unitMasks, seats[i]);
         }
         return out;
     }

@@ -11,6 +11,10 @@ public final class ObservationEncoder {
     /** One-hot sizes of the five raw planes. */
     public static final int[] PLANE_SIZES = {5, 5, 3, 8, 6};
     public static final int CHANNELS = 27;
+    private static final int OWNER = 2;
+    private static final int TYPE = 3;
+    /** The raw type plane's value for a resource (unit type id 0, plus one). */
+    private static final int RESOURCE = 1;
 
     private ObservationEncoder() {}
 
@@ -19,8 +23,11 @@ public final class ObservationEncoder {
         return CHANNELS * height * width;
     }
 
-    /** Encodes {@code raw} ({@code [5][h][w]}) into {@code out[offset ..]}, overwriting it. */
-    public static void encode(int[][][] raw, float[] out, int offset) {
+    /**
+     * Encodes {@code raw} ({@code [5][h][w]}, as {@code getMatrixObservation} gives it to the
+     * seat's player) into {@code out[offset ..]} as {@code seat} sees the board, overwriting it.
+     */
+    public static void encode(int[][][] raw, Seat seat, float[] out, int offset) {
         int h = raw[0].length;
         int w = raw[0][0].length;
         int hw = h * w;
@@ -32,7 +39,12 @@ public final class ObservationEncoder {
                 int[] row = raw[p][y];
                 for (int x = 0; x < w; x++) {
                     int v = Math.max(0, Math.min(max, row[x]));
-                    out[offset + (base + v) * hw + y * w + x] = 1f;
+                    if (p == OWNER && raw[TYPE][y][x] == RESOURCE) {
+                        // getMatrixObservation(1) computes a resource's owner (-1 + 1) % 2 + 1 = 1,
+                        // "own"; it belongs to nobody, as player 0 sees it.
+                        v = 0;
+                    }
+                    out[offset + (base + v) * hw + seat.cell(y * w + x, hw)] = 1f;
                 }
             }
             base += PLANE_SIZES[p];

@@ -31,16 +31,18 @@ import jointppo.Stats;
  */
 public final class Train {
     static final String USAGE = """
-            usage: Train --out DIR [--map 10x10|16x16] [--opponent coacai[,randombiased,...]]
+            usage: Train --out DIR [--map 10x10|16x16] [--opponent coacai[,randombiased,...]] [--seat both|0|1]
                          [--envs 24] [--steps 1000000] [--num-steps 256] [--max-steps 2000]
                          [--loss compound|sub-action|mix-ratio|mix-loss] [--w 0.5] [--clip 0.1]
                          [--seed 1] [--network mlp|cnn] [--learner serial|async] [--samplers 2]
                          [--checkpoint-every 10] [--resume CKPT] [--set key.path=value ...]
-              opponents are dealt to the envs round-robin; --steps counts env steps (unit actions);
+              opponents are dealt to the envs round-robin (any bot Opponent knows, by short or class name);
+              --seat both: each opponent's envs alternate between the agent as player 0 and as player 1;
+              --steps counts env steps (unit actions);
               async: --envs are split over --samplers threads, --resume and checkpoints are serial only""";
     static final Set<String> OPTIONS = Set.of("out", "map", "opponent", "envs", "steps", "num-steps",
             "max-steps", "network", "loss", "w", "clip", "seed", "learner", "samplers", "checkpoint-every",
-            "resume");
+            "resume", "seat");
 
     private Train() {}
 
@@ -59,27 +61,28 @@ public final class Train {
         GameMap map = GameMap.parse(cl.get("map", "10x10"));
         int envs = cl.getInt("envs", 24);
         List<Opponent> opponents = dealOpponents(cl.get("opponent", "coacai"), envs);
+        List<Seat> seats = dealSeats(cl.get("seat", "both"), opponents);
         List<String> overrides = overrides(cl, map, envs);
         Files.createDirectories(out);
         Files.writeString(out.resolve("command.txt"), "Train " + String.join(" ", cl.original()) + "\n",
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND);
         if (learner.equals("serial")) {
-            trainSerial(cl, out, map, opponents, overrides);
+            trainSerial(cl, out, map, opponents, seats, overrides);
         } else {
-            trainAsync(cl, out, map, opponents, overrides);
+            trainAsync(cl, out, map, opponents, seats, overrides);
         }
     }
 
     private static void trainSerial(CommandLine cl, Path out, GameMap map, List<Opponent> opponents,
-            List<String> overrides) throws IOException {
+            List<Seat> seats, List<String> overrides) throws IOException {
         int envs = opponents.size();
         long steps = cl.getLong("steps", 1_000_000);
         int checkpointEvery = cl.getInt("checkpoint-every", 10);
         try (Agent agent = cl.has("resume") ? Agent.load(Path.of(cl.required("resume")))
                         : Agent.create(AgentConfig.paperPreset(), overrides.toArray(new String[0]));
-                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, opponents,
+                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, opponents, seats,
                         cl.getInt("max-steps", 2000));
-                MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents,
+                MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats,
                         agent.stats().globalStep())) {
             if (agent.numEnvs() != envs || agent.obsDim() != env.obsDim()) {
                 throw new IllegalArgumentException("the checkpoint's agent has " + agent.numEnvs()
@@ -97,7 +100,7 @@ public final class Train {
                 step += envs;
                 for (int i = 0; i < envs; i++) {
                     if (next.outcomes()[i] != null) {
-                        metrics.record(opponents.get(i), next.outcomes()[i]);
+                        metrics.record(opponents.get(i), seats.get(i), next.outcomes()[i]);
                     }
                 }
                 s = next;
@@ -124,7 +127,7 @@ public final class Train {
     }
 
     private static void trainAsync(CommandLine cl, Path out, GameMap map, List<Opponent> opponents,
-            List<String> overrides) throws IOException {
+            List<Seat> seats, List<String> overrides) throws IOException {
         if (cl.has("resume")) {
             throw new IllegalArgumentException("--resume is for the serial learner");
         }
@@ -139,11 +142,12 @@ public final class Train {
         o.add("async.samplers=" + samplers);
         o.add("async.batch_size=" + envs * cl.getInt("num-steps", 256));
         int maxSteps = cl.getInt("max-steps", 2000);
-        try (MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, 0)) {
+        try (MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats, 0)) {
             List<MicroRtsVecEnv> opened = java.util.Collections.synchronizedList(new ArrayList<>());
             try (Agent agent = AsyncTraining.train(AgentConfig.paperPreset(), o, i -> {
                 List<Opponent> mine = opponents.subList(i * perSampler, (i + 1) * perSampler);
-                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, mine, maxSteps);
+                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, mine,
+                        seats.subList(i * perSampler, (i + 1) * perSampler), maxSteps);
                 opened.add(env);
                 return new MicroRtsBatchEnv(env, mine, metrics);
             }, json -> {
@@ -189,5 +193,19 @@ public final class Train {
             dealt.add(kinds.get(i % kinds.size()));
         }
         return dealt;
+    }
+
+    /**
+     * The agent's seat in each env: {@code 0} or {@code 1} everywhere, or {@code both}: the envs
+     * of each opponent alternate, player 0 first, so every opponent is met from both seats.
+     */
+    static List<Seat> dealSeats(String side, List<Opponent> opponents) {
+        List<Seat> sides = Seat.parse(side, "--seat");
+        java.util.Map<Opponent, Integer> met = new java.util.HashMap<>();
+        List<Seat> seats = new ArrayList<>();
+        for (Opponent o : opponents) {
+            seats.add(sides.get((met.merge(o, 1, Integer::sum) - 1) % sides.size()));
+        }
+        return seats;
     }
 }
