@@ -7,28 +7,43 @@ import java.nio.file.Path;
 
 import org.junit.jupiter.api.Test;
 
-import ai.RandomBiasedAI;
+import ai.coac.CoacAI;
 import rts.units.UnitTypeTable;
 
-/** The committed model (models/), playing as it is deployed, must beat RandomBiasedAI 9 times in 10. */
+/**
+ * The committed model (models/), playing as it is deployed (sampling, microRTS's game loop, a
+ * fresh CoacAI each game), must beat CoacAI 9 times in 10 from each seat.
+ */
 class TrainedModelTest {
+    private static final int GAMES = 10;
+
     @Test
-    void theCommittedModelBeatsRandomBiasedAI() throws Exception {
+    void theCommittedModelBeatsCoacAIFromBothSeats() throws Exception {
         Path model = Path.of(System.getProperty("jointppo.models", "../models"))
                 .resolve("microrts-10x10-coacai.safetensors");
         assertTrue(Files.isRegularFile(model), "no committed model at " + model);
         UnitTypeTable utt = new UnitTypeTable();
         JointPPOBot bot = new JointPPOBot(utt, model, false);
-        GameRecord record = new GameRecord(10);
+        StringBuilder tally = new StringBuilder();
+        boolean ok = true;
         try {
-            for (int g = 0; g < 10; g++) {
-                record.record(Match.play(MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt, bot,
-                        new RandomBiasedAI(), 3000));
+            for (Seat seat : Seat.values()) {
+                GameRecord record = new GameRecord(GAMES);
+                for (int g = 0; g < GAMES; g++) {
+                    Match.Result r = seat == Seat.PLAYER_0
+                            ? Match.playTimed(MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt, bot,
+                                    new CoacAI(utt), 5000)
+                            : Match.playTimed(MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt,
+                                    new CoacAI(utt), bot, 5000);
+                    record.record(r.outcomeFor(seat.player()));
+                }
+                ok &= record.wins() >= GAMES * 9 / 10;
+                tally.append(String.format("as player %d: won %d of %d (%d lost, %d drawn); ", seat.player(),
+                        record.wins(), GAMES, record.losses(), record.draws()));
             }
         } finally {
             bot.close();
         }
-        assertTrue(record.wins() >= 9, "won " + record.wins() + " of 10 (" + record.losses() + " lost, "
-                + record.draws() + " drawn)");
+        assertTrue(ok, tally.toString());
     }
 }
