@@ -69,16 +69,19 @@ pub extern "system" fn Java_jointppo_Native_trainAsync<'local>(
     })
 }
 
-/// `long load(String path)`: an agent from a checkpoint written by `save`.
+/// `long load(String path, String[] overrides)`: an agent from a checkpoint written by `save`,
+/// its config changed by `key.path=value` overrides (hyperparameters only).
 #[unsafe(no_mangle)]
 pub extern "system" fn Java_jointppo_Native_load<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
     path: JString<'local>,
+    overrides: JObjectArray<'local, JString<'local>>,
 ) -> jlong {
     call(&mut env, |env| {
         let path = arrays::string(env, "path", &path)?;
-        registry::insert(Agent::load(Path::new(&path))?)
+        let overrides = arrays::strings(env, "overrides", &overrides)?;
+        registry::insert(Agent::load_overriding(Path::new(&path), &overrides)?.0)
     })
 }
 

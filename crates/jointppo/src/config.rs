@@ -231,6 +231,30 @@ impl Config {
         })
     }
 
+    /// This config with `key.path=value` overrides applied and validated, for resuming a saved
+    /// agent with other hyperparameters (learning rate and its anneal, `total_timesteps`, the
+    /// loss, entropy, ...). What shapes the saved agent's tensors cannot change: `num_envs`,
+    /// `num_steps`, the network and the spaces.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Config> {
+        let mut value = toml::Value::try_from(self)
+            .map_err(|e| Error::config("<config>", format!("cannot be written as TOML: {e}")))?;
+        for o in overrides {
+            apply_override(&mut value, o)?;
+        }
+        let cfg = Self::from_value(value)?;
+        cfg.validate()?;
+        let fixed = |key: &str, same: bool| {
+            check(same, key, || {
+                "cannot change when resuming: it shapes the saved agent's tensors".to_string()
+            })
+        };
+        fixed("num_envs", cfg.num_envs == self.num_envs)?;
+        fixed("num_steps", cfg.num_steps == self.num_steps)?;
+        fixed("network", cfg.network == self.network)?;
+        fixed("action", cfg.spaces()? == self.spaces()?)?;
+        Ok(cfg)
+    }
+
     /// The observation size and action space: from a built-in `env`, or the explicit keys
     /// (which a front end fills for its own environments).
     pub fn spaces(&self) -> Result<(usize, ActionSpace)> {

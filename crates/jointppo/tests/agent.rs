@@ -411,3 +411,35 @@ fn the_committed_model_still_loads() {
     let agent = Agent::load(&path).unwrap();
     assert!(agent.stats().updates > 0);
 }
+
+#[test]
+fn a_checkpoint_resumes_with_other_hyperparameters_but_not_other_shapes() {
+    let cfg = config("smoke", &["num_envs=2", "num_steps=16"]);
+    let dir = tmp("overrides");
+    let path = dir.join("agent.safetensors");
+    let agent = Agent::new(cfg.clone()).unwrap();
+    agent.save(&path).unwrap();
+    let (resumed, _) = Agent::load_overriding(
+        &path,
+        &[
+            "ppo.learning_rate=0.001".into(),
+            "total_timesteps=99999".into(),
+        ],
+    )
+    .unwrap();
+    assert_eq!(resumed.config().ppo.learning_rate, 0.001);
+    assert_eq!(resumed.config().total_timesteps, 99999);
+    assert_eq!(resumed.config().network, cfg.network);
+    for (o, key) in [
+        ("num_envs=3", "num_envs"),
+        ("num_steps=8", "num_steps"),
+        ("network.hidden=[32]", "network"),
+        ("ppo.learning_rate=-1", "ppo.learning_rate"),
+        ("no_such_key=1", "no_such_key"),
+    ] {
+        let Err(e) = Agent::load_overriding(&path, &[o.to_string()]) else {
+            panic!("{o} was taken");
+        };
+        assert!(e.to_string().contains(key), "{o}: {e}");
+    }
+}

@@ -388,8 +388,22 @@ impl Agent {
 
     /// Loads an agent saved by [`Agent::save`], with its config; returns the metadata too.
     pub fn load_with(path: &Path) -> Result<(Agent, HashMap<String, String>)> {
+        Self::load_overriding(path, &[])
+    }
+
+    /// [`Agent::load_with`], the saved config changed by `key.path=value` overrides first
+    /// ([`Config::with_overrides`]: hyperparameters, not the agent's shapes).
+    pub fn load_overriding(
+        path: &Path,
+        overrides: &[String],
+    ) -> Result<(Agent, HashMap<String, String>)> {
         let ckpt = checkpoint::read(path)?;
-        let cfg: Config = ckpt.meta_json("config")?;
+        let saved: Config = ckpt.meta_json("config")?;
+        let cfg = if overrides.is_empty() {
+            saved
+        } else {
+            saved.with_overrides(overrides)?
+        };
         let state: AgentState = ckpt.meta_json("state")?;
         let mut agent = Agent::new(cfg).map_err(|e| Error::Checkpoint {
             path: path.to_path_buf(),

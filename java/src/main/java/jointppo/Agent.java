@@ -55,9 +55,14 @@ public final class Agent implements AutoCloseable {
         return new Agent(handle);
     }
 
-    /** An agent saved by {@link #save}, with its config, optimiser and rollout state. */
-    public static Agent load(Path checkpoint) {
-        return new Agent(Native.load(checkpoint.toString()));
+    /**
+     * An agent saved by {@link #save}, with its config, optimiser and rollout state; {@code
+     * key.path=value} overrides change the saved config's hyperparameters (learning rate,
+     * {@code total_timesteps}, loss, ...) but not what shapes the agent ({@code num_envs},
+     * {@code num_steps}, network, spaces: an IllegalArgumentException).
+     */
+    public static Agent load(Path checkpoint, String... overrides) {
+        return new Agent(Native.load(checkpoint.toString(), overrides));
     }
 
     /**

@@ -13,7 +13,7 @@ final class Native {
 
     static native long create(String configToml, String[] overrides);
 
-    static native long load(String path);
+    static native long load(String path, String[] overrides);
 
     static native long trainAsync(String configToml, String[] overrides,
             java.util.function.IntFunction<? extends BatchEnv> envsOfSampler,

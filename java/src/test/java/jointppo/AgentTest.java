@@ -278,6 +278,17 @@ class AgentTest {
         }
     }
 
+    @Test
+    void aCheckpointLoadsWithOtherHyperparametersButNotOtherShapes(@TempDir Path dir) {
+        Path ckpt = dir.resolve("agent.safetensors");
+        agent.save(ckpt);
+        try (Agent loaded = Agent.load(ckpt, "ppo.learning_rate=0.001", "total_timesteps=5000")) {
+            assertEquals(agent.numEnvs(), loaded.numEnvs());
+        }
+        var e = assertThrows(IllegalArgumentException.class, () -> Agent.load(ckpt, "num_envs=3"));
+        assertTrue(e.getMessage().contains("num_envs"), e.getMessage());
+    }
+
     /** A reward that depends on the actions, so that the updates have something to learn. */
     private static float[] rewards(Action a) {
         return new float[] {a.choice(0, 0) == 0 ? 1f : 0f, a.choice(1, 1) == 1 ? 0.5f : -0.5f};

@@ -39,6 +39,8 @@ public final class Train {
               opponents are dealt to the envs round-robin (any bot Opponent knows, by short or class name);
               --seat both: each opponent's envs alternate between the agent as player 0 and as player 1;
               --steps counts env steps (unit actions);
+              --resume CKPT continues a run; its --set overrides change hyperparameters (e.g. learning_rate,
+              total_timesteps, ent_coef), not what shapes the agent (num_envs, num_steps, network)
               async: --envs are split over --samplers threads, --resume and checkpoints are serial only""";
     static final Set<String> OPTIONS = Set.of("out", "map", "opponent", "envs", "steps", "num-steps",
             "max-steps", "network", "loss", "w", "clip", "seed", "learner", "samplers", "checkpoint-every",
@@ -78,7 +80,8 @@ public final class Train {
         int envs = opponents.size();
         long steps = cl.getLong("steps", 1_000_000);
         int checkpointEvery = cl.getInt("checkpoint-every", 10);
-        try (Agent agent = cl.has("resume") ? Agent.load(Path.of(cl.required("resume")))
+        try (Agent agent = cl.has("resume")
+                        ? Agent.load(Path.of(cl.required("resume")), cl.overrides().toArray(new String[0]))
                         : Agent.create(AgentConfig.paperPreset(), overrides.toArray(new String[0]));
                 MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, opponents, seats,
                         cl.getInt("max-steps", 2000));
