@@ -68,7 +68,8 @@
       <artifactId>coac</artifactId>
       <version>${microrts.version}</version>
     </dependency>
-    <!-- The competition bots, constructed by name (reflection): needed when running only. -->
+    <!-- The other competition bots of the gym-microrts 0.3.2 sdist, built by class name (Opponent):
+         needed when running only. -->
     <dependency>
       <groupId>org.microrts</groupId>
       <artifactId>droplet</artifactId>
@@ -110,56 +111,6 @@
       <artifactId>umsbot</artifactId>
       <version>${microrts.version}</version>
       <scope>runtime</scope>
-    </dependency>
-    <!-- The other competition bots of the gym-microrts 0.3.2 sdist, built by class name (Opponent). -->
-    <dependency>
-      <groupId>org.microrts</groupId>
-      <artifactId>droplet</artifactId>
-      <version>gym-microrts-0.3.2</version>
-      <scope>system</scope>
-      <systemPath>${microrts.home}/Droplet.jar</systemPath>
-    </dependency>
-    <dependency>
-      <groupId>org.microrts</groupId>
-      <artifactId>grojoa3n</artifactId>
-      <version>gym-microrts-0.3.2</version>
-      <scope>system</scope>
-      <systemPath>${microrts.home}/GRojoA3N.jar</systemPath>
-    </dependency>
-    <dependency>
-      <groupId>org.microrts</groupId>
-      <artifactId>izanagi</artifactId>
-      <version>gym-microrts-0.3.2</version>
-      <scope>system</scope>
-      <systemPath>${microrts.home}/Izanagi.jar</systemPath>
-    </dependency>
-    <dependency>
-      <groupId>org.microrts</groupId>
-      <artifactId>mixedbot</artifactId>
-      <version>gym-microrts-0.3.2</version>
-      <scope>system</scope>
-      <systemPath>${microrts.home}/MixedBot.jar</systemPath>
-    </dependency>
-    <dependency>
-      <groupId>org.microrts</groupId>
-      <artifactId>rojobot</artifactId>
-      <version>gym-microrts-0.3.2</version>
-      <scope>system</scope>
-      <systemPath>${microrts.home}/RojoBot.jar</systemPath>
-    </dependency>
-    <dependency>
-      <groupId>org.microrts</groupId>
-      <artifactId>tiamatbot</artifactId>
-      <version>gym-microrts-0.3.2</version>
-      <scope>system</scope>
-      <systemPath>${microrts.home}/TiamatBot.jar</systemPath>
-    </dependency>
-    <dependency>
-      <groupId>org.microrts</groupId>
-      <artifactId>umsbot</artifactId>
-      <version>gym-microrts-0.3.2</version>
-      <scope>system</scope>
-      <systemPath>${microrts.home}/UMSBot.jar</systemPath>
     </dependency>
   </dependencies>
 
