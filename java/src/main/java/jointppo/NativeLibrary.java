@@ -40,15 +40,17 @@ import java.util.Locale;
  * constant here.
  */
 final class NativeLibrary {
-    /** libjointppo_jni.so: the full library (training, libtorch), behind {@link Native}. */
-    static final NativeLibrary JNI =
-            new NativeLibrary("jointppo_jni", "jointppo.library.path", "jointppo-jni");
-    /** libjointppo_policy_jni.so: the play-only runtime (no libtorch), behind Policy. */
-    static final NativeLibrary POLICY =
-            new NativeLibrary("jointppo_policy_jni", "jointppo.policy.library.path", "jointppo-policy-jni");
-
     /** The system property of {@link #JNI}'s path. */
     static final String PROPERTY = "jointppo.library.path";
+    /** The system property of {@link #POLICY}'s path. */
+    static final String POLICY_PROPERTY = "jointppo.policy.library.path";
+    /** libjointppo_jni.so: the full library (training, libtorch), behind {@link Native}. */
+    static final NativeLibrary JNI =
+            new NativeLibrary("jointppo_jni", PROPERTY, "jointppo-jni");
+    /** libjointppo_policy_jni.so: the play-only runtime (no libtorch), behind Policy. */
+    static final NativeLibrary POLICY =
+            new NativeLibrary("jointppo_policy_jni", POLICY_PROPERTY, "jointppo-policy-jni");
+
     static final String CACHE_PROPERTY = "jointppo.native.cache";
     static final String RESOURCES = "/jointppo/native/linux-x86_64/";
 
@@ -226,5 +228,10 @@ final class NativeLibrary {
     /** Loads {@link #JNI} if that has not happened yet; throws UnsatisfiedLinkError if missing. */
     static void ensureLoaded() {
         JNI.load();
+    }
+
+    /** Loads {@link #POLICY} if that has not happened yet; as {@link #ensureLoaded}. */
+    static void ensurePolicyLoaded() {
+        POLICY.load();
     }
 }
