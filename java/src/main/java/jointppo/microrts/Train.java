@@ -80,6 +80,8 @@ public final class Train {
         int envs = opponents.size();
         long steps = cl.getLong("steps", 1_000_000);
         int checkpointEvery = cl.getInt("checkpoint-every", 10);
+        // Installed first and released last: shutdown waits until the agent is saved and freed.
+        StopSignal stop = StopSignal.install();
         try (Agent agent = cl.has("resume")
                         ? Agent.load(Path.of(cl.required("resume")), cl.overrides().toArray(new String[0]))
                         : Agent.create(AgentConfig.paperPreset(), overrides.toArray(new String[0]));
@@ -97,6 +99,12 @@ public final class Train {
             long step = agent.stats().globalStep();
             boolean done = false;
             while (!done) {
+                if (stop.requested()) {
+                    agent.save(out.resolve("checkpoint.safetensors"));
+                    System.out.printf(Locale.ROOT, "stopped by a signal at step %d: resume with --resume %s%n",
+                            agent.stats().globalStep(), out.resolve("checkpoint.safetensors"));
+                    return;
+                }
                 Action a = agent.act(s.obs(), s.masks());
                 Step next = env.step(a);
                 boolean updated = agent.observe(next.rewards(), next.terminated(), next.truncated(), next.obs());
@@ -118,6 +126,8 @@ public final class Train {
                 }
             }
             agent.save(out.resolve("final.safetensors"));
+        } finally {
+            stop.done();
         }
     }
 

@@ -49,6 +49,41 @@ class TrainTest {
     }
 
     @Test
+    void aSignalStopsTheRunAtACheckpointInsteadOfCrashingIt(@TempDir Path out) throws Exception {
+        // A training JVM of its own, sent SIGTERM once it has trained: it saves and exits cleanly.
+        List<String> command = new java.util.ArrayList<>(List.of(
+                Path.of(System.getProperty("java.home"), "bin", "java").toString(),
+                "-cp", System.getProperty("java.class.path")));
+        for (String p : List.of("jointppo.library.path", "jointppo.microrts.home")) {
+            command.add("-D" + p + "=" + System.getProperty(p));
+        }
+        command.addAll(List.of("-XX:ErrorFile=" + out.resolve("hs_err_%p.log"), "jointppo.microrts.Train",
+                "--out", out.toString(), "--envs", "2", "--num-steps", "32", "--steps", "100000000",
+                "--opponent", "randombiased", "--max-steps", "300"));
+        Process train = new ProcessBuilder(command).redirectErrorStream(true).start();
+        StringBuilder seen = new StringBuilder();
+        try (var lines = new java.io.BufferedReader(new java.io.InputStreamReader(train.getInputStream()))) {
+            String line;
+            boolean signalled = false;
+            while ((line = lines.readLine()) != null) {
+                seen.append(line).append('\n');
+                if (!signalled && line.startsWith("update 2 ")) {
+                    train.toHandle().destroy(); // SIGTERM, the output still readable
+                    signalled = true;
+                }
+            }
+        }
+        assertEquals(143, train.waitFor(), seen.toString()); // the JVM's exit status on SIGTERM
+        assertTrue(seen.toString().contains("stopped by a signal"), seen.toString());
+        try (Agent saved = Agent.load(out.resolve("checkpoint.safetensors"))) {
+            assertTrue(saved.stats().updates() >= 2);
+        }
+        try (var files = Files.list(out)) {
+            assertTrue(files.noneMatch(f -> f.getFileName().toString().startsWith("hs_err")), "the JVM crashed");
+        }
+    }
+
+    @Test
     void aShortAsynchronousRunTrains(@TempDir Path out) throws Exception {
         Train.run(args("--out", out.toString(), "--learner", "async", "--samplers", "2", "--envs", "4",
                 "--num-steps", "32", "--steps", "512", "--opponent", "randombiased", "--max-steps", "300",
