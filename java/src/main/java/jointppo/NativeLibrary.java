@@ -59,7 +59,8 @@ final class NativeLibrary {
     private final String cargoPackage;
     private boolean loaded;
 
-    private NativeLibrary(String name, String property, String cargoPackage) {
+    /** Package-private for tests, which need an instance not yet loaded; use JNI and POLICY. */
+    NativeLibrary(String name, String property, String cargoPackage) {
         this.name = name;
         this.property = property;
         this.cargoPackage = cargoPackage;

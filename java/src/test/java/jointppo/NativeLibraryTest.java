@@ -113,7 +113,10 @@ class NativeLibraryTest {
         String old = System.getProperty("jointppo.policy.library.path");
         System.setProperty("jointppo.policy.library.path", tmp.resolve("nowhere.so").toString());
         try {
-            UnsatisfiedLinkError e = assertThrows(UnsatisfiedLinkError.class, NativeLibrary.POLICY::load);
+            // A fresh instance: in this JVM, PolicyTest may have loaded POLICY already.
+            NativeLibrary policy =
+                    new NativeLibrary("jointppo_policy_jni", NativeLibrary.POLICY_PROPERTY, "jointppo-policy-jni");
+            UnsatisfiedLinkError e = assertThrows(UnsatisfiedLinkError.class, policy::load);
             assertTrue(e.getMessage().contains("-Djointppo.policy.library.path"), e.getMessage());
         } finally {
             if (old == null) {
