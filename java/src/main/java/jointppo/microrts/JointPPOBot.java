@@ -1,6 +1,11 @@
 package jointppo.microrts;
 
+import java.io.IOException;
+import java.io.InputStream;
+import java.io.UncheckedIOException;
+import java.nio.file.Files;
 import java.nio.file.Path;
+import java.nio.file.StandardCopyOption;
 import java.util.ArrayList;
 import java.util.Arrays;
 import java.util.LinkedHashSet;
@@ -10,8 +15,8 @@ import java.util.Set;
 import ai.core.AI;
 import ai.core.ParameterSpecification;
 import jointppo.Action;
-import jointppo.Agent;
 import jointppo.BuildTree;
+import jointppo.Policy;
 import rts.GameState;
 import rts.PlayerAction;
 import rts.ResourceUsage;
@@ -21,40 +26,72 @@ import rts.units.UnitTypeTable;
 import util.Pair;
 
 /**
- * A microRTS bot that plays a jointppo checkpoint: every cycle it issues one action per free unit,
+ * A microRTS bot that plays a trained jointppo policy (a policy file from {@code jointppo export}
+ * or a checkpoint) through the play-only runtime ({@link Policy}, no libtorch): every cycle it
+ * issues one action per free unit,
  * choosing them one after another exactly as Gym-microRTS 0.3.2 presents them to the agent in
  * training (the first unit sees the game state; each later one sees the state one cycle after
  * the actions chosen so far, the opponent idle, as {@code JNIClient.simulateStep} shows it).
  * It plays either seat: player 1 sees the board turned as in training ({@link Seat}).
  *
- * <p>Built reflectively by tournaments with {@code (UnitTypeTable)}: the checkpoint then comes
- * from the system property {@code jointppo.bot.checkpoint}, else the committed 10x10 model, and
- * the bot samples its actions as in training (the most likely actions play worse: against
- * CoacAI they let games stall into draws).
+ * <p>Built reflectively by tournaments with {@code (UnitTypeTable)}: the model then comes from
+ * the system property {@code jointppo.bot.checkpoint}, else the model inside the bot jar
+ * ({@value #DEFAULT_MODEL_RESOURCE}, which {@code scripts/package bot} puts there), else the
+ * committed 10x10 model of this checkout, and the bot samples its actions as in training (the
+ * most likely actions play worse: against CoacAI they let games stall into draws).
  */
 public class JointPPOBot extends AI {
     public static final String CHECKPOINT_PROPERTY = "jointppo.bot.checkpoint";
+    public static final String DEFAULT_MODEL_RESOURCE = "/jointppo/microrts/default-model.safetensors";
     public static final String DEFAULT_MODEL = "models/microrts-10x10-coacai.safetensors";
+
+    /** The jar's model, copied out once per JVM (the runtime loads files). */
+    private static Path extractedModel;
 
     private final UnitTypeTable utt;
     private final Path checkpoint;
     private final boolean greedy;
-    private final Agent agent;
+    private final Policy policy;
     private final int maxAttackRadius;
 
     public JointPPOBot(UnitTypeTable utt) {
-        this(utt, BuildTree.locate(CHECKPOINT_PROPERTY, DEFAULT_MODEL).orElseThrow(
-                () -> new IllegalStateException("no checkpoint: set -D" + CHECKPOINT_PROPERTY)), false);
+        this(utt, defaultModel(), false);
     }
 
-    /** Plays {@code checkpoint}; {@code greedy} takes the most likely action, else samples. */
-    public JointPPOBot(UnitTypeTable utt, Path checkpoint, boolean greedy) {
+    /** Plays {@code model} (a policy file or a checkpoint); {@code greedy} takes the most likely action, else samples. */
+    public JointPPOBot(UnitTypeTable utt, Path model, boolean greedy) {
         this.utt = utt;
-        this.checkpoint = checkpoint;
+        this.checkpoint = model;
         this.greedy = greedy;
-        this.agent = Agent.load(checkpoint);
-        this.agent.setTraining(false);
+        this.policy = Policy.load(model);
         this.maxAttackRadius = utt.getMaxAttackRange() * 2 + 1;
+    }
+
+    /** The model a bot built by name plays: the property, else the jar's model, else the checkout's. */
+    static synchronized Path defaultModel() {
+        String property = System.getProperty(CHECKPOINT_PROPERTY);
+        if (property != null && !property.isBlank()) {
+            return Path.of(property);
+        }
+        if (extractedModel == null) {
+            try (InputStream in = JointPPOBot.class.getResourceAsStream(DEFAULT_MODEL_RESOURCE)) {
+                if (in != null) {
+                    Path file = Files.createTempFile("jointppo-bot-model-", ".safetensors");
+                    file.toFile().deleteOnExit();
+                    Files.copy(in, file, StandardCopyOption.REPLACE_EXISTING);
+                    extractedModel = file;
+                }
+            } catch (IOException e) {
+                throw new UncheckedIOException("cannot copy the bot jar's model out: " + e.getMessage(), e);
+            }
+        }
+        if (extractedModel != null) {
+            return extractedModel;
+        }
+        return BuildTree.root().map(root -> root.resolve(DEFAULT_MODEL)).filter(Files::isRegularFile)
+                .orElseThrow(() -> new IllegalStateException("no model for JointPPOBot: set -D" + CHECKPOINT_PROPERTY
+                        + "=FILE (a policy file from `jointppo export`, or a checkpoint), or use the bot jar"
+                        + " (scripts/package bot), which holds one"));
     }
 
     @Override
@@ -62,7 +99,7 @@ public class JointPPOBot extends AI {
         Seat seat = Seat.of(player);
         int w = gs.getPhysicalGameState().getWidth();
         int cells = w * gs.getPhysicalGameState().getHeight();
-        int obsDim = agent.obsDim();
+        int obsDim = policy.obsDim();
         if (obsDim != ObservationEncoder.size(gs.getPhysicalGameState().getHeight(), w)) {
             throw new IllegalStateException("checkpoint " + checkpoint + " was trained on another map size");
         }
@@ -73,9 +110,8 @@ public class JointPPOBot extends AI {
             }
         }
         List<int[]> chosen = new ArrayList<>();
-        // One row, this game: the agent is out of training mode, so sampling takes any row count.
         float[] obs = new float[obsDim];
-        boolean[] masks = new boolean[agent.maskLen()];
+        boolean[] masks = new boolean[policy.maskLen()];
         while (!free.isEmpty()) {
             GameState seen = chosen.isEmpty() ? gs : afterOneCycle(gs, chosen, player);
             ObservationEncoder.encode(seen.getMatrixObservation(player), seat, obs, 0);
@@ -89,7 +125,7 @@ public class JointPPOBot extends AI {
                 k++;
             }
             ActionMasks.write(masks, 0, cells, freeCells, unitMasks, seat);
-            Action a = greedy ? agent.actGreedy(obs, masks) : agent.act(obs, masks);
+            Action a = greedy ? policy.actGreedy(obs, masks) : policy.act(obs, masks);
             int[] action = new int[MicroRtsVecEnv.SUB_ACTIONS];
             for (int j = 0; j < action.length; j++) {
                 action[j] = a.choice(0, j);
@@ -161,9 +197,9 @@ public class JointPPOBot extends AI {
                 new ParameterSpecification("Greedy", boolean.class, greedy));
     }
 
-    /** Frees the native agent now; otherwise that waits until the bot is garbage (microRTS never closes bots). */
+    /** Frees the native policy now; otherwise that waits until the bot is garbage (microRTS never closes bots). */
     public void close() {
-        agent.close();
+        policy.close();
     }
 
     @Override

@@ -1,6 +1,7 @@
 package jointppo.microrts;
 
 import static org.junit.jupiter.api.Assertions.assertEquals;
+import static org.junit.jupiter.api.Assertions.assertFalse;
 import static org.junit.jupiter.api.Assertions.assertNotEquals;
 import static org.junit.jupiter.api.Assertions.assertNotSame;
 import static org.junit.jupiter.api.Assertions.assertTrue;
@@ -69,6 +70,37 @@ class JointPPOBotTest {
     }
 
     @Test
+    void theBotPlaysAPolicyFileAndFindsItsModelByName(@TempDir Path dir) throws Exception {
+        UnitTypeTable utt = new UnitTypeTable();
+        Path policy = dir.resolve("untrained.policy.safetensors");
+        try (Agent agent = TestAgents.untrained(MAP, 1)) {
+            agent.exportPolicy(policy);
+        }
+        JointPPOBot fromFile = new JointPPOBot(utt, policy, false);
+        try {
+            Match.play(MicrortsHome.locate(), MAP, utt, fromFile, new ai.PassiveAI(), 100);
+        } finally {
+            fromFile.close();
+        }
+        // Built by name as a tournament does: the property, else (in this checkout) the committed model.
+        String before = System.getProperty(JointPPOBot.CHECKPOINT_PROPERTY);
+        try {
+            System.clearProperty(JointPPOBot.CHECKPOINT_PROPERTY);
+            assertTrue(JointPPOBot.defaultModel().endsWith(JointPPOBot.DEFAULT_MODEL), JointPPOBot.defaultModel().toString());
+            System.setProperty(JointPPOBot.CHECKPOINT_PROPERTY, policy.toString());
+            JointPPOBot byName = new JointPPOBot(utt);
+            assertEquals(policy.toString(), byName.getParameters().get(0).defaultValue);
+            byName.close();
+        } finally {
+            if (before == null) {
+                System.clearProperty(JointPPOBot.CHECKPOINT_PROPERTY);
+            } else {
+                System.setProperty(JointPPOBot.CHECKPOINT_PROPERTY, before);
+            }
+        }
+    }
+
+    @Test
     void anUntrainedPolicyPlaysWholeGamesAgainstCoacAI(@TempDir Path dir) throws Exception {
         UnitTypeTable utt = new UnitTypeTable();
         Path ckpt = untrainedCheckpoint(dir);
@@ -93,11 +125,12 @@ class JointPPOBotTest {
     }
 
     @Test
-    void theBotPlaysExactlyAsThePolicyDoesInTheTrainingEnvironment(@TempDir Path dir) throws Exception {
-        // A deterministic opponent, and the policy sampling from the checkpoint's random state in
-        // both (one env: the bot's single row draws what the env's single row draws).
-        int cycles = 400;
-        Path ckpt = untrainedCheckpoint(dir);
+    void theBotPlaysExactlyAsThePolicyDoesInTheTrainingEnvironment() throws Exception {
+        // A deterministic opponent, and greedy actions: the libtorch agent's in the env, the
+        // play-only runtime's in the bot, from the committed model (which does something).
+        int cycles = 200; // well before the model has beaten the passive bot (the env would restart)
+        Path ckpt = Path.of(System.getProperty("jointppo.models", "../models"))
+                .resolve("microrts-10x10-coacai.safetensors");
         Map<Integer, String> inEnv = new HashMap<>();
         try (Agent agent = Agent.load(ckpt);
                 MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP, List.of(Opponent.PASSIVE), 100_000)) {
@@ -111,13 +144,14 @@ class JointPPOBotTest {
             GameState gs = (GameState) state.get(game);
             while (gs.getTime() <= cycles) {
                 inEnv.putIfAbsent(gs.getTime(), units(gs));
-                s = env.step(agent.act(s.obs(), s.masks()));
+                s = env.step(agent.actGreedy(s.obs(), s.masks()));
+                assertFalse(s.terminated()[0], "the game ended before cycle " + cycles);
                 gs = (GameState) state.get(game);
             }
         }
         assertNotEquals(inEnv.get(0), inEnv.get(cycles), "the policy did something");
         UnitTypeTable utt = new UnitTypeTable();
-        JointPPOBot bot = new JointPPOBot(utt, ckpt, false);
+        JointPPOBot bot = new JointPPOBot(utt, ckpt, true);
         try {
             GameState gs = new GameState(PhysicalGameState.load(
                     MicrortsHome.locate().resolve(MAP.path()).toString(), utt), utt);
