@@ -42,9 +42,8 @@ public final class Evaluate {
                 for (Seat seat : seats) {
                     GameRecord record = new GameRecord(games);
                     for (int g = 0; g < games; g++) {
-                        Match.Result r = seat == Seat.PLAYER_0
-                                ? Match.playTimed(MicrortsHome.locate(), map, utt, bot, opponent.create(utt), maxCycles)
-                                : Match.playTimed(MicrortsHome.locate(), map, utt, opponent.create(utt), bot, maxCycles);
+                        Match.Result r = Match.playFrom(seat, MicrortsHome.locate(), map, utt, bot,
+                                opponent.create(utt), maxCycles);
                         GameOutcome o = r.outcomeFor(seat.player());
                         nanos.addAll(r.getActionNanos().get(seat.player()));
                         record.record(o);

@@ -40,6 +40,14 @@ public final class Match {
         return playTimed(micrortsHome, map, utt, player0, player1, maxCycles).outcome();
     }
 
+    /** {@link #playTimed} with {@code bot} in {@code seat} and {@code opponent} in the other. */
+    public static Result playFrom(Seat seat, Path micrortsHome, GameMap map, UnitTypeTable utt, AI bot,
+            AI opponent, int maxCycles) throws Exception {
+        return seat == Seat.PLAYER_0
+                ? playTimed(micrortsHome, map, utt, bot, opponent, maxCycles)
+                : playTimed(micrortsHome, map, utt, opponent, bot, maxCycles);
+    }
+
     /** {@link #play}, with the cycle count and every {@code getAction} call's wall time. */
     public static Result playTimed(Path micrortsHome, GameMap map, UnitTypeTable utt, AI player0, AI player1,
             int maxCycles) throws Exception {

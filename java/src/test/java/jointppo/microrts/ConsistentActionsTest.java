@@ -12,7 +12,6 @@ import java.util.List;
 import org.junit.jupiter.api.Test;
 import org.junit.jupiter.api.io.TempDir;
 
-import ai.core.AI;
 import jointppo.Agent;
 import rts.GameState;
 import rts.PhysicalGameState;
@@ -98,12 +97,8 @@ class ConsistentActionsTest {
             log = errorsOf(() -> {
                 for (Opponent o : opponents) {
                     for (Seat seat : Seat.values()) {
-                        AI other = o.create(utt);
-                        if (seat == Seat.PLAYER_0) {
-                            Match.play(MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt, bot, other, 1500);
-                        } else {
-                            Match.play(MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt, other, bot, 1500);
-                        }
+                        Match.playFrom(seat, MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt, bot,
+                                o.create(utt), 1500);
                     }
                 }
             });

@@ -30,11 +30,8 @@ class TrainedModelTest {
             for (Seat seat : Seat.values()) {
                 GameRecord record = new GameRecord(GAMES);
                 for (int g = 0; g < GAMES; g++) {
-                    Match.Result r = seat == Seat.PLAYER_0
-                            ? Match.playTimed(MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt, bot,
-                                    new CoacAI(utt), 5000)
-                            : Match.playTimed(MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt,
-                                    new CoacAI(utt), bot, 5000);
+                    Match.Result r = Match.playFrom(seat, MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt,
+                            bot, new CoacAI(utt), 5000);
                     record.record(r.outcomeFor(seat.player()));
                 }
                 ok &= record.wins() >= GAMES * 9 / 10;
