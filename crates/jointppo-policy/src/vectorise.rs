@@ -1,8 +1,10 @@
-//! Hot loops compiled for AVX2 as well as for the baseline x86-64 (SSE2) the crate is built
-//! for, picked at run time: the loops over activations, parameters and moments vectorise twice
-//! as wide. Neither version uses fused multiply-adds, so both give the same bits.
+//! Hot loops compiled for AVX-512 and AVX2 as well as for the baseline x86-64 (SSE2) the crate
+//! is built for, picked at run time: the loops over activations, parameters and moments
+//! vectorise two or four times as wide. No version uses fused multiply-adds, so all give the
+//! same bits.
 
-/// Defines `fn $name` from its body twice (baseline and AVX2) and calls the one the CPU runs.
+/// Defines `fn $name` from its body three times (baseline, AVX2, AVX-512) and calls the widest
+/// one the CPU runs.
 /// Exported for the core's own hot loops (Adam, the gradient norm).
 #[doc(hidden)]
 #[macro_export]
@@ -17,6 +19,14 @@ macro_rules! widest {
                 #[target_feature(enable = "avx2")]
                 unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
                     generic($($arg),*)
+                }
+                #[target_feature(enable = "avx512f")]
+                unsafe fn avx512($($arg: $ty),*) $(-> $ret)? {
+                    generic($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has the feature `avx512f` is compiled for.
+                    return unsafe { avx512($($arg),*) };
                 }
                 if std::arch::is_x86_feature_detected!("avx2") {
                     // SAFETY: the CPU has the feature `avx2` is compiled for.

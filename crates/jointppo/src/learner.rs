@@ -7,6 +7,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::gae::{gae, Trajectory};
 use crate::loss::{LossConfig, LossKind, Unclipped};
+use crate::mlp_grad::Tape;
 use crate::objective::{minibatch_objective, plain_gradient, Coefficients, Minibatch};
 use crate::optim::Adam;
 use crate::policy::Policy;
@@ -168,6 +169,7 @@ pub fn update(
     let mut order: Vec<usize> = (0..batch).collect();
     let mut gathered = Gathered::default();
     let mut grad = vec![0f32; adam.params().len()];
+    let mut tape = Tape::default();
     let mut acc = Accumulator {
         per_sub: vec![0.0; k],
         ..Default::default()
@@ -182,10 +184,16 @@ pub fn update(
             gathered.gather(buffer, &adv, &returns, rows, p.norm_adv);
             let mb = gathered.minibatch();
             let stepped = match policy.plain_backward() {
-                Some(layout) => {
-                    plain_gradient(layout, adam.params(), loss_cfg, coef, &mb, &mut grad)
-                        .map(|terms| (terms, adam.clipped_step_with(&grad, lr, max_norm)))
-                }
+                Some(layout) => plain_gradient(
+                    layout,
+                    adam.params(),
+                    loss_cfg,
+                    coef,
+                    &mb,
+                    &mut tape,
+                    &mut grad,
+                )
+                .map(|terms| (terms, adam.clipped_step_with(&grad, lr, max_norm))),
                 None => minibatch_objective(policy, loss_cfg, coef, &mb).map(|step| {
                     adam.zero_grad();
                     step.objective.backward();

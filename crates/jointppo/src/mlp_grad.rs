@@ -26,6 +26,17 @@ fn gemm(m: usize, k: usize, n: usize, a: Mat, b: Mat, beta: f32, c: &mut [f32]) 
     if k > 0 {
         assert!(last(m, k, &a) < a.data.len() && last(k, n, &b) < b.data.len());
     }
+    // `matrixmultiply` packs both operands into panels for its 16-wide kernels, which costs more
+    // than it saves where a side is a few wide (the Gaussian's means, the critic's value): a
+    // plain loop over the contiguous dimension is several times faster there.
+    if m.min(n) < THIN && k > 0 {
+        if b.cs == 1 {
+            return thin_rows(m, k, n, &a, &b, beta, c);
+        }
+        if a.cs == 1 && b.rs == 1 {
+            return thin_dots(m, k, n, &a, &b, beta, c);
+        }
+    }
     // SAFETY: the asserts above keep every index `sgemm` reads or writes inside the slices.
     unsafe {
         matrixmultiply::sgemm(
@@ -47,12 +58,70 @@ fn gemm(m: usize, k: usize, n: usize, a: Mat, b: Mat, beta: f32, c: &mut [f32]) 
     }
 }
 
+/// Below this many rows or columns of the product, [`gemm`] loops itself.
+const THIN: usize = 8;
+
+jointppo_policy::widest! {
+    /// [`gemm`] for `b` with contiguous rows: each row of `c` is `beta c + sum_p a[i, p] b[p]`
+    /// (`beta` 0 overwrites, as in `sgemm`).
+    fn thin_rows(m: usize, k: usize, n: usize, a: &Mat, b: &Mat, beta: f32, c: &mut [f32]) {
+        for (i, row) in c.chunks_exact_mut(n).take(m).enumerate() {
+            if beta == 0.0 {
+                row.fill(0.0);
+            } else {
+                row.iter_mut().for_each(|x| *x *= beta);
+            }
+            for p in 0..k {
+                let s = a.data[i * a.rs + p * a.cs];
+                let b_row = &b.data[p * b.rs..p * b.rs + n];
+                row.iter_mut().zip(b_row).for_each(|(x, &y)| *x += s * y);
+            }
+        }
+    }
+}
+
+jointppo_policy::widest! {
+    /// [`gemm`] for `a` with contiguous rows and `b` with contiguous columns: every entry of `c`
+    /// is a dot product.
+    fn thin_dots(m: usize, k: usize, n: usize, a: &Mat, b: &Mat, beta: f32, c: &mut [f32]) {
+        for (i, row) in c.chunks_exact_mut(n).take(m).enumerate() {
+            let a_row = &a.data[i * a.rs..i * a.rs + k];
+            for (j, x) in row.iter_mut().enumerate() {
+                let b_col = &b.data[j * b.cs..j * b.cs + k];
+                let d = dot(a_row, b_col);
+                *x = if beta == 0.0 { d } else { beta * *x + d };
+            }
+        }
+    }
+}
+
+/// A dot product in sixteen independent lanes, so that it vectorises.
+#[inline(always)]
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0f32; 16];
+    let (a16, a_rest) = a.split_at(a.len() / 16 * 16);
+    let (b16, b_rest) = b.split_at(a16.len());
+    for (ca, cb) in a16.chunks_exact(16).zip(b16.chunks_exact(16)) {
+        for i in 0..16 {
+            lanes[i] += ca[i] * cb[i];
+        }
+    }
+    let tail: f32 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
+    lanes.iter().sum::<f32>() + tail
+}
+
 /// What one minibatch's forward keeps for its backward: each layer's output, row-major
-/// (after the activation, except the last layer's).
+/// (after the activation, except the last layer's); and the backward's scratch. One tape serves
+/// every minibatch of an update, so that its buffers are allocated once.
+#[derive(Default)]
 pub struct Tape {
     rows: usize,
     actor: Vec<Vec<f32>>,
     critic: Vec<Vec<f32>>,
+    /// d loss / d (the pre-activation output of the layer the backward is at).
+    delta: Vec<f32>,
+    /// d loss / d (that layer's input).
+    dx: Vec<f32>,
 }
 
 impl Tape {
@@ -78,41 +147,47 @@ pub struct OutputGrads<'a> {
 }
 
 impl MlpLayout {
-    /// The forward pass of `params` on row-major observations `obs`.
-    pub fn forward_batch(&self, params: &[f32], obs: &[f32]) -> Tape {
+    /// The forward pass of `params` on row-major observations `obs`, into `tape`.
+    pub fn forward_batch(&self, params: &[f32], obs: &[f32], tape: &mut Tape) {
         assert_eq!(params.len(), self.n_params, "the flat parameter buffer");
         let rows = obs.len() / self.obs_dim();
-        let net = |layers: &[Layer]| {
-            let mut outs: Vec<Vec<f32>> = Vec::with_capacity(layers.len());
-            for (i, l) in layers.iter().enumerate() {
-                let input = outs.last().map_or(obs, Vec::as_slice);
-                let mut y: Vec<f32> = Vec::with_capacity(rows * l.outputs);
-                for _ in 0..rows {
-                    y.extend_from_slice(l.bias(params));
-                }
-                // y [rows, out] += x [rows, in] . W^T, W being [out, in] row-major.
-                let x = Mat {
-                    data: input,
-                    rs: l.inputs,
-                    cs: 1,
-                };
-                let w_t = Mat {
-                    data: l.weight(params),
-                    rs: 1,
-                    cs: l.inputs,
-                };
-                gemm(rows, l.inputs, l.outputs, x, w_t, 1.0, &mut y);
-                if i + 1 < layers.len() {
-                    activate(self.activation, &mut y);
-                }
-                outs.push(y);
+        tape.rows = rows;
+        self.forward_net(&self.actor, params, obs, rows, &mut tape.actor);
+        self.forward_net(&self.critic, params, obs, rows, &mut tape.critic);
+    }
+
+    fn forward_net(
+        &self,
+        layers: &[Layer],
+        params: &[f32],
+        obs: &[f32],
+        rows: usize,
+        outs: &mut Vec<Vec<f32>>,
+    ) {
+        outs.resize_with(layers.len(), Vec::new);
+        for (i, l) in layers.iter().enumerate() {
+            let (before, rest) = outs.split_at_mut(i);
+            let input = before.last().map_or(obs, Vec::as_slice);
+            let y = &mut rest[0];
+            y.clear();
+            for _ in 0..rows {
+                y.extend_from_slice(l.bias(params));
             }
-            outs
-        };
-        Tape {
-            rows,
-            actor: net(&self.actor),
-            critic: net(&self.critic),
+            // y [rows, out] += x [rows, in] . W^T, W being [out, in] row-major.
+            let x = Mat {
+                data: input,
+                rs: l.inputs,
+                cs: 1,
+            };
+            let w_t = Mat {
+                data: l.weight(params),
+                rs: 1,
+                cs: l.inputs,
+            };
+            gemm(rows, l.inputs, l.outputs, x, w_t, 1.0, y);
+            if i + 1 < layers.len() {
+                activate(self.activation, y);
+            }
         }
     }
 
@@ -123,29 +198,25 @@ impl MlpLayout {
         &self,
         params: &[f32],
         obs: &[f32],
-        tape: &Tape,
+        tape: &mut Tape,
         d: OutputGrads,
         grad: &mut [f32],
     ) {
         assert_eq!(grad.len(), self.n_params, "the flat gradient buffer");
-        self.backward_net(
-            &self.actor,
-            params,
-            obs,
-            &tape.actor,
-            tape.rows,
-            d.outputs,
-            grad,
-        );
-        self.backward_net(
-            &self.critic,
-            params,
-            obs,
-            &tape.critic,
-            tape.rows,
-            d.values,
-            grad,
-        );
+        let Tape {
+            rows,
+            actor,
+            critic,
+            delta,
+            dx,
+        } = tape;
+        let mut scratch = (delta, dx);
+        for (layers, outs, d_out) in [
+            (&self.actor, actor, d.outputs),
+            (&self.critic, critic, d.values),
+        ] {
+            self.backward_net(layers, params, obs, outs, *rows, d_out, &mut scratch, grad);
+        }
         if let Some(range) = &self.log_std {
             grad[range.clone()].copy_from_slice(d.log_std);
         }
@@ -160,20 +231,16 @@ impl MlpLayout {
         outs: &[Vec<f32>],
         rows: usize,
         d_out: &[f32],
+        (delta, dx): &mut (&mut Vec<f32>, &mut Vec<f32>),
         grad: &mut [f32],
     ) {
-        // `delta`: d loss / d (the pre-activation output of layer `i`), [rows, outputs].
-        let mut delta = d_out.to_vec();
+        delta.clear();
+        delta.extend_from_slice(d_out);
         for (i, l) in layers.iter().enumerate().rev() {
             let input = if i == 0 { obs } else { outs[i - 1].as_slice() };
-            let d = Mat {
-                data: &delta,
-                rs: l.outputs,
-                cs: 1,
-            };
             // dW [out, in] = delta^T [out, rows] . x [rows, in].
             let delta_t = Mat {
-                data: &delta,
+                data: delta,
                 rs: 1,
                 cs: l.outputs,
             };
@@ -194,13 +261,19 @@ impl MlpLayout {
             }
             // dx [rows, in] = delta [rows, out] . W [out, in], then back through the
             // activation, whose output `input` is.
-            let mut dx = vec![0f32; rows * l.inputs];
+            dx.clear();
+            dx.resize(rows * l.inputs, 0.0);
+            let d = Mat {
+                data: delta,
+                rs: l.outputs,
+                cs: 1,
+            };
             let w = Mat {
                 data: l.weight(params),
                 rs: l.inputs,
                 cs: 1,
             };
-            gemm(rows, l.outputs, l.inputs, d, w, 0.0, &mut dx);
+            gemm(rows, l.outputs, l.inputs, d, w, 0.0, dx);
             match self.activation {
                 Activation::Tanh => dx
                     .iter_mut()
@@ -211,7 +284,7 @@ impl MlpLayout {
                     .zip(input)
                     .for_each(|(g, &h)| *g = if h > 0.0 { *g } else { 0.0 }),
             }
-            delta = dx;
+            std::mem::swap(*delta, *dx);
         }
     }
 }

@@ -17,7 +17,7 @@ use crate::distributions::{categorical_entropy, categorical_log_prob, LN_2PI};
 use crate::error::Result;
 use crate::loss::kernel::{self, LossBatch};
 use crate::loss::{ClipStats, LossConfig};
-use crate::mlp_grad::OutputGrads;
+use crate::mlp_grad::{OutputGrads, Tape};
 use crate::plain_mlp::MlpLayout;
 use crate::policy::Policy;
 use crate::space::ActionSpace;
@@ -159,11 +159,12 @@ fn gaussian_terms(
     mb: &Minibatch,
 ) -> Result<GaussianTerms> {
     let k = log_std.len();
+    let std: Vec<f64> = log_std.iter().map(|&s| (s as f64).exp()).collect();
     let z: Vec<f64> = mean
         .iter()
         .zip(mb.actions)
         .enumerate()
-        .map(|(j, (&m, &a))| (a as f64 - m as f64) / (log_std[j % k] as f64).exp())
+        .map(|(j, (&m, &a))| (a as f64 - m as f64) / std[j % k])
         .collect();
     let new_logp: Vec<f32> = z
         .iter()
@@ -177,7 +178,7 @@ fn gaussian_terms(
     let mut log_std_grad = vec![-coef.ent_coef; k];
     for (j, (&g, z)) in g.iter().zip(&z).enumerate() {
         let (g, i) = (g as f64, j % k);
-        mean_grad[j] = (g * z / (log_std[i] as f64).exp()) as f32;
+        mean_grad[j] = (g * z / std[i]) as f32;
         log_std_grad[i] += g * (z * z - 1.0);
     }
     let log_std_grad = log_std_grad.iter().map(|&g| g as f32).collect();
@@ -262,20 +263,22 @@ pub fn minibatch_objective(
 
 /// The loss terms of one minibatch of a Gaussian MLP policy whose parameters `params` are laid
 /// out as `layout`, with the loss's gradient with respect to them written into `grad` (the same
-/// layout): the same gradient as [`minibatch_objective`]'s, all in plain Rust.
+/// layout): the same gradient as [`minibatch_objective`]'s, all in plain Rust. `tape` holds the
+/// forward's outputs meanwhile (any tape: it is overwritten).
 pub fn plain_gradient(
     layout: &MlpLayout,
     params: &[f32],
     loss: &LossConfig,
     coef: Coefficients,
     mb: &Minibatch,
+    tape: &mut Tape,
     grad: &mut [f32],
 ) -> Result<LossTerms> {
     let log_std = &params[layout
         .log_std
         .clone()
         .expect("the plain backward covers Gaussian policies")];
-    let tape = layout.forward_batch(params, mb.obs);
+    layout.forward_batch(params, mb.obs, tape);
     let (value_loss, value_grad) = value_terms(tape.values(), mb, coef);
     let g = gaussian_terms(tape.outputs(), log_std, loss, coef, mb)?;
     let d = OutputGrads {
@@ -283,6 +286,6 @@ pub fn plain_gradient(
         values: &value_grad,
         log_std: &g.log_std_grad,
     };
-    layout.backward(params, mb.obs, &tape, d, grad);
+    layout.backward(params, mb.obs, tape, d, grad);
     Ok(g.with_value_loss(value_loss))
 }

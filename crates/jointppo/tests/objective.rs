@@ -5,6 +5,7 @@
 //! libtorch, and for Gaussian tanh and relu MLPs through the plain-Rust backward.
 
 use jointppo::loss::tensor::{policy_loss, LossTensors};
+use jointppo::mlp_grad::Tape;
 use jointppo::network::{Activation, NetworkConfig};
 use jointppo::objective::{minibatch_objective, plain_gradient, Coefficients, Minibatch};
 use jointppo::policy::Policy;
@@ -116,6 +117,8 @@ fn check(policy: &Policy, masks: &[bool], what: &str) -> usize {
         head_masks: &e.head_masks,
     };
     let mut plain_cases = 0;
+    // One tape for every case, as the learner keeps one for every minibatch.
+    let mut tape = Tape::default();
     for kind in LossKind::ALL {
         for (value_clip, dual_clip) in [(Some(0.2), None), (None, Some(3.0))] {
             let loss = LossConfig {
@@ -146,7 +149,8 @@ fn check(policy: &Policy, masks: &[bool], what: &str) -> usize {
                     .flat_map(|(_, p)| to_vec(p))
                     .collect();
                 let mut grad = vec![f32::NAN; params.len()];
-                let terms = plain_gradient(layout, &params, &loss, coef, &mb, &mut grad).unwrap();
+                let terms = plain_gradient(layout, &params, &loss, coef, &mb, &mut tape, &mut grad)
+                    .unwrap();
                 assert_eq!(
                     terms.stats.clip_frac, clip_frac,
                     "{case}: plain clip fraction"
