@@ -27,9 +27,10 @@ fn gemm(m: usize, k: usize, n: usize, a: Mat, b: Mat, beta: f32, c: &mut [f32]) 
         assert!(last(m, k, &a) < a.data.len() && last(k, n, &b) < b.data.len());
     }
     // `matrixmultiply` packs both operands into panels for its 16-wide kernels, which costs more
-    // than it saves where a side is a few wide (the Gaussian's means, the critic's value): a
-    // plain loop over the contiguous dimension is several times faster there.
-    if m.min(n) < THIN && k > 0 {
+    // than the product where one side is a single row or column (the critic's value): plain
+    // loops over the contiguous dimension are three to four times faster there (a few wide,
+    // the Gaussian's means, the panels still pay).
+    if m.min(n) == 1 && k > 0 {
         if b.cs == 1 {
             return thin_rows(m, k, n, &a, &b, beta, c);
         }
@@ -58,22 +59,20 @@ fn gemm(m: usize, k: usize, n: usize, a: Mat, b: Mat, beta: f32, c: &mut [f32]) 
     }
 }
 
-/// Below this many rows or columns of the product, [`gemm`] loops itself.
-const THIN: usize = 8;
-
 jointppo_policy::widest! {
-    /// [`gemm`] for `b` with contiguous rows: each row of `c` is `beta c + sum_p a[i, p] b[p]`
-    /// (`beta` 0 overwrites, as in `sgemm`).
+    /// [`gemm`] for `b` with contiguous rows: `c = beta c + sum_p a[:, p] b[p]`, a row of `b`
+    /// at a time (`beta` 0 overwrites, as in `sgemm`).
     fn thin_rows(m: usize, k: usize, n: usize, a: &Mat, b: &Mat, beta: f32, c: &mut [f32]) {
-        for (i, row) in c.chunks_exact_mut(n).take(m).enumerate() {
-            if beta == 0.0 {
-                row.fill(0.0);
-            } else {
-                row.iter_mut().for_each(|x| *x *= beta);
-            }
-            for p in 0..k {
+        let c = &mut c[..m * n];
+        if beta == 0.0 {
+            c.fill(0.0);
+        } else {
+            c.iter_mut().for_each(|x| *x *= beta);
+        }
+        for p in 0..k {
+            let b_row = &b.data[p * b.rs..p * b.rs + n];
+            for (i, row) in c.chunks_exact_mut(n).enumerate() {
                 let s = a.data[i * a.rs + p * a.cs];
-                let b_row = &b.data[p * b.rs..p * b.rs + n];
                 row.iter_mut().zip(b_row).for_each(|(x, &y)| *x += s * y);
             }
         }
@@ -82,32 +81,60 @@ jointppo_policy::widest! {
 
 jointppo_policy::widest! {
     /// [`gemm`] for `a` with contiguous rows and `b` with contiguous columns: every entry of `c`
-    /// is a dot product.
+    /// is a dot product, four rows of `a` at a time against each column of `b`.
     fn thin_dots(m: usize, k: usize, n: usize, a: &Mat, b: &Mat, beta: f32, c: &mut [f32]) {
-        for (i, row) in c.chunks_exact_mut(n).take(m).enumerate() {
-            let a_row = &a.data[i * a.rs..i * a.rs + k];
-            for (j, x) in row.iter_mut().enumerate() {
-                let b_col = &b.data[j * b.cs..j * b.cs + k];
-                let d = dot(a_row, b_col);
-                *x = if beta == 0.0 { d } else { beta * *x + d };
+        let row = |i: usize| &a.data[i * a.rs..i * a.rs + k];
+        let mut put = |i: usize, j: usize, d: f32| {
+            let x = &mut c[i * n + j];
+            *x = if beta == 0.0 { d } else { beta * *x + d };
+        };
+        let blocks = m / 4 * 4;
+        for i in (0..blocks).step_by(4) {
+            for j in 0..n {
+                let col = &b.data[j * b.cs..j * b.cs + k];
+                let d = dot4([row(i), row(i + 1), row(i + 2), row(i + 3)], col);
+                for (r, d) in d.into_iter().enumerate() {
+                    put(i + r, j, d);
+                }
+            }
+        }
+        for i in blocks..m {
+            for j in 0..n {
+                put(i, j, dot4([row(i); 4], &b.data[j * b.cs..j * b.cs + k])[0]);
             }
         }
     }
 }
 
-/// A dot product in sixteen independent lanes, so that it vectorises.
+/// Four dot products against one vector `v`, each in sixteen lanes: four independent chains of
+/// additions that vectorise and overlap (one dot product at a time waits on its own additions).
 #[inline(always)]
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut lanes = [0f32; 16];
-    let (a16, a_rest) = a.split_at(a.len() / 16 * 16);
-    let (b16, b_rest) = b.split_at(a16.len());
-    for (ca, cb) in a16.chunks_exact(16).zip(b16.chunks_exact(16)) {
-        for i in 0..16 {
-            lanes[i] += ca[i] * cb[i];
+fn dot4(rows: [&[f32]; 4], v: &[f32]) -> [f32; 4] {
+    let n = v.len();
+    // Cut to one length first, so that the loop below needs no bounds checks.
+    let [r0, r1, r2, r3] = rows.map(|r| &r[..n]);
+    let mut lanes = [[0f32; 16]; 4];
+    let chunks = v
+        .chunks_exact(16)
+        .zip(r0.chunks_exact(16))
+        .zip(r1.chunks_exact(16))
+        .zip(r2.chunks_exact(16))
+        .zip(r3.chunks_exact(16));
+    for ((((v, a), b), c), d) in chunks {
+        for q in 0..16 {
+            lanes[0][q] += a[q] * v[q];
+            lanes[1][q] += b[q] * v[q];
+            lanes[2][q] += c[q] * v[q];
+            lanes[3][q] += d[q] * v[q];
         }
     }
-    let tail: f32 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
-    lanes.iter().sum::<f32>() + tail
+    let whole = n / 16 * 16;
+    let mut out = [0f32; 4];
+    for ((o, l), r) in out.iter_mut().zip(&lanes).zip([r0, r1, r2, r3]) {
+        let tail: f32 = r[whole..].iter().zip(&v[whole..]).map(|(x, y)| x * y).sum();
+        *o = l.iter().sum::<f32>() + tail;
+    }
+    out
 }
 
 /// What one minibatch's forward keeps for its backward: each layer's output, row-major
