@@ -90,6 +90,9 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
     lanes.iter().sum::<f32>() + tail
 }
 
+/// Layers with at least this many outputs run the one-row forward from transposed weights.
+const WIDE: usize = 16;
+
 /// A copy of an MLP actor-critic's weights, for acting: layers as offsets into one buffer.
 #[derive(Clone, Debug)]
 pub struct PlainMlp {
@@ -98,6 +101,11 @@ pub struct PlainMlp {
     critic: Vec<Layer>,
     activation: Activation,
     params: Vec<f32>,
+    /// Per layer of `actor` then `critic`, a wide layer's weights transposed (`[inputs,
+    /// outputs]`; empty for a narrow one). One row's forward is then a sum of weight rows
+    /// scaled by the inputs: no dot product's chain of dependent additions, and inputs that are
+    /// zero (one-hot planes) skipped.
+    transposed: Vec<Vec<f32>>,
 }
 
 impl PlainMlp {
@@ -110,11 +118,29 @@ impl PlainMlp {
         activation: Activation,
         params: Vec<f32>,
     ) -> Self {
+        let transposed = actor
+            .iter()
+            .chain(&critic)
+            .map(|l| {
+                if l.outputs < WIDE {
+                    return Vec::new();
+                }
+                let w = l.weight(&params);
+                let mut t = vec![0f32; w.len()];
+                for (o, row) in w.chunks_exact(l.inputs).enumerate() {
+                    for (i, &x) in row.iter().enumerate() {
+                        t[i * l.outputs + o] = x;
+                    }
+                }
+                t
+            })
+            .collect();
         PlainMlp {
             actor,
             critic,
             activation,
             params,
+            transposed,
         }
     }
 
@@ -131,17 +157,35 @@ impl PlainMlp {
         rows.saturating_mul(self.params.len()) <= MAX_WORK
     }
 
+    /// The one-row forward of `net`, whose transposed weights are `transposed`.
     #[inline(always)]
-    fn run(&self, net: &[Layer], x: &[f32], out: &mut Vec<f32>, scratch: &mut Vec<f32>) {
+    fn run(
+        &self,
+        net: &[Layer],
+        transposed: &[Vec<f32>],
+        x: &[f32],
+        out: &mut Vec<f32>,
+        scratch: &mut Vec<f32>,
+    ) {
         out.clear();
         out.extend_from_slice(x);
-        for (i, layer) in net.iter().enumerate() {
+        for (i, (layer, t)) in net.iter().zip(transposed).enumerate() {
             scratch.clear();
-            // A loop rather than `extend`, which would not be inlined into `forward_rows`'s
-            // vectorised versions.
-            let weight = layer.weight(&self.params).chunks_exact(layer.inputs);
-            for (row, &b) in weight.zip(layer.bias(&self.params)) {
-                scratch.push(dot(row, out) + b);
+            scratch.extend_from_slice(layer.bias(&self.params));
+            if t.is_empty() {
+                let weight = layer.weight(&self.params).chunks_exact(layer.inputs);
+                for (y, row) in scratch.iter_mut().zip(weight) {
+                    *y += dot(row, out);
+                }
+            } else {
+                for (&input, row) in out.iter().zip(t.chunks_exact(layer.outputs)) {
+                    if input != 0.0 {
+                        scratch
+                            .iter_mut()
+                            .zip(row)
+                            .for_each(|(y, &w)| *y += input * w);
+                    }
+                }
             }
             if i + 1 < net.len() {
                 activate(self.activation, scratch);
@@ -200,11 +244,12 @@ widest! {
         let mut outputs = Vec::with_capacity(rows * mlp.n_outputs());
         let mut values = Vec::with_capacity(rows);
         let (mut y, mut scratch) = (Vec::new(), Vec::new());
+        let (actor_t, critic_t) = mlp.transposed.split_at(mlp.actor.len());
         for x in obs.chunks_exact(mlp.obs_dim()) {
-            mlp.run(&mlp.actor, x, &mut y, &mut scratch);
+            mlp.run(&mlp.actor, actor_t, x, &mut y, &mut scratch);
             outputs.extend_from_slice(&y);
             if critic {
-                mlp.run(&mlp.critic, x, &mut y, &mut scratch);
+                mlp.run(&mlp.critic, critic_t, x, &mut y, &mut scratch);
                 values.push(y[0]);
             }
         }
