@@ -118,6 +118,14 @@ def machine():
     return f"{cpu}, {os.cpu_count()} cores, {mem:.0f} GiB; load average at the start {load}"
 
 
+def commit():
+    """The checkout's commit, with `+` when it has changes: what the numbers were made with."""
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                           capture_output=True, text=True).stdout.strip()
+    return head + ("+" if dirty else "")
+
+
 def write_section(name, text):
     begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
     block = f"{begin}\n{text}{end}"
@@ -186,7 +194,7 @@ def returns(args):
                     continue
                 print(f"bench-ppo: {w} {env_id} seed {seed}, {steps} steps", file=sys.stderr)
                 result = trainers[w](env_id, steps, seed)
-                result.update(date=time.strftime("%Y-%m-%d"), machine=machine())
+                result.update(date=time.strftime("%Y-%m-%d"), machine=machine(), commit=commit())
                 path.write_text(json.dumps(result, indent=1) + "\n")
     write_section("mujoco-ppo-returns", returns_table(steps))
 

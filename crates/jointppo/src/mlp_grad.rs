@@ -16,6 +16,26 @@ struct Mat<'a> {
     cs: usize,
 }
 
+impl<'a> Mat<'a> {
+    /// `data` as a row-major matrix `width` wide.
+    fn rows(data: &'a [f32], width: usize) -> Self {
+        Mat {
+            data,
+            rs: width,
+            cs: 1,
+        }
+    }
+
+    /// The transpose of `data` as a row-major matrix `width` wide.
+    fn transposed(data: &'a [f32], width: usize) -> Self {
+        Mat {
+            data,
+            rs: 1,
+            cs: width,
+        }
+    }
+}
+
 /// `c = a b + beta c` for `a` `[m, k]`, `b` `[k, n]` and `c` `[m, n]` contiguous row-major.
 fn gemm(m: usize, k: usize, n: usize, a: Mat, b: Mat, beta: f32, c: &mut [f32]) {
     let last = |rows: usize, cols: usize, mat: &Mat| (rows - 1) * mat.rs + (cols - 1) * mat.cs;
@@ -201,16 +221,8 @@ impl MlpLayout {
                 y.extend_from_slice(l.bias(params));
             }
             // y [rows, out] += x [rows, in] . W^T, W being [out, in] row-major.
-            let x = Mat {
-                data: input,
-                rs: l.inputs,
-                cs: 1,
-            };
-            let w_t = Mat {
-                data: l.weight(params),
-                rs: 1,
-                cs: l.inputs,
-            };
+            let x = Mat::rows(input, l.inputs);
+            let w_t = Mat::transposed(l.weight(params), l.inputs);
             gemm(rows, l.inputs, l.outputs, x, w_t, 1.0, y);
             if i + 1 < layers.len() {
                 activate(self.activation, y);
@@ -266,16 +278,8 @@ impl MlpLayout {
         for (i, l) in layers.iter().enumerate().rev() {
             let input = if i == 0 { obs } else { outs[i - 1].as_slice() };
             // dW [out, in] = delta^T [out, rows] . x [rows, in].
-            let delta_t = Mat {
-                data: delta,
-                rs: 1,
-                cs: l.outputs,
-            };
-            let x = Mat {
-                data: input,
-                rs: l.inputs,
-                cs: 1,
-            };
+            let delta_t = Mat::transposed(delta, l.outputs);
+            let x = Mat::rows(input, l.inputs);
             let dw = &mut grad[l.weight..l.weight + l.outputs * l.inputs];
             gemm(l.outputs, rows, l.inputs, delta_t, x, 0.0, dw);
             let db = &mut grad[l.bias..l.bias + l.outputs];
@@ -290,16 +294,8 @@ impl MlpLayout {
             // activation, whose output `input` is.
             dx.clear();
             dx.resize(rows * l.inputs, 0.0);
-            let d = Mat {
-                data: delta,
-                rs: l.outputs,
-                cs: 1,
-            };
-            let w = Mat {
-                data: l.weight(params),
-                rs: l.inputs,
-                cs: 1,
-            };
+            let d = Mat::rows(delta, l.outputs);
+            let w = Mat::rows(l.weight(params), l.inputs);
             gemm(rows, l.outputs, l.inputs, d, w, 0.0, dx);
             match self.activation {
                 Activation::Tanh => dx
