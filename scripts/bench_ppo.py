@@ -215,7 +215,7 @@ def returns_table(steps):
         f"## PPO returns at {steps:,} steps, Gymnasium v5: jointppo and Stable-Baselines3", "",
         "`scripts/bench-ppo returns` (each run kept in `docs/results/ppo-returns/`, with its date and",
         "machine). CleanRL's default continuous settings on both sides; return: mean of the last 100",
-        "training episodes; mean ± standard deviation over seeds (how many in brackets), then each seed's.",
+        "training episodes; mean ± standard deviation over seeds (how many in brackets), then each seed's, lowest first.",
         "Published figures beside them are other setups (env versions, seeds, SB3's are tuned), for scale.", "",
         "| env | jointppo | SB3 (same seeds) | jointppo per seed | SB3 per seed | published |",
         "|---|---:|---:|---|---|---|",
