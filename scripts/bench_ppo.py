@@ -43,15 +43,18 @@ PUBLISHED_NOTES = [
 
 def run(cmd, env=None, cwd=None):
     """Runs `cmd` to the end; returns (stdout, wall s, CPU s, peak RSS MiB)."""
-    started = time.perf_counter()
-    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                          env={**os.environ, **(env or {})}, cwd=cwd) as proc:
-        # A child's own CPU time and peak memory come with its exit status; pipes are read
-        # after it (the peers print little).
+    # The child writes into files, not pipes: its CPU time and peak memory come with its exit
+    # status (`os.wait4`), and a pipe nobody reads meanwhile would stall a child that prints
+    # more than the pipe holds (CleanRL prints a line per episode).
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        started = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, env={**os.environ, **(env or {})}, cwd=cwd)
         _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - started
-        out, err = proc.stdout.read().decode(), proc.stderr.read().decode()
         proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        out, err = out.read().decode(), err.read().decode()
     if proc.returncode != 0:
         sys.exit(f"bench-ppo: {' '.join(map(str, cmd))} failed ({proc.returncode}):\n{err[-4000:]}")
     return out, wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
