@@ -197,7 +197,7 @@ impl RolloutBuffer {
     /// Checks that every column has the length its width and half imply, and that the real
     /// values are finite; the reason names the column.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        if self.n_envs == 0 || self.values.len() % self.n_envs != 0 {
+        if self.n_envs == 0 || !self.values.len().is_multiple_of(self.n_envs) {
             return Err(format!(
                 "rollout.values has {} entries, not a whole number of steps of {} environments",
                 self.values.len(),

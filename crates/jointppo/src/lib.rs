@@ -23,6 +23,7 @@ pub mod objective;
 pub mod optim;
 pub mod plain_mlp;
 pub mod policy;
+mod small_gemm;
 pub mod stats;
 pub mod tensors;
 
