@@ -178,14 +178,7 @@ impl PlainMlp {
                     *y += dot(row, out);
                 }
             } else {
-                for (&input, row) in out.iter().zip(t.chunks_exact(layer.outputs)) {
-                    if input != 0.0 {
-                        scratch
-                            .iter_mut()
-                            .zip(row)
-                            .for_each(|(y, &w)| *y += input * w);
-                    }
-                }
+                add_weighted_rows(t, out, scratch);
             }
             if i + 1 < net.len() {
                 activate(self.activation, scratch);
@@ -234,6 +227,48 @@ impl PlainMlp {
             x = y;
         }
         x
+    }
+}
+
+/// `y += sum_i x[i] t[i]` for the rows `t[i]` of a transposed weight (`y.len()` wide), zero
+/// inputs skipped. Inputs go in pairs into two sums that each stay in registers for 64 outputs
+/// at a time, so that an input's additions wait on the one two before, not on the one before.
+/// Inlined into [`forward_rows`], so vectorised as it is.
+#[inline(always)]
+fn add_weighted_rows(t: &[f32], x: &[f32], y: &mut [f32]) {
+    const SPAN: usize = 64;
+    let width = y.len();
+    let rows = t.chunks_exact(width);
+    let pairs = x.len() / 2;
+    let mut start = 0;
+    while start + SPAN <= width {
+        let mut sums = [[0f32; SPAN]; 2];
+        sums[0].copy_from_slice(&y[start..start + SPAN]);
+        for (xs, two) in x.chunks_exact(2).zip(t.chunks_exact(2 * width)) {
+            if xs[0] == 0.0 && xs[1] == 0.0 {
+                continue;
+            }
+            let (first, second) = two.split_at(width);
+            let (first, second) = (&first[start..start + SPAN], &second[start..start + SPAN]);
+            for q in 0..SPAN {
+                sums[0][q] += xs[0] * first[q];
+                sums[1][q] += xs[1] * second[q];
+            }
+        }
+        for (q, y) in y[start..start + SPAN].iter_mut().enumerate() {
+            *y = sums[0][q] + sums[1][q];
+        }
+        start += SPAN;
+    }
+    // The inputs left over from the pairs, and the outputs left over from the spans.
+    for (i, (&input, row)) in x.iter().zip(rows).enumerate() {
+        let from = if i < 2 * pairs { start } else { 0 };
+        if input != 0.0 && from < width {
+            y[from..]
+                .iter_mut()
+                .zip(&row[from..])
+                .for_each(|(y, &w)| *y += input * w);
+        }
     }
 }
 

@@ -71,14 +71,11 @@ impl MlpLayout {
             let (before, rest) = outs.split_at_mut(i);
             let input = before.last().map_or(obs, Vec::as_slice);
             let y = &mut rest[0];
-            y.clear();
-            for _ in 0..rows {
-                y.extend_from_slice(l.bias(params));
-            }
-            // y [rows, out] += x [rows, in] . W^T, W being [out, in] row-major.
+            y.resize(rows * l.outputs, 0.0);
+            // y [rows, out] = x [rows, in] . W^T + b, W being [out, in] row-major.
             let x = Mat::rows(input, l.inputs);
             let w_t = Mat::transposed(l.weight(params), l.inputs);
-            products.gemm(rows, l.inputs, l.outputs, x, w_t, 1.0, y);
+            products.gemm_bias(rows, l.inputs, l.outputs, x, w_t, l.bias(params), y);
             if i + 1 < layers.len() {
                 activate(self.activation, y);
             }

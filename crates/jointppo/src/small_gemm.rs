@@ -65,26 +65,7 @@ impl Products {
         }
         #[cfg(target_arch = "x86_64")]
         if k > 0 && avx512::available() {
-            let b = if b.cs == 1 {
-                b
-            } else {
-                self.b_rows.resize(k * n, 0.0);
-                if b.rs == 1 {
-                    // SAFETY: as below; `b` read as `[n, k]` rows `b.cs` apart, the last at
-                    // `b.last(k, n)`, and `b_rows` holds `k * n`.
-                    unsafe { avx512::transpose(b.data, b.cs, n, k, &mut self.b_rows) };
-                } else {
-                    for (p, row) in self.b_rows.chunks_exact_mut(n).enumerate() {
-                        row.iter_mut()
-                            .enumerate()
-                            .for_each(|(j, x)| *x = b.data[p * b.rs + j * b.cs]);
-                    }
-                }
-                Mat::rows(&self.b_rows, n)
-            };
-            // SAFETY: the CPU has AVX-512F and FMA, and the asserts above keep every entry the
-            // kernel reads inside `a` and `b` and every one it writes inside `c`.
-            return unsafe { avx512::gemm(m, k, n, &a, &b, beta, c) };
+            return self.in_registers(m, k, n, a, b, avx512::Start::Scaled(beta), c);
         }
         // `matrixmultiply` packs both operands into panels for its 16-wide kernels, which costs
         // more than the product where one side is a single row or column (the critic's value):
@@ -118,6 +99,68 @@ impl Products {
             );
         }
     }
+
+    /// `c = a b + bias`, `bias` (`[n]`) added to every row: a layer's forward.
+    #[allow(clippy::too_many_arguments)]
+    pub fn gemm_bias(
+        &mut self,
+        m: usize,
+        k: usize,
+        n: usize,
+        a: Mat,
+        b: Mat,
+        bias: &[f32],
+        c: &mut [f32],
+    ) {
+        assert_eq!(bias.len(), n, "one bias per column");
+        #[cfg(target_arch = "x86_64")]
+        if m > 0 && n > 0 && k > 0 && avx512::available() {
+            assert!(c.len() >= m * n);
+            assert!(a.last(m, k) < a.data.len() && b.last(k, n) < b.data.len());
+            return self.in_registers(m, k, n, a, b, avx512::Start::Bias(bias.as_ptr()), c);
+        }
+        for row in c[..m * n].chunks_exact_mut(n) {
+            row.copy_from_slice(bias);
+        }
+        self.gemm(m, k, n, a, b, 1.0, c);
+    }
+
+    /// The AVX-512 kernel, with `b` first copied row-major where its rows are not contiguous.
+    /// The caller has checked the CPU and that `a`, `b` and `c` hold the product's entries.
+    #[cfg(target_arch = "x86_64")]
+    #[allow(clippy::too_many_arguments)]
+    fn in_registers(
+        &mut self,
+        m: usize,
+        k: usize,
+        n: usize,
+        a: Mat,
+        b: Mat,
+        start: avx512::Start,
+        c: &mut [f32],
+    ) {
+        let b = if b.cs == 1 {
+            b
+        } else {
+            self.b_rows.resize(k * n, 0.0);
+            if b.rs == 1 {
+                // SAFETY: as below; `b` read as `[n, k]` rows `b.cs` apart, the last at
+                // `b.last(k, n)`, and `b_rows` holds `k * n`.
+                unsafe { avx512::transpose(b.data, b.cs, n, k, &mut self.b_rows) };
+            } else {
+                for (p, row) in self.b_rows.chunks_exact_mut(n).enumerate() {
+                    row.iter_mut()
+                        .enumerate()
+                        .for_each(|(j, x)| *x = b.data[p * b.rs + j * b.cs]);
+                }
+            }
+            Mat::rows(&self.b_rows, n)
+        };
+        // SAFETY: the CPU has AVX-512F and FMA (checked by the caller), as the caller's checks
+        // keep every entry the kernel reads inside `a`, `b` and the bias, and every one it
+        // writes inside `c`.
+        unsafe { avx512::gemm(m, k, n, &a, &b, start, c) }
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -136,7 +179,15 @@ mod avx512 {
     /// # Safety
     /// The CPU has AVX-512F and FMA; `a` holds `[m, k]`, `b` `[k, n]` and `c` `m * n` entries.
     #[target_feature(enable = "avx512f,fma")]
-    pub unsafe fn gemm(m: usize, k: usize, n: usize, a: &Mat, b: &Mat, beta: f32, c: &mut [f32]) {
+    pub unsafe fn gemm(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &Mat,
+        b: &Mat,
+        start: Start,
+        c: &mut [f32],
+    ) {
         debug_assert_eq!(b.cs, 1);
         let (a_ptr, b_ptr, c_ptr) = (a.data.as_ptr(), b.data.as_ptr(), c.as_mut_ptr());
         for j in (0..n).step_by(64) {
@@ -154,7 +205,10 @@ mod avx512 {
                     width,
                     c: c_ptr.add(i * n + j),
                     c_rs: n,
-                    beta,
+                    start: match start {
+                        Start::Bias(bias) => Start::Bias(bias.add(j)),
+                        scaled => scaled,
+                    },
                 };
                 match (rows, width.div_ceil(16)) {
                     (4, 1) => block.run::<4, 1>(),
@@ -236,6 +290,15 @@ mod avx512 {
         }
     }
 
+    /// What the product is added to.
+    #[derive(Clone, Copy)]
+    pub enum Start {
+        /// `beta c` (nothing for 0).
+        Scaled(f32),
+        /// A bias row (`n` entries), the same for every row.
+        Bias(*const f32),
+    }
+
     /// One block of `c`: `R` rows by `width` (at most `16 C`) columns.
     struct Block {
         k: usize,
@@ -247,7 +310,7 @@ mod avx512 {
         width: usize,
         c: *mut f32,
         c_rs: usize,
-        beta: f32,
+        start: Start,
     }
 
     impl Block {
@@ -270,15 +333,20 @@ mod avx512 {
                     }
                 }
             }
-            let beta = _mm512_set1_ps(self.beta);
             for (r, acc) in acc.iter().enumerate() {
                 let c_row = self.c.add(r * self.c_rs);
                 for (q, &sum) in acc.iter().enumerate() {
                     let out = c_row.add(16 * q);
-                    let sum = if self.beta == 0.0 {
-                        sum
-                    } else {
-                        _mm512_fmadd_ps(beta, _mm512_maskz_loadu_ps(masks[q], out), sum)
+                    let sum = match self.start {
+                        Start::Scaled(0.0) => sum,
+                        Start::Scaled(beta) => _mm512_fmadd_ps(
+                            _mm512_set1_ps(beta),
+                            _mm512_maskz_loadu_ps(masks[q], out),
+                            sum,
+                        ),
+                        Start::Bias(bias) => {
+                            _mm512_add_ps(_mm512_maskz_loadu_ps(masks[q], bias.add(16 * q)), sum)
+                        }
                     };
                     _mm512_mask_storeu_ps(out, masks[q], sum);
                 }
@@ -376,9 +444,21 @@ mod tests {
             .collect()
     }
 
+    /// The transpose of row-major `[rows, cols]` `x`.
+    fn transpose(x: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+        let mut t = vec![0.0; x.len()];
+        for i in 0..rows {
+            for j in 0..cols {
+                t[j * rows + i] = x[i * cols + j];
+            }
+        }
+        t
+    }
+
     /// Every path (the AVX-512 kernel with its 4-row and single-row blocks, masked tails and
     /// transposing copy, or the thin loops and `matrixmultiply`) against the textbook product,
-    /// for each layout the MLP's forward and backward use, overwriting and accumulating.
+    /// for each layout of `a` and `b` (rows or transposed), overwriting, accumulating and
+    /// adding a bias row.
     #[test]
     fn products_match_the_textbook_product() {
         let mut products = Products::default();
@@ -396,42 +476,39 @@ mod tests {
             (3, 1, 2),
         ] {
             let (a, b, c0) = (entries(m * k, 1), entries(k * n, 2), entries(m * n, 3));
-            // `b` as given (`[k, n]`) and as the transpose of an `[n, k]` matrix.
-            let mut b_t = vec![0.0; k * n];
-            for p in 0..k {
-                for j in 0..n {
-                    b_t[j * k + p] = b[p * n + j];
-                }
-            }
-            let mut a_t = vec![0.0; m * k];
-            for i in 0..m {
-                for p in 0..k {
-                    a_t[p * m + i] = a[i * k + p];
-                }
-            }
-            for beta in [0.0, 1.0] {
-                let want: Vec<f64> = (0..m * n)
-                    .map(|e| {
-                        let (i, j) = (e / n, e % n);
-                        let sum: f64 = (0..k)
-                            .map(|p| a[i * k + p] as f64 * b[p * n + j] as f64)
-                            .sum();
-                        sum + beta as f64 * c0[e] as f64
-                    })
-                    .collect();
-                let views = [
-                    (Mat::rows(&a, k), Mat::rows(&b, n)),
-                    (Mat::rows(&a, k), Mat::transposed(&b_t, k)),
-                    (Mat::transposed(&a_t, m), Mat::rows(&b, n)),
-                    (Mat::transposed(&a_t, m), Mat::transposed(&b_t, k)),
-                ];
-                for (view, (a_view, b_view)) in views.into_iter().enumerate() {
+            let (a_t, b_t) = (transpose(&a, m, k), transpose(&b, k, n));
+            let bias = &c0[..n];
+            let product = |e: usize| -> f64 {
+                let (i, j) = (e / n, e % n);
+                (0..k)
+                    .map(|p| a[i * k + p] as f64 * b[p * n + j] as f64)
+                    .sum()
+            };
+            let view = |v: usize| match v {
+                0 => (Mat::rows(&a, k), Mat::rows(&b, n)),
+                1 => (Mat::rows(&a, k), Mat::transposed(&b_t, k)),
+                2 => (Mat::transposed(&a_t, m), Mat::rows(&b, n)),
+                _ => (Mat::transposed(&a_t, m), Mat::transposed(&b_t, k)),
+            };
+            for v in 0..4 {
+                for run in ["beta 0", "beta 1", "bias"] {
+                    let start = |e: usize| match run {
+                        "beta 0" => 0.0,
+                        "beta 1" => c0[e] as f64,
+                        _ => bias[e % n] as f64,
+                    };
+                    let (a_view, b_view) = view(v);
                     let mut c = c0.clone();
-                    products.gemm(m, k, n, a_view, b_view, beta, &mut c);
-                    for (e, (&got, &want)) in c.iter().zip(&want).enumerate() {
+                    match run {
+                        "beta 0" => products.gemm(m, k, n, a_view, b_view, 0.0, &mut c),
+                        "beta 1" => products.gemm(m, k, n, a_view, b_view, 1.0, &mut c),
+                        _ => products.gemm_bias(m, k, n, a_view, b_view, bias, &mut c),
+                    }
+                    for (e, &got) in c.iter().enumerate() {
+                        let want = product(e) + start(e);
                         assert!(
                             (got as f64 - want).abs() < 1e-4 * (1.0 + want.abs()),
-                            "{m}x{k}x{n} view {view} beta {beta} entry {e}: {got} against {want}"
+                            "{m}x{k}x{n} view {v} {run} entry {e}: {got} against {want}"
                         );
                     }
                 }

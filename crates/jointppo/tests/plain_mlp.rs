@@ -83,6 +83,16 @@ fn plain_acting_matches_tch_after_training_and_loading() {
                 "network.activation=\"relu\"",
             ],
         ),
+        // Wider than the one-row forward's 64-output spans, with outputs left over.
+        (
+            "smoke",
+            vec![
+                "num_envs=3",
+                "num_steps=64",
+                "network.kind=\"mlp\"",
+                "network.hidden=[130, 64]",
+            ],
+        ),
         ("code-lock", vec!["num_envs=8", "num_steps=64"]),
     ];
     for (env, extra) in cases {
