@@ -65,7 +65,7 @@ impl Products {
         }
         #[cfg(target_arch = "x86_64")]
         if k > 0 && avx512::available() {
-            return self.in_registers(m, k, n, a, b, avx512::Start::Scaled(beta), c);
+            return self.in_registers((m, k, n), a, b, avx512::Start::Scaled(beta), c);
         }
         // `matrixmultiply` packs both operands into panels for its 16-wide kernels, which costs
         // more than the product where one side is a single row or column (the critic's value):
@@ -117,7 +117,7 @@ impl Products {
         if m > 0 && n > 0 && k > 0 && avx512::available() {
             assert!(c.len() >= m * n);
             assert!(a.last(m, k) < a.data.len() && b.last(k, n) < b.data.len());
-            return self.in_registers(m, k, n, a, b, avx512::Start::Bias(bias.as_ptr()), c);
+            return self.in_registers((m, k, n), a, b, avx512::Start::Bias(bias.as_ptr()), c);
         }
         for row in c[..m * n].chunks_exact_mut(n) {
             row.copy_from_slice(bias);
@@ -125,15 +125,13 @@ impl Products {
         self.gemm(m, k, n, a, b, 1.0, c);
     }
 
-    /// The AVX-512 kernel, with `b` first copied row-major where its rows are not contiguous.
-    /// The caller has checked the CPU and that `a`, `b` and `c` hold the product's entries.
+    /// The AVX-512 kernel for `[m, k] x [k, n]`, with `b` first copied row-major where its rows
+    /// are not contiguous. The caller has checked the CPU and that `a`, `b` and `c` hold the
+    /// product's entries.
     #[cfg(target_arch = "x86_64")]
-    #[allow(clippy::too_many_arguments)]
     fn in_registers(
         &mut self,
-        m: usize,
-        k: usize,
-        n: usize,
+        (m, k, n): (usize, usize, usize),
         a: Mat,
         b: Mat,
         start: avx512::Start,
