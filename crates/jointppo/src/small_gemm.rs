@@ -44,6 +44,19 @@ impl<'a> Mat<'a> {
     }
 }
 
+/// Whether the `[m, k] x [k, n]` product has entries at all, after asserting that `a`, `b` and
+/// `c` hold every one it reads or writes (the kernels below index without checks).
+fn holds_product(m: usize, k: usize, n: usize, a: &Mat, b: &Mat, c: &[f32]) -> bool {
+    if m == 0 || n == 0 {
+        return false;
+    }
+    assert!(c.len() >= m * n);
+    if k > 0 {
+        assert!(a.last(m, k) < a.data.len() && b.last(k, n) < b.data.len());
+    }
+    true
+}
+
 /// The products' scratch: a row-major copy of an operand `b` whose rows are not contiguous,
 /// kept between products so that it is allocated once.
 #[derive(Default)]
@@ -56,13 +69,20 @@ impl Products {
     /// (`beta` 0 overwrites, as in `sgemm`).
     #[allow(clippy::too_many_arguments)]
     pub fn gemm(&mut self, m: usize, k: usize, n: usize, a: Mat, b: Mat, beta: f32, c: &mut [f32]) {
-        if m == 0 || n == 0 {
-            return;
+        if holds_product(m, k, n, &a, &b, c) {
+            self.checked_gemm((m, k, n), a, b, beta, c);
         }
-        assert!(c.len() >= m * n);
-        if k > 0 {
-            assert!(a.last(m, k) < a.data.len() && b.last(k, n) < b.data.len());
-        }
+    }
+
+    /// [`Products::gemm`] once [`holds_product`] has passed.
+    fn checked_gemm(
+        &mut self,
+        (m, k, n): (usize, usize, usize),
+        a: Mat,
+        b: Mat,
+        beta: f32,
+        c: &mut [f32],
+    ) {
         #[cfg(target_arch = "x86_64")]
         if k > 0 && avx512::available() {
             return self.in_registers((m, k, n), a, b, avx512::Start::Scaled(beta), c);
@@ -79,7 +99,7 @@ impl Products {
                 return thin_dots(m, k, n, &a, &b, beta, c);
             }
         }
-        // SAFETY: the asserts above keep every index `sgemm` reads or writes inside the slices.
+        // SAFETY: `holds_product` keeps every index `sgemm` reads or writes inside the slices.
         unsafe {
             matrixmultiply::sgemm(
                 m,
@@ -113,16 +133,17 @@ impl Products {
         c: &mut [f32],
     ) {
         assert_eq!(bias.len(), n, "one bias per column");
+        if !holds_product(m, k, n, &a, &b, c) {
+            return;
+        }
         #[cfg(target_arch = "x86_64")]
-        if m > 0 && n > 0 && k > 0 && avx512::available() {
-            assert!(c.len() >= m * n);
-            assert!(a.last(m, k) < a.data.len() && b.last(k, n) < b.data.len());
+        if k > 0 && avx512::available() {
             return self.in_registers((m, k, n), a, b, avx512::Start::Bias(bias.as_ptr()), c);
         }
         for row in c[..m * n].chunks_exact_mut(n) {
             row.copy_from_slice(bias);
         }
-        self.gemm(m, k, n, a, b, 1.0, c);
+        self.checked_gemm((m, k, n), a, b, 1.0, c);
     }
 
     /// The AVX-512 kernel for `[m, k] x [k, n]`, with `b` first copied row-major where its rows
