@@ -46,9 +46,9 @@ pub struct DiscreteSample {
     pub active: Vec<bool>,
 }
 
-/// Samples every head of every sample from `logits` (`[B, n_logits]`, row-major) under `masks`
-/// (`[B, mask_len]`, see [`DiscreteSpace`]), never choosing a masked-out entry. Without `rng`,
-/// each head takes its most likely legal entry instead.
+/// Samples every head of every sample from `logits` (the network's outputs, `[B, n_outputs]`,
+/// row-major) under `masks` (`[B, mask_len]`, see [`DiscreteSpace`]), never choosing a
+/// masked-out entry. Without `rng`, each head takes its most likely legal entry instead.
 pub fn categorical_sample(
     space: &DiscreteSpace,
     logits: &[f32],
@@ -56,7 +56,8 @@ pub fn categorical_sample(
     mut rng: Option<&mut Rng>,
 ) -> Result<DiscreteSample> {
     let (n_logits, k) = (space.n_logits(), space.heads.len());
-    let batch = logits.len() / n_logits;
+    let n_outputs = space.n_outputs();
+    let batch = logits.len() / n_outputs;
     let mask_len = space.mask_len();
     if masks.len() != batch * mask_len {
         return Err(Error::arg(
@@ -75,7 +76,7 @@ pub fn categorical_sample(
     };
     let mut weights = Vec::new();
     for b in 0..batch {
-        let row_logits = &logits[b * n_logits..(b + 1) * n_logits];
+        let row_logits = &logits[b * n_outputs..(b + 1) * n_outputs];
         let row_mask = &masks[b * mask_len..(b + 1) * mask_len];
         let head_mask = &mut out.head_masks[b * n_logits..(b + 1) * n_logits];
         if space.autoregressive {
@@ -101,7 +102,8 @@ pub fn categorical_sample(
             if !gate_open || !legal.iter().any(|&m| m) {
                 continue;
             }
-            let head_logits = &row_logits[range];
+            let head_logits =
+                &row_logits[logits_of(space, h, start_h, out.actions[b * k])..][..space.heads[h]];
             let max = head_logits
                 .iter()
                 .zip(legal)
@@ -126,6 +128,16 @@ pub fn categorical_sample(
     Ok(out)
 }
 
+/// Where head `h` (its logits at `start_h` of the heads' concatenation) reads its logits in a
+/// row of network outputs whose entity head chose `entity`.
+fn logits_of(space: &DiscreteSpace, h: usize, start_h: usize, entity: i64) -> usize {
+    if h == 0 || !space.autoregressive {
+        start_h
+    } else {
+        space.later_logits_start(entity as usize) + start_h - space.heads[0]
+    }
+}
+
 fn argmax(weights: &[f64]) -> usize {
     weights
         .iter()
@@ -140,8 +152,9 @@ fn argmax(weights: &[f64]) -> usize {
         .0
 }
 
-/// The core's `categorical_log_prob` of a [`DiscreteSample`] drawn from row-major `logits`, for acting:
-/// each active head's chosen logit minus the log-sum-exp of its legal logits.
+/// The core's `categorical_log_prob` of a [`DiscreteSample`] drawn from row-major `logits` (the
+/// network's outputs), for acting: each active head's chosen logit minus the log-sum-exp of its
+/// legal logits.
 pub fn categorical_log_prob_rows(
     space: &DiscreteSpace,
     logits: &[f32],
@@ -150,14 +163,15 @@ pub fn categorical_log_prob_rows(
     let (n_logits, k) = (space.n_logits(), space.heads.len());
     let offsets = space.offsets();
     let mut logp = vec![0f32; sample.actions.len()];
-    for (b, row) in logits.chunks_exact(n_logits).enumerate() {
+    for (b, row) in logits.chunks_exact(space.n_outputs()).enumerate() {
         let mask = &sample.head_masks[b * n_logits..(b + 1) * n_logits];
         for (h, &start) in offsets.iter().enumerate() {
             if !sample.active[b * k + h] {
                 continue;
             }
+            let head = &row[logits_of(space, h, start, sample.actions[b * k])..][..space.heads[h]];
             let range = start..start + space.heads[h];
-            let legal = || row[range.clone()].iter().zip(&mask[range.clone()]);
+            let legal = || head.iter().zip(&mask[range.clone()]);
             let max = legal()
                 .filter(|(_, &m)| m)
                 .map(|(&l, _)| l as f64)
@@ -166,7 +180,7 @@ pub fn categorical_log_prob_rows(
                 .filter(|(_, &m)| m)
                 .map(|(&l, _)| (l as f64 - max).exp())
                 .sum();
-            let chosen = row[start + sample.actions[b * k + h] as usize] as f64;
+            let chosen = head[sample.actions[b * k + h] as usize] as f64;
             logp[b * k + h] = (chosen - max - sum.ln()) as f32;
         }
     }

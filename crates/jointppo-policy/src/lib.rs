@@ -12,6 +12,7 @@ pub mod cnn;
 pub mod container;
 pub mod distributions;
 pub mod error;
+pub mod gridnet;
 pub mod network;
 pub mod normalize;
 pub mod plain_mlp;

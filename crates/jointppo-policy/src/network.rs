@@ -1,11 +1,12 @@
 //! The network architectures a policy may have (the config's `[network]` table): the MLP of
-//! continuous-control PPO and the Gym-microRTS CNN. The libtorch networks are in the core
-//! (`jointppo::network`); the plain-Rust forward passes for acting are [`crate::plain_mlp`]
-//! and [`crate::cnn`].
+//! continuous-control PPO, the Gym-microRTS CNN and the map-size-free gridnet. The libtorch
+//! networks are in the core (`jointppo::network`); the plain-Rust forward passes for acting
+//! are [`crate::plain_mlp`], [`crate::cnn`] and [`crate::gridnet`].
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::space::ActionSpace;
 
 /// Hidden-layer activation of the MLPs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -36,7 +37,28 @@ pub enum NetworkConfig {
         #[serde(default)]
         shared_critic: bool,
     },
+    /// A fully convolutional encoder-decoder over `[C, H, W]` observations, as Gym-μRTS's
+    /// gridnet: per block a 3x3 convolution (padding 1), a 3x3 max-pool at stride 2 (padding 1)
+    /// and ReLU; then as many 3x3 transposed convolutions at stride 2 back up, cropped to `H x
+    /// W`, giving each cell the entity head's logit and its own logits of the later heads (the
+    /// action space needs `per_entity_logits`). The critic is a 2-layer MLP on the encoder's
+    /// features averaged over space. No weight depends on `H` or `W`, so one model plays any
+    /// map size ([`crate::Policy::for_map`]).
+    Gridnet {
+        /// `[channels, height, width]` of one observation (of the map trained on), row-major.
+        obs_shape: [usize; 3],
+        /// Output channels of the encoder's convolutions, in order (the decoder mirrors them).
+        #[serde(default = "default_gridnet_channels")]
+        channels: Vec<usize>,
+    },
 }
+
+fn default_gridnet_channels() -> Vec<usize> {
+    vec![32, 64, 128, 256]
+}
+
+/// Width of the gridnet critic's hidden layer.
+pub const GRIDNET_CRITIC_HIDDEN: usize = 128;
 
 fn default_hidden() -> Vec<usize> {
     vec![64, 64]
@@ -64,16 +86,8 @@ impl NetworkConfig {
                 }
             }
             NetworkConfig::Cnn { obs_shape, .. } => {
-                let [c, h, w] = *obs_shape;
-                if c * h * w != obs_dim {
-                    return Err(Error::config(
-                        format!("{path}.obs_shape"),
-                        format!(
-                            "{c}x{h}x{w} = {} is not the observation size {obs_dim}",
-                            c * h * w
-                        ),
-                    ));
-                }
+                check_shape(path, *obs_shape, obs_dim)?;
+                let [_, h, w] = *obs_shape;
                 if h < 4 || w < 4 {
                     return Err(Error::config(
                         format!("{path}.obs_shape"),
@@ -81,7 +95,61 @@ impl NetworkConfig {
                     ));
                 }
             }
+            NetworkConfig::Gridnet {
+                obs_shape,
+                channels,
+            } => {
+                check_shape(path, *obs_shape, obs_dim)?;
+                if channels.is_empty() {
+                    return Err(Error::config(
+                        format!("{path}.channels"),
+                        "needs at least one convolution",
+                    ));
+                }
+                if let Some(i) = channels.iter().position(|&c| c == 0) {
+                    return Err(Error::config(
+                        format!("{path}.channels[{i}]"),
+                        "must be at least 1",
+                    ));
+                }
+            }
         }
         Ok(())
     }
+
+    /// Checks that the network can give `action`'s outputs: the gridnet needs a discrete
+    /// space with `per_entity_logits` whose entities are the cells; the CNN a discrete space.
+    pub fn validate_action(&self, path: &str, action: &ActionSpace) -> Result<()> {
+        match (self, action) {
+            (NetworkConfig::Mlp { .. }, _) => Ok(()),
+            (NetworkConfig::Cnn { .. }, ActionSpace::Discrete(_)) => Ok(()),
+            (NetworkConfig::Gridnet { obs_shape, .. }, ActionSpace::Discrete(d)) => {
+                let cells = obs_shape[1] * obs_shape[2];
+                if !d.per_entity_logits || d.heads[0] != cells {
+                    return Err(Error::config(
+                        format!("{path}.kind"),
+                        format!(
+                            "the gridnet gives logits per cell: it needs action.autoregressive and action.per_entity_logits with heads[0] = {cells} cells (got heads[0] = {}, per_entity_logits = {})",
+                            d.heads[0], d.per_entity_logits
+                        ),
+                    ));
+                }
+                Ok(())
+            }
+            (_, ActionSpace::Continuous { .. }) => Err(Error::config(
+                format!("{path}.kind"),
+                "the CNN and the gridnet are for discrete (microRTS-style) actions",
+            )),
+        }
+    }
+}
+
+fn check_shape(path: &str, [c, h, w]: [usize; 3], obs_dim: usize) -> Result<()> {
+    if c.checked_mul(h).and_then(|x| x.checked_mul(w)) != Some(obs_dim) {
+        return Err(Error::config(
+            format!("{path}.obs_shape"),
+            format!("{c}x{h}x{w} is not the observation size {obs_dim}"),
+        ));
+    }
+    Ok(())
 }

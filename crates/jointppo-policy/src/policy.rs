@@ -14,15 +14,16 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::cnn::{PlainCnn, TrunkSizes, CONV1, CONV2, FEATURES};
+use crate::cnn::{PlainCnn, TrunkSizes, Weights, CONV1, CONV2, FEATURES};
 use crate::container::{self, Array, Checkpoint, NamedArray};
 use crate::distributions::{categorical_sample, gaussian_sample};
 use crate::error::{Error, Result};
+use crate::gridnet::{gridnet_shapes, PlainGridnet};
 use crate::network::NetworkConfig;
 use crate::normalize::{normalised, ObsNormalizer};
 use crate::plain_mlp::{Layer, PlainMlp};
 use crate::rng::Rng;
-use crate::space::ActionSpace;
+use crate::space::{ActionSpace, DiscreteSpace};
 
 /// The container format of a policy file.
 pub const FORMAT: &str = "jointppo-policy";
@@ -82,6 +83,7 @@ impl PolicyMeta {
         }
         self.network
             .validate("network", self.obs_dim)
+            .and_then(|()| self.network.validate_action("network", &self.action))
             .map_err(|e| e.to_string())?;
         if let Some(norm) = &self.obs_norm {
             let s = &norm.stats;
@@ -144,6 +146,21 @@ impl PolicyMeta {
                     ],
                 );
             }
+            NetworkConfig::Gridnet {
+                obs_shape,
+                channels,
+            } => {
+                let per_cell = n_out / (obs_shape[1] * obs_shape[2]);
+                let (encoder, decoder) = gridnet_shapes(obs_shape[0], channels, per_cell);
+                for (i, (inputs, outputs)) in encoder.into_iter().enumerate() {
+                    out.push((format!("encoder.{i}.weight"), vec![outputs, inputs, 3, 3]));
+                    out.push((format!("encoder.{i}.bias"), vec![outputs]));
+                }
+                for (i, (inputs, outputs)) in decoder.into_iter().enumerate() {
+                    out.push((format!("decoder.{i}.weight"), vec![inputs, outputs, 3, 3]));
+                    out.push((format!("decoder.{i}.bias"), vec![outputs]));
+                }
+            }
         }
         if matches!(self.action, ActionSpace::Continuous { .. }) {
             out.push(("log_std".into(), vec![n_out]));
@@ -157,6 +174,7 @@ impl PolicyMeta {
 enum Actor {
     Mlp(PlainMlp),
     Cnn(PlainCnn),
+    Gridnet(PlainGridnet),
 }
 
 /// A trained policy, for acting. See the module documentation.
@@ -234,6 +252,23 @@ impl Policy {
                     pair("actor_trunk.fc"),
                     pair("actor_head"),
                 ))
+            }
+            NetworkConfig::Gridnet {
+                obs_shape,
+                channels,
+            } => {
+                let mut blocks = |part: &str| -> Vec<Weights> {
+                    (0..channels.len())
+                        .map(|i| {
+                            (
+                                take(&format!("{part}.{i}.weight")),
+                                take(&format!("{part}.{i}.bias")),
+                            )
+                        })
+                        .collect()
+                };
+                let encoder = blocks("encoder");
+                Actor::Gridnet(PlainGridnet::new(*obs_shape, encoder, blocks("decoder")))
             }
         };
         let log_std = take("log_std");
@@ -346,7 +381,67 @@ impl Policy {
             }
             Actor::Mlp(mlp) => mlp.actor_outputs_batched(&obs),
             Actor::Cnn(cnn) => cnn.actor_outputs(&obs),
+            Actor::Gridnet(gridnet) => gridnet.actor_outputs(&obs),
         }
+    }
+
+    /// The same policy for a map of `height x width` cells (a gridnet's weights do not depend
+    /// on the map size): observations of that map's size, its cells as the entities. Refused
+    /// for other networks, and where observations are normalised (their statistics are per
+    /// cell of the map trained on).
+    pub fn for_map(&self, height: usize, width: usize) -> Result<Policy> {
+        let NetworkConfig::Gridnet {
+            obs_shape: [planes, ..],
+            channels,
+        } = &self.meta.network
+        else {
+            return Err(Error::arg(
+                "map size",
+                "only a gridnet policy (network.kind = \"gridnet\") plays other map sizes; this one's weights are for its own",
+            ));
+        };
+        if self.meta.obs_norm.is_some() {
+            return Err(Error::arg(
+                "map size",
+                "this policy normalises observations with per-cell statistics of the map it was trained on",
+            ));
+        }
+        let cells = height
+            .checked_mul(width)
+            .filter(|&c| c > 0)
+            .ok_or_else(|| {
+                Error::arg(
+                    "map size",
+                    format!("{height}x{width} has no cells or too many"),
+                )
+            })?;
+        let ActionSpace::Discrete(space) = &self.meta.action else {
+            unreachable!("a gridnet's action space is discrete (checked on load)")
+        };
+        let obs_shape = [*planes, height, width];
+        let mut meta = self.meta.clone();
+        meta.obs_dim = planes * cells;
+        meta.network = NetworkConfig::Gridnet {
+            obs_shape,
+            channels: channels.clone(),
+        };
+        let mut heads = space.heads.clone();
+        heads[0] = cells;
+        meta.action = ActionSpace::Discrete(DiscreteSpace {
+            heads,
+            ..space.clone()
+        });
+        meta.validate().map_err(|r| Error::arg("map size", r))?;
+        let Actor::Gridnet(gridnet) = &self.actor else {
+            unreachable!("a gridnet config has a gridnet actor")
+        };
+        Ok(Policy {
+            meta,
+            arrays: self.arrays.clone(),
+            actor: Actor::Gridnet(gridnet.for_shape(obs_shape)),
+            log_std: self.log_std.clone(),
+            rng: self.rng.clone(),
+        })
     }
 
     /// Sampled actions `[rows, n_sub]` (discrete choices as whole numbers, 0 for a head that

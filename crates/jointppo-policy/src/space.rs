@@ -25,6 +25,12 @@ pub struct DiscreteSpace {
     /// entity, the entries of heads `1..` for that entity. When false, one mask entry per choice.
     #[serde(default)]
     pub autoregressive: bool,
+    /// With `autoregressive`: the network gives the later heads' logits per entity too (as a
+    /// per-cell network like Gym-μRTS's gridnet does), `heads[0]` entity logits followed by,
+    /// for each entity, the logits of heads `1..`; the later heads read the chosen entity's.
+    /// When false, one set of logits serves every entity.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub per_entity_logits: bool,
     /// Heads that only take part when an earlier head took one of some values (e.g. a move
     /// direction only matters when the action type is "move"); otherwise always active.
     #[serde(default)]
@@ -52,9 +58,29 @@ pub fn first_invalid_choice(heads: &[usize], actions: &[f32]) -> Option<(usize, 
 }
 
 impl DiscreteSpace {
-    /// Total number of logits (sum of the head sizes).
+    /// Number of logits the heads sample from (sum of the head sizes).
     pub fn n_logits(&self) -> usize {
         self.heads.iter().sum()
+    }
+
+    /// Number of network outputs: [`DiscreteSpace::n_logits`], or with `per_entity_logits`
+    /// the entity head's logits and every entity's logits of the later heads.
+    pub fn n_outputs(&self) -> usize {
+        if self.per_entity_logits {
+            self.mask_len()
+        } else {
+            self.n_logits()
+        }
+    }
+
+    /// Where in one row of network outputs the logits of heads `1..` for `entity` start (they
+    /// are contiguous, `n_logits() - heads[0]` of them).
+    pub fn later_logits_start(&self, entity: usize) -> usize {
+        if self.per_entity_logits {
+            self.heads[0] + entity * (self.n_logits() - self.heads[0])
+        } else {
+            self.heads[0]
+        }
     }
 
     /// Number of mask entries per sample.
@@ -95,6 +121,12 @@ impl DiscreteSpace {
             return Err(Error::config(
                 format!("{path}.autoregressive"),
                 "needs an entity head and at least one more head",
+            ));
+        }
+        if self.per_entity_logits && !self.autoregressive {
+            return Err(Error::config(
+                format!("{path}.per_entity_logits"),
+                "needs autoregressive = true (logits per entity of head 0)",
             ));
         }
         for (c, cond) in self.active_when.iter().enumerate() {
@@ -150,7 +182,7 @@ impl ActionSpace {
     pub fn n_outputs(&self) -> usize {
         match self {
             ActionSpace::Continuous { dim } => *dim,
-            ActionSpace::Discrete(d) => d.n_logits(),
+            ActionSpace::Discrete(d) => d.n_outputs(),
         }
     }
 

@@ -475,15 +475,8 @@ impl Config {
         check(obs_dim > 0, "obs_dim", || "must be at least 1".into())?;
         action.validate("action")?;
         self.network.validate("network", obs_dim)?;
+        self.network.validate_action("network", &action)?;
         self.check_memory(obs_dim, &action)?;
-        if matches!(self.network, NetworkConfig::Cnn { .. })
-            && !matches!(action, ActionSpace::Discrete(_))
-        {
-            return Err(Error::config(
-                "network.kind",
-                "the CNN is for discrete (microRTS-style) actions",
-            ));
-        }
         Ok(())
     }
 }

@@ -26,6 +26,35 @@ pub fn gaussian_entropy(log_std: &Tensor, batch: i64) -> Tensor {
     per_dim.sum(Kind::Float).expand([batch], false)
 }
 
+/// The logits the heads sample from, `[B, n_logits]`, out of the network's outputs `[B,
+/// n_outputs]` for the stored `actions` (`[B, K]` int64): the outputs themselves, or with
+/// `per_entity_logits` the entity head's logits followed by the chosen entity's logits of the
+/// later heads (differentiable: the gradient reaches only the chosen entity's outputs).
+pub fn head_logits(space: &DiscreteSpace, outputs: &Tensor, actions: &Tensor) -> Tensor {
+    if !space.per_entity_logits {
+        return outputs.shallow_clone();
+    }
+    let (entities, rest) = (
+        space.heads[0] as i64,
+        (space.n_logits() - space.heads[0]) as i64,
+    );
+    let batch = outputs.size()[0];
+    let per_entity = outputs
+        .narrow(1, entities, entities * rest)
+        .view([batch, entities, rest]);
+    let chosen = actions
+        .narrow(1, 0, 1)
+        .unsqueeze(2)
+        .expand([batch, 1, rest], false);
+    Tensor::cat(
+        &[
+            outputs.narrow(1, 0, entities),
+            per_entity.gather(1, &chosen, false).squeeze_dim(1),
+        ],
+        1,
+    )
+}
+
 /// Log-softmax of each head's logits with masked-out entries pushed to [`MASKED_LOGIT`].
 fn masked_log_softmax(space: &DiscreteSpace, logits: &Tensor, head_masks: &Tensor) -> Vec<Tensor> {
     let masked = logits.masked_fill(&head_masks.logical_not(), MASKED_LOGIT);

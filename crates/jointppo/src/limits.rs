@@ -4,7 +4,7 @@
 //! config past them is refused with the estimate, instead of the process dying in an allocator
 //! or in libgomp.
 
-use crate::network::NetworkConfig;
+use crate::network::{NetworkConfig, GRIDNET_CRITIC_HIDDEN};
 use crate::space::ActionSpace;
 
 /// Bytes an agent needs, by what needs them (estimates, as `f64` so that absurd configs do not
@@ -87,6 +87,29 @@ fn network_size(network: &NetworkConfig, obs_dim: f64, outputs: f64) -> (f64, f6
                 trunks * trunk + heads,
                 trunks * trunk_widths + outputs + 1.0,
             )
+        }
+        NetworkConfig::Gridnet {
+            obs_shape,
+            channels,
+        } => {
+            let [c, h, w] = obs_shape.map(|x| x as f64);
+            let per_cell = outputs / (h * w);
+            let (mut params, mut widths, mut cells) = (0.0, obs_dim, h * w);
+            let mut inputs = c;
+            // Each encoder block's convolution at the cells it sees, its pooled map at a
+            // quarter of them; the decoder's blocks mirror these (out to in channels), the
+            // one mirroring the first ending in `per_cell` channels.
+            for (i, &out) in channels.iter().enumerate() {
+                let out = out as f64;
+                let back = if i == 0 { per_cell } else { inputs };
+                params += (9.0 * inputs + 1.0) * out + (9.0 * out + 1.0) * back;
+                widths += 2.0 * out * cells * 1.25;
+                cells = (cells / 4.0).ceil();
+                inputs = out;
+            }
+            let hidden = GRIDNET_CRITIC_HIDDEN as f64;
+            params += (inputs + 1.0) * hidden + hidden + 1.0;
+            (params, widths + outputs * 4.0)
         }
     }
 }

@@ -1,10 +1,12 @@
-//! Actor and critic networks: the MLP of continuous-control PPO and the Gym-microRTS CNN.
+//! Actor and critic networks: the MLP of continuous-control PPO, the Gym-microRTS CNN and the
+//! gridnet.
 
 use tch::nn::{self, Module};
-use tch::{Device, Tensor};
+use tch::{Device, Kind, Tensor};
 
 use jointppo_policy::cnn::TrunkSizes;
-pub use jointppo_policy::network::{Activation, NetworkConfig};
+use jointppo_policy::gridnet::gridnet_shapes;
+pub use jointppo_policy::network::{Activation, NetworkConfig, GRIDNET_CRITIC_HIDDEN};
 
 fn linear(p: nn::Path, inputs: usize, outputs: usize, gain: f64) -> nn::Linear {
     let cfg = nn::LinearConfig {
@@ -36,6 +38,19 @@ fn mlp(
     seq.add(linear(p / hidden.len().to_string(), width, outputs, gain))
 }
 
+/// Draws a convolution's 4-D weight orthogonally. tch's orthogonal init yields a 2-D tensor
+/// for a 4-D shape; draw it on the flattened `[shape[0], rest]` matrix (what PyTorch's
+/// `orthogonal_` does) and fold it back.
+fn orthogonal_4d(ws: &Tensor, gain: f64) {
+    let shape = ws.size();
+    let flat = nn::init(
+        nn::Init::Orthogonal { gain },
+        &[shape[0], shape[1..].iter().product()],
+        Device::Cpu,
+    );
+    tch::no_grad(|| ws.shallow_clone().copy_(&flat.view(shape.as_slice())));
+}
+
 /// The Gym-microRTS trunk, from `[B, C*H*W]` to `[B, 256]`.
 fn cnn_trunk(p: &nn::Path, [c, h, w]: [usize; 3]) -> nn::Sequential {
     let conv = |p: nn::Path, i: usize, o: usize, k: i64, stride: i64| {
@@ -45,15 +60,7 @@ fn cnn_trunk(p: &nn::Path, [c, h, w]: [usize; 3]) -> nn::Sequential {
             ..Default::default()
         };
         let conv = nn::conv2d(p, i as i64, o as i64, k, cfg);
-        // tch's orthogonal init yields a 2-D tensor for a 4-D shape; draw it on the flattened
-        // `[out, in * k * k]` matrix (what PyTorch's `orthogonal_` does) and fold it back.
-        let shape = conv.ws.size();
-        let flat = nn::init(
-            nn::Init::Orthogonal { gain: 2f64.sqrt() },
-            &[shape[0], shape[1..].iter().product()],
-            Device::Cpu,
-        );
-        tch::no_grad(|| conv.ws.shallow_clone().copy_(&flat.view(shape.as_slice())));
+        orthogonal_4d(&conv.ws, 2f64.sqrt());
         conv
     };
     let flat = TrunkSizes::new([c, h, w]).flat();
@@ -69,12 +76,73 @@ fn cnn_trunk(p: &nn::Path, [c, h, w]: [usize; 3]) -> nn::Sequential {
         .add_fn(|x| x.relu())
 }
 
+/// The gridnet's encoder, from `[B, C*H*W]` to `[B, channels.last(), H', W']` (each block
+/// halves the height and width, rounding up), and its actor, the decoder, from there to the
+/// outputs `[B, H*W * per_cell]`: the cells' entity logits, then per cell its logits of the
+/// later heads (see `NetworkConfig::Gridnet`).
+fn gridnet(
+    p: &nn::Path,
+    [c, h, w]: [usize; 3],
+    channels: &[usize],
+    per_cell: usize,
+    actor_gain: f64,
+) -> (nn::Sequential, nn::Sequential) {
+    let (down, up) = gridnet_shapes(c, channels, per_cell);
+    let shape = [-1, c as i64, h as i64, w as i64];
+    let mut encoder = nn::seq().add_fn(move |x| x.view(shape));
+    for (i, &(inputs, outputs)) in down.iter().enumerate() {
+        let cfg = nn::ConvConfig {
+            padding: 1,
+            bs_init: nn::Init::Const(0.0),
+            ..Default::default()
+        };
+        let conv = nn::conv2d(p / "encoder" / i, inputs as i64, outputs as i64, 3, cfg);
+        orthogonal_4d(&conv.ws, 2f64.sqrt());
+        encoder = encoder
+            .add(conv)
+            .add_fn(|x| x.max_pool2d(3, 2, 1, 1, false).relu());
+    }
+    let mut decoder = nn::seq();
+    for (i, &(inputs, outputs)) in up.iter().enumerate() {
+        let last = i + 1 == up.len();
+        let cfg = nn::ConvTransposeConfig {
+            stride: 2,
+            padding: 1,
+            output_padding: 1,
+            bs_init: nn::Init::Const(0.0),
+            ..Default::default()
+        };
+        let deconv = nn::conv_transpose2d(p / "decoder" / i, inputs as i64, outputs as i64, 3, cfg);
+        orthogonal_4d(&deconv.ws, if last { actor_gain } else { 2f64.sqrt() });
+        decoder = decoder.add(deconv);
+        if !last {
+            decoder = decoder.add_fn(|x| x.relu());
+        }
+    }
+    let (h, w) = (h as i64, w as i64);
+    let decoder = decoder.add_fn(move |x| {
+        let cells = x.narrow(2, 0, h).narrow(3, 0, w);
+        let batch = cells.size()[0];
+        Tensor::cat(
+            &[
+                cells.select(1, 0).reshape([batch, h * w]),
+                cells
+                    .narrow(1, 1, cells.size()[1] - 1)
+                    .permute([0, 2, 3, 1])
+                    .reshape([batch, -1]),
+            ],
+            1,
+        )
+    });
+    (encoder, decoder)
+}
+
 /// Actor and critic. The actor outputs Gaussian means or concatenated logits.
 #[derive(Debug)]
 pub struct ActorCritic {
     actor: nn::Sequential,
     critic: nn::Sequential,
-    /// Shared trunk applied before both heads (shared-critic CNN only).
+    /// Shared trunk applied before both heads (shared-critic CNN, the gridnet's encoder).
     trunk: Option<nn::Sequential>,
     /// State-independent log standard deviations (continuous actions only).
     pub log_std: Option<Tensor>,
@@ -124,6 +192,25 @@ impl ActorCritic {
                         None,
                     )
                 }
+            }
+            NetworkConfig::Gridnet {
+                obs_shape,
+                channels,
+            } => {
+                let per_cell = n_outputs / (obs_shape[1] * obs_shape[2]);
+                let (encoder, decoder) = gridnet(root, *obs_shape, channels, per_cell, actor_gain);
+                let features = *channels.last().expect("validated: at least one block");
+                let critic = nn::seq()
+                    .add_fn(|x| x.mean_dim([2i64, 3].as_slice(), false, Kind::Float))
+                    .add(linear(
+                        root / "critic" / 0,
+                        features,
+                        GRIDNET_CRITIC_HIDDEN,
+                        2f64.sqrt(),
+                    ))
+                    .add_fn(|x| x.relu())
+                    .add(linear(root / "critic" / 1, GRIDNET_CRITIC_HIDDEN, 1, 1.0));
+                (decoder, critic, Some(encoder))
             }
         };
         let log_std = continuous.then(|| root.zeros("log_std", &[n_outputs as i64]));

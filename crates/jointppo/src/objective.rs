@@ -13,7 +13,7 @@
 
 use tch::{Kind, Tensor};
 
-use crate::distributions::{categorical_entropy, categorical_log_prob, LN_2PI};
+use crate::distributions::{categorical_entropy, categorical_log_prob, head_logits, LN_2PI};
 use crate::error::Result;
 use crate::loss::kernel::{self, LossBatch};
 use crate::loss::{ClipStats, LossConfig};
@@ -232,6 +232,7 @@ pub fn minibatch_objective(
         ActionSpace::Discrete(space) => {
             let idx: Vec<i64> = mb.actions.iter().map(|&a| a as i64).collect();
             let idx = Tensor::from_slice(&idx).view([batch as i64, k as i64]);
+            let out = head_logits(space, &out, &idx);
             let masks = bool_2d(mb.head_masks, space.n_logits());
             let active = bool_2d(mb.active, k).to_kind(Kind::Float);
             let new_logp_t = categorical_log_prob(space, &out, &masks, &idx, &active);

@@ -115,3 +115,50 @@ fn agent_configs_without_an_env_need_their_spaces() {
     );
     assert_eq!(path, "action.heads[1]");
 }
+
+#[test]
+fn a_network_that_cannot_give_the_actions_is_named() {
+    let microrts = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/paper-microrts.toml"
+    ))
+    .unwrap();
+    let gridnet = "network={ kind = \"gridnet\", obs_shape = [27, 10, 10] }";
+    // The gridnet gives logits per cell: the space must ask for them, over the map's cells.
+    let (path, reason) = err(&microrts, &[gridnet]);
+    assert_eq!(path, "network.kind");
+    assert!(reason.contains("per_entity_logits"), "{reason}");
+    let (path, reason) = err(
+        &microrts,
+        &[
+            gridnet,
+            "action.per_entity_logits=true",
+            "action.heads=[99, 6, 4, 4, 4, 4, 7, 49]",
+        ],
+    );
+    assert_eq!(path, "network.kind");
+    assert!(reason.contains("heads[0] = 100 cells"), "{reason}");
+    let (path, _) = err(
+        &microrts,
+        &[
+            "network={ kind = \"gridnet\", obs_shape = [27, 10, 10], channels = [] }",
+            "action.per_entity_logits=true",
+        ],
+    );
+    assert_eq!(path, "network.channels");
+    let (path, _) = err(
+        &microrts,
+        &[
+            "action.autoregressive=false",
+            "action.per_entity_logits=true",
+        ],
+    );
+    assert_eq!(path, "action.per_entity_logits");
+    let (path, reason) = err(
+        BASE,
+        &["network={ kind = \"gridnet\", obs_shape = [1, 2, 3] }"],
+    );
+    assert_eq!(path, "network.obs_shape", "{reason}");
+    let ok = [gridnet, "action.per_entity_logits=true"].map(String::from);
+    Config::from_toml_with_overrides(&microrts, &ok).unwrap();
+}

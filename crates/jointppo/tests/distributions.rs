@@ -1,9 +1,10 @@
 //! Action distributions: masked sampling never picks an illegal entry, autoregressive entity
-//! masks and conditional heads, entropies over legal entries only, Gaussian densities.
+//! masks and conditional heads, logits per entity, entropies over legal entries only,
+//! Gaussian densities.
 
 use jointppo::distributions::{
-    categorical_entropy, categorical_log_prob, categorical_sample, gaussian_entropy,
-    gaussian_log_prob,
+    categorical_entropy, categorical_log_prob, categorical_log_prob_rows, categorical_sample,
+    gaussian_entropy, gaussian_log_prob, head_logits,
 };
 use jointppo::rng::Rng;
 use jointppo::space::{DiscreteSpace, HeadCondition};
@@ -14,6 +15,7 @@ fn space() -> DiscreteSpace {
     DiscreteSpace {
         heads: vec![5, 3, 4],
         autoregressive: true,
+        per_entity_logits: false,
         active_when: vec![HeadCondition {
             head: 2,
             if_head: 1,
@@ -85,6 +87,7 @@ fn greedy_choice_is_the_best_legal_entry() {
     let sp = DiscreteSpace {
         heads: vec![4],
         autoregressive: false,
+        per_entity_logits: false,
         active_when: vec![],
     };
     let logits = [9.0f32, 1.0, 3.0, 2.0];
@@ -98,6 +101,7 @@ fn sampling_frequencies_follow_the_masked_softmax() {
     let sp = DiscreteSpace {
         heads: vec![3],
         autoregressive: false,
+        per_entity_logits: false,
         active_when: vec![],
     };
     let logits = [0.0f32, (2.0f32).ln(), 100.0];
@@ -119,6 +123,7 @@ fn log_prob_and_entropy_use_legal_entries_only() {
     let sp = DiscreteSpace {
         heads: vec![3, 2],
         autoregressive: false,
+        per_entity_logits: false,
         active_when: vec![],
     };
     let logits = tensor_2d(&[1.0, 2.0, 3.0, 0.5, -0.5], 5);
@@ -168,4 +173,78 @@ fn wrong_mask_length_is_an_error() {
     let mut rng = Rng::new(0);
     let err = categorical_sample(&sp, &[0.0; 12], &[true; 3], Some(&mut rng)).unwrap_err();
     assert!(err.to_string().contains("masks"), "{err}");
+}
+
+/// With `per_entity_logits` the later heads follow the chosen entity's own logits: an entity
+/// whose logits all but force one operation gets that operation, another entity the other, and
+/// the log-probabilities of acting (rows) and of training (tensors, through `head_logits`)
+/// agree.
+#[test]
+fn per_entity_logits_are_read_for_the_chosen_entity() {
+    let sp = DiscreteSpace {
+        per_entity_logits: true,
+        ..space()
+    };
+    let (n_outputs, n_logits, mask_len) = (sp.n_outputs(), sp.n_logits(), sp.mask_len());
+    assert_eq!(n_outputs, 5 + 5 * 7);
+    let mut rng = Rng::new(3);
+    let batch = 200;
+    let mut logits: Vec<f32> = (0..batch * n_outputs)
+        .map(|_| rng.normal() as f32)
+        .collect();
+    // Entity e strongly prefers operation e % 3.
+    for row in logits.chunks_exact_mut(n_outputs) {
+        for e in 0..5 {
+            row[5 + e * 7 + e % 3] += 30.0;
+        }
+    }
+    let masks = vec![true; batch * mask_len];
+    let s = categorical_sample(&sp, &logits, &masks, Some(&mut rng)).unwrap();
+    let mut entities = [0; 5];
+    for b in 0..batch {
+        let (entity, op) = (s.actions[b * 3] as usize, s.actions[b * 3 + 1] as usize);
+        assert_eq!(
+            op,
+            entity % 3,
+            "row {b}: entity {entity} took operation {op}"
+        );
+        entities[entity] += 1;
+    }
+    assert!(
+        entities.iter().all(|&n| n > 10),
+        "entities chosen {entities:?}"
+    );
+
+    let rows = categorical_log_prob_rows(&sp, &logits, &s);
+    let out = tensor_2d(&logits, n_outputs);
+    let idx = Tensor::from_slice(&s.actions).view([batch as i64, 3]);
+    let masks_t = bool_2d(&s.head_masks, n_logits);
+    let active = bool_2d(&s.active, 3).to_kind(Kind::Float);
+    let heads = head_logits(&sp, &out, &idx);
+    assert_eq!(heads.size(), [batch as i64, n_logits as i64]);
+    let tensors = categorical_log_prob(&sp, &heads, &masks_t, &idx, &active);
+    let tensors: Vec<f32> = Vec::try_from(tensors.flatten(0, -1)).unwrap();
+    for (i, (a, b)) in rows.iter().zip(&tensors).enumerate() {
+        assert!(
+            (a - b).abs() < 1e-5,
+            "log-prob {i}: rows {a} vs tensors {b}"
+        );
+    }
+    // The gradient of the chosen entity's log-probability reaches only its own logits.
+    let out = out.set_requires_grad(true);
+    let heads = head_logits(&sp, &out, &idx);
+    categorical_log_prob(&sp, &heads, &masks_t, &idx, &active)
+        .sum(Kind::Float)
+        .backward();
+    let grad: Vec<f32> = Vec::try_from(out.grad().flatten(0, -1)).unwrap();
+    for b in 0..batch {
+        let entity = s.actions[b * 3] as usize;
+        for e in (0..5).filter(|&e| e != entity) {
+            let other = &grad[b * n_outputs + 5 + e * 7..][..7];
+            assert!(
+                other.iter().all(|&g| g == 0.0),
+                "row {b}: entity {e} got a gradient"
+            );
+        }
+    }
 }

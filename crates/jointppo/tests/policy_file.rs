@@ -1,9 +1,10 @@
 //! The play-only runtime (`jointppo-policy`) against the libtorch agent it stands in for: for
-//! every network kind (MLP tanh and relu, CNN with a shared or a separate critic) and both kinds
+//! every network kind (MLP tanh and relu, CNN with a shared or a separate critic, gridnet) and both kinds
 //! of action space (continuous; discrete with autoregressive masks; the config allows the CNN
 //! for discrete actions only), after a few updates, the
 //! actor outputs agree within 1e-5 on many observations, greedy actions are equal and sampled
 //! ones legal under the masks; from the agent in memory, its policy file and its checkpoint.
+//! A gridnet trained on one map size acts on others as libtorch does with the same weights.
 //! And the committed microRTS model and its export act greedily as the libtorch agent does.
 
 mod common;
@@ -234,6 +235,7 @@ fn the_play_only_runtime_matches_libtorch_for_every_network_kind() {
             "cnn separate critic, microRTS heads",
             microrts(&["network.shared_critic=false"]),
         ),
+        ("gridnet, microRTS heads", gridnet(10)),
     ];
     for (what, cfg) in cases {
         let (agent, seen) = trained(cfg);
@@ -319,6 +321,95 @@ fn the_play_only_runtime_matches_libtorch_for_every_network_kind() {
             d0, d1, d2
         );
     }
+}
+
+/// The microRTS settings with a small gridnet on a `side x side` map.
+fn gridnet(side: usize) -> Config {
+    microrts(&[
+        &format!("obs_dim={}", 27 * side * side),
+        &format!("action.heads=[{}, 6, 4, 4, 4, 4, 7, 49]", side * side),
+        "action.per_entity_logits=true",
+        &format!("network={{ kind = \"gridnet\", obs_shape = [27, {side}, {side}], channels = [8, 16, 16] }}"),
+    ])
+}
+
+#[test]
+fn a_gridnet_trained_on_one_map_size_plays_others() {
+    let (agent, _) = trained(gridnet(10));
+    let ckpt_file = tmp("gridnet-10.ckpt.safetensors");
+    agent.save(&ckpt_file).unwrap();
+    let ckpt = jointppo::checkpoint::read(&ckpt_file).unwrap();
+    let file = tmp("gridnet-10.policy.safetensors");
+    agent.export_policy(&file).unwrap();
+    let trained_on_10 = Policy::load(&file).unwrap();
+    let mut rng = Rng::new(8);
+    // 8x8 and 12x12 crop the decoder's map (8 -> 1 -> 16, 12 -> 2 -> 16), 16x16 fills it.
+    for side in [8, 12, 16] {
+        let cfg = gridnet(side);
+        let action = cfg.action.clone().unwrap();
+        let network = cfg.network.clone();
+        // libtorch with the 10x10 agent's weights, on this map.
+        let mut reference =
+            jointppo::policy::Policy::new(cfg.obs_dim.unwrap(), action.clone(), &network, 1);
+        reference.load_parameters(&ckpt).unwrap();
+        let mut play = trained_on_10.for_map(side, side).unwrap();
+        assert_eq!(play.obs_dim(), 27 * side * side);
+        assert_eq!(play.mask_len(), reference.space.mask_len());
+        let rows = 6;
+        let obs: Vec<f32> = (0..rows * 27 * side * side)
+            .map(|_| (rng.uniform() < 0.2) as u8 as f32)
+            .collect();
+        let masks = masks_for(&action, rows, &mut rng);
+        let (tch_out, _) = reference.forward_tch(&obs);
+        let diff = assert_close(
+            &format!("{side}x{side}: actor outputs"),
+            &play.actor_outputs(&obs).unwrap(),
+            &tch_out,
+        );
+        let greedy = play.act_greedy(&obs, &masks).unwrap();
+        assert_eq!(
+            greedy,
+            reference.act(&obs, &masks, None).unwrap().actions,
+            "{side}x{side}: greedy actions"
+        );
+        let ActionSpace::Discrete(d) = &action else {
+            unreachable!()
+        };
+        let m = d.mask_len();
+        for (r, row) in play
+            .act(&obs, &masks)
+            .unwrap()
+            .chunks_exact(d.heads.len())
+            .enumerate()
+        {
+            assert!(
+                legal(d, row, &masks[r * m..(r + 1) * m]),
+                "{side}x{side}: row {r}"
+            );
+        }
+        // The map's size policy file: written and read back, it is that map's policy.
+        let resized = tmp(&format!("gridnet-{side}.policy.safetensors"));
+        play.save(&resized).unwrap();
+        let back = Policy::load(&resized).unwrap();
+        assert_eq!(back.obs_dim(), play.obs_dim());
+        assert_eq!(back.act_greedy(&obs, &masks).unwrap(), greedy);
+        std::fs::remove_file(&resized).unwrap();
+        println!("gridnet trained on 10x10, on {side}x{side}: max |plain - libtorch| = {diff:.2e}");
+    }
+    // Only a gridnet plays other map sizes, and only on maps with cells.
+    let mlp = microrts(&["network={ kind = \"mlp\", hidden = [16] }"]);
+    let e = Agent::new(mlp)
+        .unwrap()
+        .play_policy()
+        .unwrap()
+        .for_map(8, 8)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("only a gridnet"), "{e}");
+    let e = trained_on_10.for_map(0, 8).unwrap_err().to_string();
+    assert!(e.contains("0x8"), "{e}");
+    std::fs::remove_file(&file).unwrap();
+    std::fs::remove_file(&ckpt_file).unwrap();
 }
 
 fn len(p: &Path) -> u64 {

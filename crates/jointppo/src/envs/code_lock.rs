@@ -96,6 +96,7 @@ impl Env for CodeLock {
         ActionSpace::Discrete(DiscreteSpace {
             heads: vec![self.entities, KINDS, self.args],
             autoregressive: true,
+            per_entity_logits: false,
             active_when: vec![HeadCondition {
                 head: 2,
                 if_head: 1,

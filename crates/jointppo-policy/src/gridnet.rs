@@ -1,0 +1,219 @@
+//! The gridnet's actor in plain Rust, for acting (the architecture is documented at
+//! [`crate::network::NetworkConfig::Gridnet`]): per encoder block a 3x3 convolution with
+//! padding 1 (a matrix product over unfolded patches), a 3x3 max-pool at stride 2 with padding
+//! 1 and ReLU; per decoder block a 3x3 transposed convolution at stride 2 (padding 1, output
+//! padding 1: each block doubles the height and width), ReLU between them; the last block's
+//! map cropped to the observation's `H x W`. Nothing here depends on the map size but the
+//! buffers, so one set of weights serves every map. Held to the libtorch forward within 1e-5
+//! (the core's tests/policy_file.rs).
+
+use crate::cnn::{bias_relu, matmul, Weights};
+
+/// `(inputs, outputs)` channels of one block.
+pub type Block = (usize, usize);
+
+/// `(inputs, outputs)` channels of the gridnet's encoder convolutions and decoder transposed
+/// convolutions for `planes` input planes: the decoder mirrors the encoder and ends in
+/// `per_cell` channels, one per output of a cell (its entity logit and its logits of the later
+/// heads).
+pub fn gridnet_shapes(
+    planes: usize,
+    channels: &[usize],
+    per_cell: usize,
+) -> (Vec<Block>, Vec<Block>) {
+    let inputs = std::iter::once(planes).chain(channels.iter().copied());
+    let encoder: Vec<Block> = inputs.zip(channels.iter().copied()).collect();
+    let decoder = encoder
+        .iter()
+        .rev()
+        .enumerate()
+        .map(|(i, &(down_in, down_out))| {
+            (
+                down_out,
+                if i + 1 == channels.len() {
+                    per_cell
+                } else {
+                    down_in
+                },
+            )
+        })
+        .collect();
+    (encoder, decoder)
+}
+
+/// A `[channels, height, width]` feature map, row-major.
+struct Map {
+    data: Vec<f32>,
+    channels: usize,
+    height: usize,
+    width: usize,
+}
+
+/// The actor of a gridnet policy.
+#[derive(Clone, Debug)]
+pub struct PlainGridnet {
+    obs_shape: [usize; 3],
+    /// `[out, in, 3, 3]` convolutions.
+    encoder: Vec<Weights>,
+    /// `[in, out, 3, 3]` transposed convolutions (libtorch's layout for them).
+    decoder: Vec<Weights>,
+}
+
+/// 3x3 convolution, stride 1, padding 1: `[in, h, w]` to `[out, h, w]`, bias added.
+fn conv3x3(x: &Map, (weight, bias): &Weights) -> Map {
+    let (c, h, w) = (x.channels, x.height, x.width);
+    let p = h * w;
+    let mut cols = vec![0f32; c * 9 * p];
+    for ci in 0..c {
+        for ky in 0..3 {
+            for kx in 0..3 {
+                let row = &mut cols[(ci * 9 + ky * 3 + kx) * p..][..p];
+                for oy in 0..h {
+                    let Some(iy) = (oy + ky).checked_sub(1).filter(|&iy| iy < h) else {
+                        continue;
+                    };
+                    for ox in 0..w {
+                        if let Some(ix) = (ox + kx).checked_sub(1).filter(|&ix| ix < w) {
+                            row[oy * w + ox] = x.data[(ci * h + iy) * w + ix];
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let out = bias.len();
+    let mut data = vec![0f32; out * p];
+    matmul(out, c * 9, p, weight, (c * 9, 1), &cols, (p, 1), &mut data);
+    bias_relu(&mut data, bias, false, false);
+    Map {
+        data,
+        channels: out,
+        height: h,
+        width: w,
+    }
+}
+
+/// 3x3 max-pool, stride 2, padding 1 (padding never wins), then ReLU.
+fn pool_relu(x: &Map) -> Map {
+    let (h, w) = (x.height.div_ceil(2), x.width.div_ceil(2));
+    let mut data = vec![0f32; x.channels * h * w];
+    for c in 0..x.channels {
+        let plane = &x.data[c * x.height * x.width..][..x.height * x.width];
+        for oy in 0..h {
+            for ox in 0..w {
+                let mut best = f32::NEG_INFINITY;
+                for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(x.height) {
+                    for ix in (2 * ox).saturating_sub(1)..(2 * ox + 2).min(x.width) {
+                        best = best.max(plane[iy * x.width + ix]);
+                    }
+                }
+                data[(c * h + oy) * w + ox] = best.max(0.0);
+            }
+        }
+    }
+    Map {
+        data,
+        channels: x.channels,
+        height: h,
+        width: w,
+    }
+}
+
+/// 3x3 transposed convolution, stride 2, padding 1, output padding 1: `[in, h, w]` to `[out,
+/// 2h, 2w]`, bias added, then ReLU if `relu`. Input cell `(iy, ix)` reaches output cell
+/// `(2 iy - 1 + ky, 2 ix - 1 + kx)` through kernel entry `(ky, kx)`: one product per kernel
+/// entry, scattered.
+fn conv_transpose3x3(x: &Map, (weight, bias): &Weights, relu: bool) -> Map {
+    let (c, h, w) = (x.channels, x.height, x.width);
+    let out = bias.len();
+    let (oh, ow) = (2 * h, 2 * w);
+    let p = h * w;
+    let mut data = vec![0f32; out * oh * ow];
+    let mut product = vec![0f32; out * p];
+    for ky in 0..3 {
+        for kx in 0..3 {
+            // `weight[ci, co, ky, kx]` as the `[out, in]` matrix of this kernel entry.
+            let entry = &weight[ky * 3 + kx..];
+            matmul(
+                out,
+                c,
+                p,
+                entry,
+                (9, out * 9),
+                &x.data,
+                (p, 1),
+                &mut product,
+            );
+            for co in 0..out {
+                for iy in 0..h {
+                    let Some(oy) = (2 * iy + ky).checked_sub(1) else {
+                        continue;
+                    };
+                    for ix in 0..w {
+                        if let Some(ox) = (2 * ix + kx).checked_sub(1) {
+                            data[(co * oh + oy) * ow + ox] += product[co * p + iy * w + ix];
+                        }
+                    }
+                }
+            }
+        }
+    }
+    bias_relu(&mut data, bias, false, relu);
+    Map {
+        data,
+        channels: out,
+        height: oh,
+        width: ow,
+    }
+}
+
+impl PlainGridnet {
+    /// An actor of these weights for observations of `obs_shape`; the shapes must be those
+    /// [`crate::policy`] expects (it checks them against the config before building this).
+    pub fn new(obs_shape: [usize; 3], encoder: Vec<Weights>, decoder: Vec<Weights>) -> Self {
+        PlainGridnet {
+            obs_shape,
+            encoder,
+            decoder,
+        }
+    }
+
+    /// The same weights for observations of `obs_shape` (another map size).
+    pub fn for_shape(&self, obs_shape: [usize; 3]) -> Self {
+        PlainGridnet {
+            obs_shape,
+            ..self.clone()
+        }
+    }
+
+    /// Actor outputs for row-major observations `[rows, c*h*w]`: per row the `h*w` cells'
+    /// entity logits, then per cell its logits of the later heads.
+    pub fn actor_outputs(&self, obs: &[f32]) -> Vec<f32> {
+        let [channels, height, width] = self.obs_shape;
+        let cells = height * width;
+        let per_cell = self.decoder.last().map_or(0, |(_, b)| b.len());
+        let mut out = Vec::with_capacity(obs.len() / (channels * cells) * cells * per_cell);
+        for x in obs.chunks_exact(channels * cells) {
+            let mut map = Map {
+                data: x.to_vec(),
+                channels,
+                height,
+                width,
+            };
+            for block in &self.encoder {
+                map = pool_relu(&conv3x3(&map, block));
+            }
+            for (i, block) in self.decoder.iter().enumerate() {
+                map = conv_transpose3x3(&map, block, i + 1 < self.decoder.len());
+            }
+            let at = |c: usize, cell: usize| {
+                map.data[(c * map.height + cell / width) * map.width + cell % width]
+            };
+            out.extend((0..cells).map(|cell| at(0, cell)));
+            for cell in 0..cells {
+                out.extend((1..per_cell).map(|c| at(c, cell)));
+            }
+        }
+        out
+    }
+}
