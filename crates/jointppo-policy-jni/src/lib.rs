@@ -9,7 +9,7 @@ use std::path::Path;
 
 use jni::objects::{JBooleanArray, JClass, JFloatArray, JIntArray, JString};
 use jni::strings::JNIStr;
-use jni::sys::{jboolean, jlong};
+use jni::sys::{jboolean, jint, jlong};
 use jni::{Env, EnvUnowned};
 use jointppo_bridge::java::{
     self, arrays, ArrayError, JavaError, ILLEGAL_ARGUMENT, ILLEGAL_STATE, JOINTPPO_EXCEPTION,
@@ -76,6 +76,32 @@ pub extern "system" fn Java_jointppo_Policy_load<'local>(
     call(&mut env, |env| {
         let path = arrays::string(env, "path", &path)?;
         let id = POLICIES.insert(Policy::load(Path::new(&path))?)?;
+        Ok(i64::try_from(id).map_err(|_| HandleError::Exhausted)?)
+    })
+}
+
+/// `long forMap(long handle, int height, int width)`: a new policy, the same gridnet for a map
+/// of that size.
+#[unsafe(no_mangle)]
+pub extern "system" fn Java_jointppo_Policy_forMap<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    handle: jlong,
+    height: jint,
+    width: jint,
+) -> jlong {
+    call(&mut env, |_| {
+        let side = |name: &str, v: jint| {
+            usize::try_from(v).map_err(|_| {
+                Error::Policy(jointppo_policy::Error::arg(
+                    name,
+                    format!("is {v}, must be at least 1"),
+                ))
+            })
+        };
+        let (height, width) = (side("height", height)?, side("width", width)?);
+        let resized = with_policy(handle, |p| Ok(p.for_map(height, width)?))?;
+        let id = POLICIES.insert(resized)?;
         Ok(i64::try_from(id).map_err(|_| HandleError::Exhausted)?)
     })
 }

@@ -56,6 +56,17 @@ public final class Policy implements AutoCloseable {
         return new Policy(load(file.toString()));
     }
 
+    /**
+     * The same policy for a map of {@code height x width} cells, as a new policy (close it as
+     * any other): a gridnet's weights do not depend on the map size, so a policy trained on one
+     * microRTS map plays another. Throws {@link IllegalArgumentException} for any other network,
+     * a policy that normalises observations (its statistics are per cell of its own map), or a
+     * size below 1.
+     */
+    public Policy forMap(int height, int width) {
+        return new Policy(forMap(handle, height, width));
+    }
+
     /** Samples actions for {@code obs.length / obsDim} rows (with as many masks). */
     public Action act(float[] obs, boolean[] masks) {
         return act(obs, masks, false);
@@ -100,6 +111,8 @@ public final class Policy implements AutoCloseable {
 
     // The natives of crates/jointppo-policy-jni; handles are registry ids.
     private static native long load(String path);
+
+    private static native long forMap(long handle, int height, int width);
 
     private static native void close(long handle);
 

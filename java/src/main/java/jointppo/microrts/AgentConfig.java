@@ -34,6 +34,18 @@ public final class AgentConfig {
      */
     public static final String MLP = "network={ kind = \"mlp\", hidden = [256, 256], activation = \"relu\" }";
 
+    /**
+     * The gridnet ({@code --network gridnet}): a fully convolutional encoder-decoder as
+     * Gym-μRTS's, giving each cell its own logits, so that its model plays any map size
+     * ({@link jointppo.Policy#forMap}).
+     */
+    public static List<String> gridnet(GameMap map) {
+        return List.of(
+                "network={ kind = \"gridnet\", obs_shape = [" + ObservationEncoder.CHANNELS + ", " + map.height()
+                        + ", " + map.width() + "] }",
+                "action.per_entity_logits=true");
+    }
+
     /** Overrides that fit the preset to {@code map} and {@code numEnvs} environments. */
     public static List<String> forMap(GameMap map, int numEnvs) {
         List<String> o = new ArrayList<>();

@@ -32,7 +32,9 @@ import util.Pair;
  * choosing them one after another exactly as Gym-microRTS 0.3.2 presents them to the agent in
  * training (the first unit sees the game state; each later one sees the state one cycle after
  * the actions chosen so far, the opponent idle, as {@code JNIClient.simulateStep} shows it).
- * It plays either seat: player 1 sees the board turned as in training ({@link Seat}).
+ * It plays either seat: player 1 sees the board turned as in training ({@link Seat}). A
+ * gridnet model ({@code Train --network gridnet}) plays any map size; other models only the
+ * size they were trained on.
  *
  * <p>Built reflectively by tournaments with {@code (UnitTypeTable)}: the model then comes from
  * the system property {@code jointppo.bot.checkpoint}, else the model inside the bot jar
@@ -52,6 +54,8 @@ public class JointPPOBot extends AI {
     private final Path checkpoint;
     private final boolean greedy;
     private final Policy policy;
+    /** A gridnet {@link #policy} for the map size being played, where that is not its own. */
+    private Policy resized;
     private final int maxAttackRadius;
 
     public JointPPOBot(UnitTypeTable utt) {
@@ -98,11 +102,10 @@ public class JointPPOBot extends AI {
     public PlayerAction getAction(int player, GameState gs) throws Exception {
         Seat seat = Seat.of(player);
         int w = gs.getPhysicalGameState().getWidth();
-        int cells = w * gs.getPhysicalGameState().getHeight();
-        int obsDim = policy.obsDim();
-        if (obsDim != ObservationEncoder.size(gs.getPhysicalGameState().getHeight(), w)) {
-            throw new IllegalStateException("checkpoint " + checkpoint + " was trained on another map size");
-        }
+        int h = gs.getPhysicalGameState().getHeight();
+        int cells = w * h;
+        Policy acting = policyFor(h, w);
+        int obsDim = acting.obsDim();
         Set<Unit> free = new LinkedHashSet<>();
         for (Unit u : gs.getPhysicalGameState().getUnits()) {
             if (u.getPlayer() == player && gs.getActionAssignment(u) == null) {
@@ -111,7 +114,7 @@ public class JointPPOBot extends AI {
         }
         List<int[]> chosen = new ArrayList<>();
         float[] obs = new float[obsDim];
-        boolean[] masks = new boolean[policy.maskLen()];
+        boolean[] masks = new boolean[acting.maskLen()];
         while (!free.isEmpty()) {
             GameState seen = chosen.isEmpty() ? gs : afterOneCycle(gs, chosen, player);
             ObservationEncoder.encode(seen.getMatrixObservation(player), seat, obs, 0);
@@ -125,7 +128,7 @@ public class JointPPOBot extends AI {
                 k++;
             }
             ActionMasks.write(masks, 0, cells, freeCells, unitMasks, seat);
-            Action a = greedy ? policy.actGreedy(obs, masks) : policy.act(obs, masks);
+            Action a = greedy ? acting.actGreedy(obs, masks) : acting.act(obs, masks);
             int[] action = new int[MicroRtsVecEnv.SUB_ACTIONS];
             for (int j = 0; j < action.length; j++) {
                 action[j] = a.choice(0, j);
@@ -136,6 +139,29 @@ public class JointPPOBot extends AI {
             free.removeIf(u -> u.getY() * w + u.getX() == cell);
         }
         return playerAction(gs, chosen, player);
+    }
+
+    /**
+     * The policy for an {@code h x w} map: the loaded one on its own map size, else (a gridnet)
+     * the same weights for this size, kept for the next call.
+     */
+    private Policy policyFor(int h, int w) {
+        if (policy.obsDim() == ObservationEncoder.size(h, w)) {
+            return policy;
+        }
+        if (resized == null || resized.obsDim() != ObservationEncoder.size(h, w)) {
+            try {
+                Policy next = policy.forMap(h, w);
+                if (resized != null) {
+                    resized.close();
+                }
+                resized = next;
+            } catch (IllegalArgumentException e) {
+                throw new IllegalStateException("checkpoint " + checkpoint + " was trained on another map size and cannot play "
+                        + w + "x" + h + ": " + e.getMessage(), e);
+            }
+        }
+        return resized;
     }
 
     /**
@@ -200,6 +226,9 @@ public class JointPPOBot extends AI {
     /** Frees the native policy now; otherwise that waits until the bot is garbage (microRTS never closes bots). */
     public void close() {
         policy.close();
+        if (resized != null) {
+            resized.close();
+        }
     }
 
     @Override

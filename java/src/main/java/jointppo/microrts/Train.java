@@ -34,7 +34,7 @@ public final class Train {
             usage: Train --out DIR [--map 10x10|16x16] [--opponent coacai[,randombiased,...]] [--seat both|0|1]
                          [--envs 24] [--steps 1000000] [--num-steps 256] [--max-steps 2000]
                          [--loss compound|sub-action|mix-ratio|mix-loss] [--w 0.5] [--clip 0.1]
-                         [--seed 1] [--network mlp|cnn] [--learner serial|async] [--samplers 2]
+                         [--seed 1] [--network mlp|cnn|gridnet] [--learner serial|async] [--samplers 2]
                          [--checkpoint-every 10] [--resume CKPT] [--set key.path=value ...]
               opponents are dealt to the envs round-robin (any bot Opponent knows, by short or class name);
               --seat both: each opponent's envs alternate between the agent as player 0 and as player 1;
@@ -183,7 +183,8 @@ public final class Train {
         switch (cl.get("network", "mlp")) {
             case "mlp" -> o.add(AgentConfig.MLP);
             case "cnn" -> { }
-            default -> throw new IllegalArgumentException("--network must be cnn or mlp");
+            case "gridnet" -> o.addAll(AgentConfig.gridnet(map));
+            default -> throw new IllegalArgumentException("--network must be mlp, cnn or gridnet");
         }
         if (cl.has("loss")) {
             o.add("loss.kind=\"" + cl.get("loss", "") + "\"");

@@ -1,0 +1,110 @@
+package jointppo.microrts;
+
+import static org.junit.jupiter.api.Assertions.assertEquals;
+import static org.junit.jupiter.api.Assertions.assertNotEquals;
+import static org.junit.jupiter.api.Assertions.assertThrows;
+import static org.junit.jupiter.api.Assertions.assertTrue;
+
+import java.nio.file.Path;
+import java.util.Comparator;
+import java.util.Set;
+import java.util.stream.Collectors;
+
+import org.junit.jupiter.api.Test;
+import org.junit.jupiter.api.io.TempDir;
+
+import ai.coac.CoacAI;
+import ai.core.AI;
+import jointppo.Agent;
+import jointppo.Policy;
+import rts.GameState;
+import rts.PhysicalGameState;
+import rts.units.UnitTypeTable;
+
+/**
+ * A gridnet model ({@code Train --network gridnet}) is not tied to the map it was trained on:
+ * trained on 8x8, the same file plays 8x8, 10x10, 12x12 and 16x16 from either seat; a model of
+ * another network is refused on another map with a message that says so.
+ */
+class GridnetTest {
+    @Test
+    void aGridnetTrainedOnOneMapPlaysEveryMapFromEitherSeat(@TempDir Path out) throws Exception {
+        Train.run(new CommandLine(new String[] {"--out", out.toString(), "--map", "8x8", "--network", "gridnet",
+                "--envs", "2", "--num-steps", "16", "--steps", "64", "--opponent", "randombiased", "--max-steps", "200",
+                "--set", "network.channels=[8, 16, 16, 16]"}, Train.OPTIONS, Set.of()), out);
+        Path model = out.resolve("final.safetensors");
+        try (Agent trained = Agent.load(model)) {
+            assertEquals(2, trained.stats().updates());
+        }
+        UnitTypeTable utt = new UnitTypeTable();
+        for (GameMap map : GameMap.values()) {
+            for (int player : new int[] {0, 1}) {
+                JointPPOBot bot = new JointPPOBot(utt, model, false);
+                try {
+                    GameState gs = new GameState(PhysicalGameState.load(
+                            MicrortsHome.locate().resolve(map.path()).toString(), utt), utt);
+                    String start = units(gs, player);
+                    AI passive = new ai.PassiveAI();
+                    for (int t = 0; t < 150; t++) {
+                        gs.issueSafe(bot.getAction(player, gs));
+                        gs.issueSafe(passive.getAction(1 - player, gs));
+                        gs.cycle();
+                    }
+                    assertNotEquals(start, units(gs, player), bot + " did something on " + map + " as player " + player);
+                } finally {
+                    bot.close();
+                }
+            }
+        }
+        // A whole game on a map it never saw ends (CoacAI wins it, or the bot does).
+        JointPPOBot bot = new JointPPOBot(utt, model, false);
+        try {
+            GameOutcome o = Match.play(MicrortsHome.locate(), GameMap.BASES_WORKERS_16X16, utt, bot, new CoacAI(utt), 6000);
+            assertNotEquals(GameOutcome.DRAW, o);
+        } finally {
+            bot.close();
+        }
+        try (Policy policy = Policy.load(model); Policy big = policy.forMap(16, 16)) {
+            assertEquals(ObservationEncoder.size(8, 8), policy.obsDim());
+            assertEquals(ObservationEncoder.size(16, 16), big.obsDim());
+            assertEquals(policy.numSubActions(), big.numSubActions());
+            assertEquals(256 * (1 + ActionMasks.UNIT_MASK), big.maskLen());
+            IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> policy.forMap(0, 8));
+            assertTrue(e.getMessage().contains("0x8 has no cells"), e.getMessage());
+            e = assertThrows(IllegalArgumentException.class, () -> policy.forMap(8, -1));
+            assertTrue(e.getMessage().contains("width") && e.getMessage().contains("-1"), e.getMessage());
+        }
+    }
+
+    @Test
+    void aModelOfAnotherNetworkIsRefusedOnAnotherMapByName(@TempDir Path dir) throws Exception {
+        Path ckpt = dir.resolve("mlp-10x10.safetensors");
+        try (Agent agent = TestAgents.untrained(GameMap.BASES_WORKERS_10X10, 1)) {
+            agent.save(ckpt);
+        }
+        try (Policy policy = Policy.load(ckpt)) {
+            IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> policy.forMap(16, 16));
+            assertTrue(e.getMessage().contains("only a gridnet"), e.getMessage());
+        }
+        UnitTypeTable utt = new UnitTypeTable();
+        JointPPOBot bot = new JointPPOBot(utt, ckpt, false);
+        try {
+            GameState gs = new GameState(PhysicalGameState.load(
+                    MicrortsHome.locate().resolve(GameMap.BASES_WORKERS_16X16.path()).toString(), utt), utt);
+            IllegalStateException e = assertThrows(IllegalStateException.class, () -> bot.getAction(0, gs));
+            assertTrue(e.getMessage().contains("trained on another map size") && e.getMessage().contains("16x16"),
+                    e.getMessage());
+        } finally {
+            bot.close();
+        }
+    }
+
+    /** The player's units: type, position, hit points. */
+    private static String units(GameState gs, int player) {
+        return gs.getPhysicalGameState().getUnits().stream()
+                .filter(u -> u.getPlayer() == player)
+                .sorted(Comparator.comparingLong(u -> u.getID()))
+                .map(u -> u.getType().name + "@" + u.getX() + "," + u.getY() + ":" + u.getHitPoints())
+                .collect(Collectors.joining(" "));
+    }
+}
