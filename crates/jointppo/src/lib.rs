@@ -14,6 +14,7 @@ pub mod episodes;
 pub mod error;
 pub mod evaluate;
 pub mod gae;
+pub mod gridnet;
 pub mod learner;
 pub mod limits;
 pub mod loss;

@@ -4,11 +4,13 @@
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
+use crate::distributions::head_logits;
+use crate::gridnet::{gridnet, CellHead};
+use crate::space::DiscreteSpace;
 use jointppo_policy::cnn::TrunkSizes;
-use jointppo_policy::gridnet::gridnet_shapes;
 pub use jointppo_policy::network::{Activation, NetworkConfig, GRIDNET_CRITIC_HIDDEN};
 
-fn linear(p: nn::Path, inputs: usize, outputs: usize, gain: f64) -> nn::Linear {
+pub(crate) fn linear(p: nn::Path, inputs: usize, outputs: usize, gain: f64) -> nn::Linear {
     let cfg = nn::LinearConfig {
         ws_init: nn::Init::Orthogonal { gain },
         bs_init: Some(nn::Init::Const(0.0)),
@@ -41,7 +43,7 @@ fn mlp(
 /// Draws a convolution's 4-D weight orthogonally. tch's orthogonal init yields a 2-D tensor
 /// for a 4-D shape; draw it on the flattened `[shape[0], rest]` matrix (what PyTorch's
 /// `orthogonal_` does) and fold it back.
-fn orthogonal_4d(ws: &Tensor, gain: f64) {
+pub(crate) fn orthogonal_4d(ws: &Tensor, gain: f64) {
     let shape = ws.size();
     let flat = nn::init(
         nn::Init::Orthogonal { gain },
@@ -76,67 +78,6 @@ fn cnn_trunk(p: &nn::Path, [c, h, w]: [usize; 3]) -> nn::Sequential {
         .add_fn(|x| x.relu())
 }
 
-/// The gridnet's encoder, from `[B, C*H*W]` to `[B, channels.last(), H', W']` (each block
-/// halves the height and width, rounding up), and its actor, the decoder, from there to the
-/// outputs `[B, H*W * per_cell]`: the cells' entity logits, then per cell its logits of the
-/// later heads (see `NetworkConfig::Gridnet`).
-fn gridnet(
-    p: &nn::Path,
-    [c, h, w]: [usize; 3],
-    channels: &[usize],
-    per_cell: usize,
-    actor_gain: f64,
-) -> (nn::Sequential, nn::Sequential) {
-    let (down, up) = gridnet_shapes(c, channels, per_cell);
-    let shape = [-1, c as i64, h as i64, w as i64];
-    let mut encoder = nn::seq().add_fn(move |x| x.view(shape));
-    for (i, &(inputs, outputs)) in down.iter().enumerate() {
-        let cfg = nn::ConvConfig {
-            padding: 1,
-            bs_init: nn::Init::Const(0.0),
-            ..Default::default()
-        };
-        let conv = nn::conv2d(p / "encoder" / i, inputs as i64, outputs as i64, 3, cfg);
-        orthogonal_4d(&conv.ws, 2f64.sqrt());
-        encoder = encoder
-            .add(conv)
-            .add_fn(|x| x.max_pool2d(3, 2, 1, 1, false).relu());
-    }
-    let mut decoder = nn::seq();
-    for (i, &(inputs, outputs)) in up.iter().enumerate() {
-        let last = i + 1 == up.len();
-        let cfg = nn::ConvTransposeConfig {
-            stride: 2,
-            padding: 1,
-            output_padding: 1,
-            bs_init: nn::Init::Const(0.0),
-            ..Default::default()
-        };
-        let deconv = nn::conv_transpose2d(p / "decoder" / i, inputs as i64, outputs as i64, 3, cfg);
-        orthogonal_4d(&deconv.ws, if last { actor_gain } else { 2f64.sqrt() });
-        decoder = decoder.add(deconv);
-        if !last {
-            decoder = decoder.add_fn(|x| x.relu());
-        }
-    }
-    let (h, w) = (h as i64, w as i64);
-    let decoder = decoder.add_fn(move |x| {
-        let cells = x.narrow(2, 0, h).narrow(3, 0, w);
-        let batch = cells.size()[0];
-        Tensor::cat(
-            &[
-                cells.select(1, 0).reshape([batch, h * w]),
-                cells
-                    .narrow(1, 1, cells.size()[1] - 1)
-                    .permute([0, 2, 3, 1])
-                    .reshape([batch, -1]),
-            ],
-            1,
-        )
-    });
-    (encoder, decoder)
-}
-
 /// Actor and critic. The actor outputs Gaussian means or concatenated logits.
 #[derive(Debug)]
 pub struct ActorCritic {
@@ -144,6 +85,8 @@ pub struct ActorCritic {
     critic: nn::Sequential,
     /// Shared trunk applied before both heads (shared-critic CNN, the gridnet's encoder).
     trunk: Option<nn::Sequential>,
+    /// The gridnet's last layer, after `actor` (the rest of its decoder).
+    cells: Option<CellHead>,
     /// State-independent log standard deviations (continuous actions only).
     pub log_std: Option<Tensor>,
 }
@@ -158,6 +101,7 @@ impl ActorCritic {
         continuous: bool,
     ) -> Self {
         let actor_gain = 0.01;
+        let mut cells = None;
         let (actor, critic, trunk) = match cfg {
             NetworkConfig::Mlp { hidden, activation } => (
                 mlp(
@@ -198,7 +142,9 @@ impl ActorCritic {
                 channels,
             } => {
                 let per_cell = n_outputs / (obs_shape[1] * obs_shape[2]);
-                let (encoder, decoder) = gridnet(root, *obs_shape, channels, per_cell, actor_gain);
+                let (encoder, decoder, head) =
+                    gridnet(root, *obs_shape, channels, per_cell, actor_gain);
+                cells = Some(head);
                 let features = *channels.last().expect("validated: at least one block");
                 let critic = nn::seq()
                     .add_fn(|x| x.mean_dim([2i64, 3].as_slice(), false, Kind::Float))
@@ -218,12 +164,41 @@ impl ActorCritic {
             actor,
             critic,
             trunk,
+            cells,
             log_std,
         }
     }
 
     /// Actor outputs `[B, n_outputs]` and values `[B]` for observations `[B, obs_dim]`.
     pub fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
+        let (actor, values) = self.actor_features(obs);
+        match &self.cells {
+            Some(cells) => (cells.all(&actor), values),
+            None => (actor, values),
+        }
+    }
+
+    /// The logits the heads of `space` read for the stored `actions` (`[B, K]` int64), `[B,
+    /// n_logits]`, and values `[B]`: `head_logits` of [`ActorCritic::forward`]'s outputs. The
+    /// gridnet computes only those, its other cells' logits of the later heads never (the
+    /// same values, a fraction of the work of its widest layer).
+    pub fn forward_heads(
+        &self,
+        obs: &Tensor,
+        space: &DiscreteSpace,
+        actions: &Tensor,
+    ) -> (Tensor, Tensor) {
+        let (actor, values) = self.actor_features(obs);
+        let logits = match &self.cells {
+            Some(cells) => cells.chosen(&actor, &actions.narrow(1, 0, 1).squeeze_dim(1)),
+            None => head_logits(space, &actor, actions),
+        };
+        (logits, values)
+    }
+
+    /// The actor's output before the gridnet's last layer (everything, for other networks),
+    /// and the values.
+    fn actor_features(&self, obs: &Tensor) -> (Tensor, Tensor) {
         match &self.trunk {
             Some(trunk) => {
                 let features = trunk.forward(obs);

@@ -13,7 +13,7 @@
 
 use tch::{Kind, Tensor};
 
-use crate::distributions::{categorical_entropy, categorical_log_prob, head_logits, LN_2PI};
+use crate::distributions::{categorical_entropy, categorical_log_prob, LN_2PI};
 use crate::error::Result;
 use crate::loss::kernel::{self, LossBatch};
 use crate::loss::{ClipStats, LossConfig};
@@ -211,7 +211,12 @@ pub fn minibatch_objective(
     let batch = mb.adv.len();
     let k = policy.space.n_sub();
     let obs = tensor_2d(mb.obs, policy.obs_dim);
-    let (out, values_t) = policy.net.forward(&obs);
+    let idx = Tensor::from_slice(&mb.actions.iter().map(|&a| a as i64).collect::<Vec<i64>>())
+        .view([batch as i64, k as i64]);
+    let (out, values_t) = match &policy.space {
+        ActionSpace::Discrete(space) => policy.net.forward_heads(&obs, space, &idx),
+        ActionSpace::Continuous { .. } => policy.net.forward(&obs),
+    };
     let (value_loss, value_grad) = value_terms(&to_vec(&values_t.detach()), mb, coef);
     let value_term = weighted_sum(&values_t, &value_grad);
     match &policy.space {
@@ -230,9 +235,6 @@ pub fn minibatch_objective(
             })
         }
         ActionSpace::Discrete(space) => {
-            let idx: Vec<i64> = mb.actions.iter().map(|&a| a as i64).collect();
-            let idx = Tensor::from_slice(&idx).view([batch as i64, k as i64]);
-            let out = head_logits(space, &out, &idx);
             let masks = bool_2d(mb.head_masks, space.n_logits());
             let active = bool_2d(mb.active, k).to_kind(Kind::Float);
             let new_logp_t = categorical_log_prob(space, &out, &masks, &idx, &active);

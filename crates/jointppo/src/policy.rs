@@ -6,7 +6,7 @@ use tch::{nn, Device, Kind, Tensor};
 use crate::checkpoint::{Checkpoint, CopyInto, NamedArray};
 use crate::distributions::{
     categorical_entropy, categorical_log_prob, categorical_log_prob_rows, categorical_sample,
-    gaussian_entropy, gaussian_log_prob, gaussian_log_prob_rows, gaussian_sample, head_logits,
+    gaussian_entropy, gaussian_log_prob, gaussian_log_prob_rows, gaussian_sample,
 };
 use crate::error::Result;
 use crate::network::{ActorCritic, NetworkConfig};
@@ -190,11 +190,10 @@ impl Policy {
         head_masks: Option<&Tensor>,
         active: &Tensor,
     ) -> (Tensor, Tensor, Tensor) {
-        let (out, values) = self.net.forward(obs);
         match (&self.space, head_masks) {
             (ActionSpace::Discrete(space), Some(masks)) => {
                 let idx = actions.to_kind(Kind::Int64);
-                let out = head_logits(space, &out, &idx);
+                let (out, values) = self.net.forward_heads(obs, space, &idx);
                 (
                     categorical_log_prob(space, &out, masks, &idx, active),
                     categorical_entropy(space, &out, masks, active),
@@ -202,6 +201,7 @@ impl Policy {
                 )
             }
             _ => {
+                let (out, values) = self.net.forward(obs);
                 let log_std = self
                     .net
                     .log_std
