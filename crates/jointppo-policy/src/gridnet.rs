@@ -3,7 +3,7 @@
 //! padding 1 (a matrix product over unfolded patches), a 3x3 max-pool at stride 2 with padding
 //! 1 and ReLU; per decoder block a 3x3 transposed convolution at stride 2 (padding 1, output
 //! padding 1: each block doubles the height and width), ReLU between them; the last block's
-//! map cropped to the observation's `H x W`. Nothing here depends on the map size but the
+//! input cut to what the observation's `H x W` cells read, its output cropped to them. Nothing here depends on the map size but the
 //! buffers, so one set of weights serves every map. Held to the libtorch forward within 1e-5
 //! (the core's tests/policy_file.rs).
 
@@ -57,6 +57,29 @@ pub struct PlainGridnet {
     encoder: Vec<Weights>,
     /// `[in, out, 3, 3]` transposed convolutions (libtorch's layout for them).
     decoder: Vec<Weights>,
+}
+
+impl Map {
+    /// The first `height` rows and `width` columns (at most all of them).
+    fn cropped(self, height: usize, width: usize) -> Map {
+        let (h, w) = (height.min(self.height), width.min(self.width));
+        if (h, w) == (self.height, self.width) {
+            return self;
+        }
+        let mut data = Vec::with_capacity(self.channels * h * w);
+        for c in 0..self.channels {
+            for y in 0..h {
+                let row = (c * self.height + y) * self.width;
+                data.extend_from_slice(&self.data[row..row + w]);
+            }
+        }
+        Map {
+            data,
+            channels: self.channels,
+            height: h,
+            width: w,
+        }
+    }
 }
 
 /// 3x3 convolution, stride 1, padding 1: `[in, h, w]` to `[out, h, w]`, bias added.
@@ -204,7 +227,13 @@ impl PlainGridnet {
                 map = pool_relu(&conv3x3(&map, block));
             }
             for (i, block) in self.decoder.iter().enumerate() {
-                map = conv_transpose3x3(&map, block, i + 1 < self.decoder.len());
+                let last = i + 1 == self.decoder.len();
+                if last {
+                    // The map's output rows read input rows up to `height / 2` only (columns
+                    // alike): cut the rest before the widest layer, not after.
+                    map = map.cropped(height / 2 + 1, width / 2 + 1);
+                }
+                map = conv_transpose3x3(&map, block, !last);
             }
             let at = |c: usize, cell: usize| {
                 map.data[(c * map.height + cell / width) * map.width + cell % width]

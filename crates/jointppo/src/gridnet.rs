@@ -93,17 +93,19 @@ impl CellHead {
         let size = x.size();
         let rows = (self.height / 2 + 1).min(size[2]);
         let columns = (self.width / 2 + 1).min(size[3]);
-        x.narrow(2, 0, rows).narrow(3, 0, columns).conv_transpose2d(
-            &self.ws.narrow(1, 0, channels),
-            Some(&self.bs.narrow(0, 0, channels)),
-            [cfg.stride; 2],
-            [cfg.padding; 2],
-            [cfg.output_padding; 2],
-            1,
-            [1; 2],
-        )
-        .narrow(2, 0, self.height)
-        .narrow(3, 0, self.width)
+        x.narrow(2, 0, rows)
+            .narrow(3, 0, columns)
+            .conv_transpose2d(
+                &self.ws.narrow(1, 0, channels),
+                Some(&self.bs.narrow(0, 0, channels)),
+                [cfg.stride; 2],
+                [cfg.padding; 2],
+                [cfg.output_padding; 2],
+                1,
+                [1; 2],
+            )
+            .narrow(2, 0, self.height)
+            .narrow(3, 0, self.width)
     }
 
     /// Every cell's outputs `[B, cells * per_cell]` from the decoder's `[B, in, H', W']`: the

@@ -50,19 +50,29 @@ fn the_training_path_gives_the_heads_logits_of_the_full_outputs() {
         let vs = nn::VarStore::new(Device::Cpu);
         let net = ActorCritic::new(&vs.root(), &cfg, 5 * h * w, space.n_outputs(), false);
         let batch = 40;
-        let obs: Vec<f32> = (0..batch * 5 * h * w).map(|_| rng.normal() as f32).collect();
+        let obs: Vec<f32> = (0..batch * 5 * h * w)
+            .map(|_| rng.normal() as f32)
+            .collect();
         let obs = Tensor::from_slice(&obs).view([batch as i64, (5 * h * w) as i64]);
         // Every corner and edge cell, then random ones; random later choices.
         let corners = [0, w - 1, (h - 1) * w, h * w - 1, w / 2, (h / 2) * w];
         let actions: Vec<i64> = (0..batch)
             .flat_map(|b| {
                 let cell = corners.get(b).copied().unwrap_or_else(|| rng.below(h * w));
-                [cell as i64, rng.below(6) as i64, rng.below(4) as i64, rng.below(7) as i64]
+                [
+                    cell as i64,
+                    rng.below(6) as i64,
+                    rng.below(4) as i64,
+                    rng.below(7) as i64,
+                ]
             })
             .collect();
         let actions = Tensor::from_slice(&actions).view([batch as i64, 4]);
         // Random weights per logit, so that every entry's gradient matters.
-        let weights = Tensor::randn([batch as i64, space.n_logits() as i64], (Kind::Float, Device::Cpu));
+        let weights = Tensor::randn(
+            [batch as i64, space.n_logits() as i64],
+            (Kind::Float, Device::Cpu),
+        );
 
         let (full, values_full) = net.forward(&obs);
         let reference = head_logits(&space, &full, &actions);
@@ -74,7 +84,10 @@ fn the_training_path_gives_the_heads_logits_of_the_full_outputs() {
         assert_eq!(fast.size(), reference.size(), "{h}x{w}");
         let diff = (&fast - &reference).abs().max().double_value(&[]);
         let scale = reference.abs().max().double_value(&[]);
-        assert!(diff <= 1e-5 * scale.max(1.0), "{h}x{w}: logits differ by {diff} (scale {scale})");
+        assert!(
+            diff <= 1e-5 * scale.max(1.0),
+            "{h}x{w}: logits differ by {diff} (scale {scale})"
+        );
         assert_eq!(
             Vec::<f32>::try_from(values_fast.detach()).unwrap(),
             Vec::<f32>::try_from(values_full.detach()).unwrap()
