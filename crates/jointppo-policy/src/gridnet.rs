@@ -1,6 +1,6 @@
 //! The gridnet's actor in plain Rust, for acting (the architecture is documented at
 //! [`crate::network::NetworkConfig::Gridnet`]): per encoder block a 3x3 convolution with
-//! padding 1 (a matrix product over unfolded patches), a 3x3 max-pool at stride 2 with padding
+//! padding 1 (a product over unfolded patches), a 3x3 max-pool at stride 2 with padding
 //! 1 and ReLU; per decoder block a 3x3 transposed convolution at stride 2 (padding 1, output
 //! padding 1: each block doubles the height and width), ReLU between them; the last block's
 //! input cut to what the observation's `H x W` cells read, its output cropped to them. Nothing here depends on the map size but the
@@ -8,6 +8,7 @@
 //! (the core's tests/policy_file.rs).
 
 use crate::cnn::{bias_relu, matmul, Weights};
+use crate::widest;
 
 /// `(inputs, outputs)` channels of one block.
 pub type Block = (usize, usize);
@@ -55,8 +56,9 @@ pub struct PlainGridnet {
     obs_shape: [usize; 3],
     /// `[out, in, 3, 3]` convolutions.
     encoder: Vec<Weights>,
-    /// `[in, out, 3, 3]` transposed convolutions (libtorch's layout for them).
-    decoder: Vec<Weights>,
+    /// The transposed convolutions (libtorch's `[in, out, 3, 3]`), as nine `[out, in]` weights
+    /// per layer (see [`per_entry`]) and the bias.
+    decoder: Vec<(Vec<Vec<f32>>, Vec<f32>)>,
 }
 
 impl Map {
@@ -82,22 +84,64 @@ impl Map {
     }
 }
 
+/// Below this many pixels a product runs as dot products over the weights' rows: packing the
+/// weights for a blocked product (`matrixmultiply`) would cost as much as the product itself
+/// (the deep layers see a few cells through hundreds of channels).
+const FEW_PIXELS: usize = 32;
+
+widest! {
+    /// `c[m, n] = a[m, k] b[k, n]`, row-major, given `b_t`, `b` transposed (`[n, k]`
+    /// row-major).
+    fn product(m: usize, k: usize, n: usize, a: &[f32], b_t: &[f32], c: &mut [f32]) {
+        if n >= FEW_PIXELS {
+            matmul(m, k, n, a, (k, 1), b_t, (1, k), c);
+            return;
+        }
+        for (a_row, c_row) in a.chunks_exact(k).zip(c.chunks_exact_mut(n)) {
+            for (b_row, out) in b_t.chunks_exact(k).zip(c_row.iter_mut()) {
+                *out = dot(a_row, b_row);
+            }
+        }
+    }
+}
+
+/// `sum(x[i] * y[i])` in 16 lanes (the compiler vectorises the lanes, as wide as `product`
+/// is compiled for).
+#[inline(always)]
+fn dot(x: &[f32], y: &[f32]) -> f32 {
+    let mut lanes = [0f32; 16];
+    let (xs, ys) = (x.chunks_exact(16), y.chunks_exact(16));
+    let tail: f32 = xs
+        .remainder()
+        .iter()
+        .zip(ys.remainder())
+        .map(|(a, b)| a * b)
+        .sum();
+    for (a, b) in xs.zip(ys) {
+        for l in 0..16 {
+            lanes[l] += a[l] * b[l];
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
+}
+
 /// 3x3 convolution, stride 1, padding 1: `[in, h, w]` to `[out, h, w]`, bias added.
 fn conv3x3(x: &Map, (weight, bias): &Weights) -> Map {
     let (c, h, w) = (x.channels, x.height, x.width);
-    let p = h * w;
-    let mut cols = vec![0f32; c * 9 * p];
-    for ci in 0..c {
-        for ky in 0..3 {
-            for kx in 0..3 {
-                let row = &mut cols[(ci * 9 + ky * 3 + kx) * p..][..p];
-                for oy in 0..h {
-                    let Some(iy) = (oy + ky).checked_sub(1).filter(|&iy| iy < h) else {
-                        continue;
-                    };
-                    for ox in 0..w {
-                        if let Some(ix) = (ox + kx).checked_sub(1).filter(|&ix| ix < w) {
-                            row[oy * w + ox] = x.data[(ci * h + iy) * w + ix];
+    let (p, k) = (h * w, c * 9);
+    // Unfolded patches, one row per output pixel: `(channel, ky, kx)` along it.
+    let mut patches = vec![0f32; p * k];
+    for oy in 0..h {
+        for ox in 0..w {
+            let row = &mut patches[(oy * w + ox) * k..][..k];
+            for ky in 0..3 {
+                let Some(iy) = (oy + ky).checked_sub(1).filter(|&iy| iy < h) else {
+                    continue;
+                };
+                for kx in 0..3 {
+                    if let Some(ix) = (ox + kx).checked_sub(1).filter(|&ix| ix < w) {
+                        for ci in 0..c {
+                            row[ci * 9 + ky * 3 + kx] = x.data[(ci * h + iy) * w + ix];
                         }
                     }
                 }
@@ -106,7 +150,7 @@ fn conv3x3(x: &Map, (weight, bias): &Weights) -> Map {
     }
     let out = bias.len();
     let mut data = vec![0f32; out * p];
-    matmul(out, c * 9, p, weight, (c * 9, 1), &cols, (p, 1), &mut data);
+    product(out, k, p, weight, &patches, &mut data);
     bias_relu(&mut data, bias, false, false);
     Map {
         data,
@@ -145,28 +189,24 @@ fn pool_relu(x: &Map) -> Map {
 /// 3x3 transposed convolution, stride 2, padding 1, output padding 1: `[in, h, w]` to `[out,
 /// 2h, 2w]`, bias added, then ReLU if `relu`. Input cell `(iy, ix)` reaches output cell
 /// `(2 iy - 1 + ky, 2 ix - 1 + kx)` through kernel entry `(ky, kx)`: one product per kernel
-/// entry, scattered.
-fn conv_transpose3x3(x: &Map, (weight, bias): &Weights, relu: bool) -> Map {
+/// entry (`entries[ky * 3 + kx]`, its `[out, in]` weights), scattered.
+fn conv_transpose3x3(x: &Map, entries: &[Vec<f32>], bias: &[f32], relu: bool) -> Map {
     let (c, h, w) = (x.channels, x.height, x.width);
     let out = bias.len();
     let (oh, ow) = (2 * h, 2 * w);
     let p = h * w;
+    // The input one row per pixel, as the products take it.
+    let mut pixels = vec![0f32; p * c];
+    for (ci, plane) in x.data.chunks_exact(p).enumerate() {
+        for (pix, &v) in plane.iter().enumerate() {
+            pixels[pix * c + ci] = v;
+        }
+    }
     let mut data = vec![0f32; out * oh * ow];
-    let mut product = vec![0f32; out * p];
+    let mut products = vec![0f32; out * p];
     for ky in 0..3 {
         for kx in 0..3 {
-            // `weight[ci, co, ky, kx]` as the `[out, in]` matrix of this kernel entry.
-            let entry = &weight[ky * 3 + kx..];
-            matmul(
-                out,
-                c,
-                p,
-                entry,
-                (9, out * 9),
-                &x.data,
-                (p, 1),
-                &mut product,
-            );
+            product(out, c, p, &entries[ky * 3 + kx], &pixels, &mut products);
             for co in 0..out {
                 for iy in 0..h {
                     let Some(oy) = (2 * iy + ky).checked_sub(1) else {
@@ -174,7 +214,7 @@ fn conv_transpose3x3(x: &Map, (weight, bias): &Weights, relu: bool) -> Map {
                     };
                     for ix in 0..w {
                         if let Some(ox) = (2 * ix + kx).checked_sub(1) {
-                            data[(co * oh + oy) * ow + ox] += product[co * p + iy * w + ix];
+                            data[(co * oh + oy) * ow + ox] += products[co * p + iy * w + ix];
                         }
                     }
                 }
@@ -190,6 +230,25 @@ fn conv_transpose3x3(x: &Map, (weight, bias): &Weights, relu: bool) -> Map {
     }
 }
 
+/// A transposed convolution's `[in, out, 3, 3]` weights as nine `[out, in]` matrices, one per
+/// kernel entry.
+fn per_entry((weight, bias): &Weights) -> (Vec<Vec<f32>>, Vec<f32>) {
+    let out = bias.len();
+    let inputs = weight.len() / (9 * out);
+    let entries = (0..9)
+        .map(|e| {
+            let mut m = vec![0f32; out * inputs];
+            for ci in 0..inputs {
+                for co in 0..out {
+                    m[co * inputs + ci] = weight[(ci * out + co) * 9 + e];
+                }
+            }
+            m
+        })
+        .collect();
+    (entries, bias.clone())
+}
+
 impl PlainGridnet {
     /// An actor of these weights for observations of `obs_shape`; the shapes must be those
     /// [`crate::policy`] expects (it checks them against the config before building this).
@@ -197,7 +256,7 @@ impl PlainGridnet {
         PlainGridnet {
             obs_shape,
             encoder,
-            decoder,
+            decoder: decoder.iter().map(per_entry).collect(),
         }
     }
 
@@ -233,7 +292,7 @@ impl PlainGridnet {
                     // alike): cut the rest before the widest layer, not after.
                     map = map.cropped(height / 2 + 1, width / 2 + 1);
                 }
-                map = conv_transpose3x3(&map, block, !last);
+                map = conv_transpose3x3(&map, &block.0, &block.1, !last);
             }
             let at = |c: usize, cell: usize| {
                 map.data[(c * map.height + cell / width) * map.width + cell % width]
