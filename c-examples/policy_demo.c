@@ -115,6 +115,11 @@ static void errors(JpPolicy *p, const JpPolicyInfo *info, const float *obs, cons
   CHECK(untouched.obs_dim == 0, "info written on failure");
 
   JpPolicy *q = (JpPolicy *)(uintptr_t)0x1;
+  /* The committed model is an MLP: its weights are for its own map size only. */
+  EXPECT_ERR(jp_policy_for_map(p, 16, 16, &q), JP_ERR_INVALID_ARGUMENT, "only a gridnet");
+  EXPECT_ERR(jp_policy_for_map(p, 16, 16, NULL), JP_ERR_NULL_POINTER, "policy_out");
+  EXPECT_ERR(jp_policy_for_map((const JpPolicy *)(uintptr_t)0xdead, 8, 8, &q), JP_ERR_INVALID_HANDLE,
+             "not live");
   EXPECT_ERR(jp_policy_load("/nonexistent/policy.safetensors", &q), JP_ERR_IO, "nonexistent");
   EXPECT_ERR(jp_policy_load("/proc/self/status", &q), JP_ERR_CHECKPOINT, "safetensors");
   EXPECT_ERR(jp_policy_load(NULL, &q), JP_ERR_NULL_POINTER, "path");

@@ -46,7 +46,8 @@
  * takes the next observations and reports whether it trained, `jp_agent_train_pending` is
  * gone (the update runs inside `jp_agent_observe`), and `jp_agent_save` works between `act`
  * and `observe`. Version 3: the play-only `jp_policy_*` functions (in `libjointppo.so` and
- * `libjointppo_policy.so`); nothing of version 2 changed.
+ * `libjointppo_policy.so`); nothing of version 2 changed. `jp_policy_for_map` came later
+ * within version 3 (it changes nothing else; a library without it fails to link).
  */
 #define JP_ABI_VERSION 3
 
@@ -523,6 +524,25 @@ const char *jp_last_error(void);
  */
 int32_t jp_policy_load(const char *path,
                        struct JpPolicy **policy_out);
+
+/**
+ * The same policy for a microRTS-style map of `height x width` cells, as a new policy written
+ * to `*policy_out`: a gridnet's weights (`network.kind = "gridnet"`) do not depend on the map
+ * size, so a model trained on one map plays another (observations of that map's size, its
+ * cells as the entity head's choices; `jp_policy_info` gives the new shapes). `policy` is left
+ * as it was. Free the new policy with `jp_policy_free`.
+ *
+ * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (not a
+ * gridnet, a policy that normalises observations per cell of its own map, `height` or `width`
+ * 0, a map too large). `*policy_out` is written only on success. Thread-safe.
+ *
+ * # Safety
+ * `policy_out` must point to writable memory.
+ */
+int32_t jp_policy_for_map(const struct JpPolicy *policy,
+                          size_t height,
+                          size_t width,
+                          struct JpPolicy **policy_out);
 
 /**
  * Frees a policy. NULL is a no-op returning `JP_OK`, as for `free`; a handle that is not live

@@ -70,6 +70,35 @@ pub unsafe extern "C" fn jp_policy_load(path: *const c_char, policy_out: *mut *m
     })
 }
 
+/// The same policy for a microRTS-style map of `height x width` cells, as a new policy written
+/// to `*policy_out`: a gridnet's weights (`network.kind = "gridnet"`) do not depend on the map
+/// size, so a model trained on one map plays another (observations of that map's size, its
+/// cells as the entity head's choices; `jp_policy_info` gives the new shapes). `policy` is left
+/// as it was. Free the new policy with `jp_policy_free`.
+///
+/// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (not a
+/// gridnet, a policy that normalises observations per cell of its own map, `height` or `width`
+/// 0, a map too large). `*policy_out` is written only on success. Thread-safe.
+///
+/// # Safety
+/// `policy_out` must point to writable memory.
+#[no_mangle]
+pub unsafe extern "C" fn jp_policy_for_map(
+    policy: *const Policy,
+    height: usize,
+    width: usize,
+    policy_out: *mut *mut Policy,
+) -> i32 {
+    guard("jp_policy_for_map", || {
+        args::out("policy_out", policy_out)?;
+        let resized = POLICIES.with(policy, |p| Ok(p.for_map(height, width)?))?;
+        let handle = POLICIES.insert(resized)?;
+        // SAFETY: checked non-NULL and aligned above.
+        unsafe { policy_out.write(handle) };
+        Ok(())
+    })
+}
+
 /// Frees a policy. NULL is a no-op returning `JP_OK`, as for `free`; a handle that is not live
 /// (freed already) is `JP_ERR_INVALID_HANDLE`. Thread-safe: a call another thread is making
 /// with the policy finishes first; later calls with the handle are `JP_ERR_INVALID_HANDLE`.
