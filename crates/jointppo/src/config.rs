@@ -234,7 +234,9 @@ impl Config {
     /// This config with `key.path=value` overrides applied and validated, for resuming a saved
     /// agent with other hyperparameters (learning rate and its anneal, `total_timesteps`, the
     /// loss, entropy, ...). What shapes the saved agent's tensors cannot change: `num_envs`,
-    /// `num_steps`, the network and the spaces.
+    /// `num_steps`, the network and the spaces; but a gridnet, whose weights do not depend on
+    /// the map, may move to another map size (`obs_dim`, `network.obs_shape` and the entity
+    /// head `action.heads[0]` together).
     pub fn with_overrides(&self, overrides: &[String]) -> Result<Config> {
         let mut value = toml::Value::try_from(self)
             .map_err(|e| Error::config("<config>", format!("cannot be written as TOML: {e}")))?;
@@ -250,9 +252,27 @@ impl Config {
         };
         fixed("num_envs", cfg.num_envs == self.num_envs)?;
         fixed("num_steps", cfg.num_steps == self.num_steps)?;
-        fixed("network", cfg.network == self.network)?;
-        fixed("action", cfg.spaces()? == self.spaces()?)?;
+        fixed("network", cfg.without_map()?.2 == self.without_map()?.2)?;
+        fixed("action", cfg.without_map()?.1 == self.without_map()?.1)?;
+        fixed("obs_dim", cfg.without_map()?.0 == self.without_map()?.0)?;
         Ok(cfg)
+    }
+
+    /// The observation size, action space and network with a gridnet's map size taken out
+    /// (its height and width, the observation size that follows from them, the number of
+    /// cells the entity head chooses from): what stays when a gridnet moves to another map.
+    /// Other networks' as they are.
+    fn without_map(&self) -> Result<(usize, ActionSpace, NetworkConfig)> {
+        let (obs_dim, mut action) = self.spaces()?;
+        let mut network = self.network.clone();
+        if let NetworkConfig::Gridnet { obs_shape, .. } = &mut network {
+            *obs_shape = [obs_shape[0], 0, 0];
+            if let ActionSpace::Discrete(d) = &mut action {
+                d.heads[0] = 0;
+            }
+            return Ok((obs_shape[0], action, network));
+        }
+        Ok((obs_dim, action, network))
     }
 
     /// The observation size and action space: from a built-in `env`, or the explicit keys

@@ -396,6 +396,57 @@ fn a_gridnet_trained_on_one_map_size_plays_others() {
         std::fs::remove_file(&resized).unwrap();
         println!("gridnet trained on 10x10, on {side}x{side}: max |plain - libtorch| = {diff:.2e}");
     }
+    // Training goes on on another map: the checkpoint resumed with the 16x16 sizes is the same
+    // network, its optimiser state carried over.
+    let sizes16: Vec<String> = [
+        format!("obs_dim={}", 27 * 16 * 16),
+        "action.heads=[256, 6, 4, 4, 4, 4, 7, 49]".to_string(),
+        "network.obs_shape=[27, 16, 16]".to_string(),
+    ]
+    .into();
+    let (mut moved, _) = Agent::load_overriding(&ckpt_file, &sizes16).unwrap();
+    assert_eq!(moved.obs_dim(), 27 * 256);
+    assert_eq!(moved.stats().updates, agent.stats().updates);
+    let mut rng16 = Rng::new(2);
+    let obs16: Vec<f32> = (0..4 * 27 * 256)
+        .map(|_| (rng16.uniform() < 0.2) as u8 as f32)
+        .collect();
+    let (moved_out, _) = moved.policy().forward_tch(&obs16);
+    let on_16 = trained_on_10.for_map(16, 16).unwrap();
+    assert_close(
+        "resumed on 16x16",
+        &on_16.actor_outputs(&obs16).unwrap(),
+        &moved_out,
+    );
+    let masks16 = masks_for(moved.action_space(), 4, &mut rng16);
+    moved.act(&obs16, &masks16).unwrap();
+    // ... but not with a rollout of the old map in it, nor for another network.
+    let partial = tmp("gridnet-16-partial.ckpt.safetensors");
+    moved.save(&partial).unwrap();
+    let back_to_10: Vec<String> = [
+        format!("obs_dim={}", 27 * 100),
+        "action.heads=[100, 6, 4, 4, 4, 4, 7, 49]".to_string(),
+        "network.obs_shape=[27, 10, 10]".to_string(),
+    ]
+    .into();
+    let e = Agent::load_overriding(&partial, &back_to_10)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("rollout on its own map size"), "{e}");
+    std::fs::remove_file(&partial).unwrap();
+    let mlp_ckpt = tmp("mlp-10.ckpt.safetensors");
+    Agent::new(microrts(&["network={ kind = \"mlp\", hidden = [16] }"]))
+        .unwrap()
+        .save(&mlp_ckpt)
+        .unwrap();
+    let e = Agent::load_overriding(&mlp_ckpt, &sizes16[..2])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("cannot change when resuming"), "{e}");
+    std::fs::remove_file(&mlp_ckpt).unwrap();
+
     // Only a gridnet plays other map sizes, and only on maps with cells.
     let mlp = microrts(&["network={ kind = \"mlp\", hidden = [16] }"]);
     let e = Agent::new(mlp)

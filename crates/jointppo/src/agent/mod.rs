@@ -407,6 +407,7 @@ impl Agent {
     ) -> Result<(Agent, HashMap<String, String>)> {
         let ckpt = checkpoint::read(path)?;
         let saved: Config = ckpt.meta_json("config")?;
+        let saved_obs_dim = saved.spaces().map(|(d, _)| d).unwrap_or_default();
         let cfg = if overrides.is_empty() {
             saved
         } else {
@@ -434,7 +435,21 @@ impl Agent {
                 )));
             }
         }
-        agent.buffer.load(&ckpt, path, &agent.space)?;
+        if agent.obs_dim != saved_obs_dim {
+            // A gridnet moved to another map: its rollout, if any, is of the old one.
+            let held = ckpt
+                .array("rollout.values")?
+                .shape
+                .iter()
+                .product::<usize>();
+            if held > 0 {
+                return Err(bad(format!(
+                    "it holds {held} steps of a rollout on its own map size; resume it there until an update, or from a checkpoint written after one, to move it to another map"
+                )));
+            }
+        } else {
+            agent.buffer.load(&ckpt, path, &agent.space)?;
+        }
         if agent.buffer.complete_steps() > agent.cfg.num_steps {
             return Err(bad(format!(
                 "its rollout holds {} steps, more than num_steps {}",

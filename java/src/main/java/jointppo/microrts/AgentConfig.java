@@ -50,13 +50,22 @@ public final class AgentConfig {
     public static List<String> forMap(GameMap map, int numEnvs) {
         List<String> o = new ArrayList<>();
         o.add("num_envs=" + numEnvs);
-        o.add("obs_dim=" + ObservationEncoder.size(map.height(), map.width()));
+        o.addAll(mapSizes(map));
+        return o;
+    }
+
+    /**
+     * The sizes that follow from the map: the observation size, the source-cell head and the
+     * convolutional networks' input shape (what a gridnet changes to move to another map).
+     */
+    public static List<String> mapSizes(GameMap map) {
         StringBuilder heads = new StringBuilder("action.heads=[" + map.cells());
         for (int h : ActionMasks.PARAMETER_HEADS) {
             heads.append(", ").append(h);
         }
-        o.add(heads.append("]").toString());
-        o.add("network.obs_shape=[" + ObservationEncoder.CHANNELS + ", " + map.height() + ", " + map.width() + "]");
-        return o;
+        return List.of(
+                "obs_dim=" + ObservationEncoder.size(map.height(), map.width()),
+                heads.append("]").toString(),
+                "network.obs_shape=[" + ObservationEncoder.CHANNELS + ", " + map.height() + ", " + map.width() + "]");
     }
 }

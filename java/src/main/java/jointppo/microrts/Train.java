@@ -31,7 +31,7 @@ import jointppo.Stats;
  */
 public final class Train {
     static final String USAGE = """
-            usage: Train --out DIR [--map 10x10|16x16] [--opponent coacai[,randombiased,...]] [--seat both|0|1]
+            usage: Train --out DIR [--map 10x10] [--opponent coacai[,randombiased,...]] [--seat both|0|1]
                          [--envs 24] [--steps 1000000] [--num-steps 256] [--max-steps 2000]
                          [--loss compound|sub-action|mix-ratio|mix-loss] [--w 0.5] [--clip 0.1]
                          [--seed 1] [--network mlp|cnn|gridnet] [--learner serial|async] [--samplers 2]
@@ -40,7 +40,9 @@ public final class Train {
               --seat both: each opponent's envs alternate between the agent as player 0 and as player 1;
               --steps counts env steps (unit actions);
               --resume CKPT continues a run; its --set overrides change hyperparameters (e.g. learning_rate,
-              total_timesteps, ent_coef), not what shapes the agent (num_envs, num_steps, network)
+              total_timesteps, ent_coef), not what shapes the agent (num_envs, num_steps, network); with
+              --map, a gridnet's run goes on on that map size
+              --map 8x8|10x10|12x12|16x16 (basesWorkers)
               async: --envs are split over --samplers threads, --resume and checkpoints are serial only""";
     static final Set<String> OPTIONS = Set.of("out", "map", "opponent", "envs", "steps", "num-steps",
             "max-steps", "network", "loss", "w", "clip", "seed", "learner", "samplers", "checkpoint-every",
@@ -83,7 +85,7 @@ public final class Train {
         // Installed first and released last: shutdown waits until the agent is saved and freed.
         StopSignal stop = StopSignal.install();
         try (Agent agent = cl.has("resume")
-                        ? Agent.load(Path.of(cl.required("resume")), cl.overrides().toArray(new String[0]))
+                        ? resume(cl, map)
                         : Agent.create(AgentConfig.paperPreset(), overrides.toArray(new String[0]));
                 MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, opponents, seats,
                         cl.getInt("max-steps", 2000));
@@ -172,6 +174,33 @@ public final class Train {
                 opened.forEach(MicroRtsVecEnv::close);
             }
         }
+    }
+
+    /** The agent of {@code --resume}, moved to {@code --map} where that is given. */
+    private static Agent resume(CommandLine cl, GameMap map) {
+        try {
+            return Agent.load(Path.of(cl.required("resume")), resumeOverrides(cl, map).toArray(new String[0]));
+        } catch (IllegalArgumentException | jointppo.JointPpoException e) {
+            if (!cl.has("map")) {
+                throw e;
+            }
+            throw new IllegalArgumentException("--resume " + cl.required("resume") + " --map " + cl.get("map", "")
+                    + ": only a gridnet's run moves to another map size, and from a checkpoint written at an update ("
+                    + e.getMessage() + ")", e);
+        }
+    }
+
+    /**
+     * What {@code --resume} changes: with {@code --map}, the map's sizes first (a gridnet moves
+     * to another map size; other networks only accept their own), then {@code --set}.
+     */
+    private static List<String> resumeOverrides(CommandLine cl, GameMap map) {
+        List<String> o = new ArrayList<>();
+        if (cl.has("map")) {
+            o.addAll(AgentConfig.mapSizes(map));
+        }
+        o.addAll(cl.overrides());
+        return o;
     }
 
     /** The agent config: the preset fitted to the map, then the options, then {@code --set}. */

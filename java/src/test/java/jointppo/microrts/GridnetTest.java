@@ -23,8 +23,9 @@ import rts.units.UnitTypeTable;
 
 /**
  * A gridnet model ({@code Train --network gridnet}) is not tied to the map it was trained on:
- * trained on 8x8, the same file plays 8x8, 10x10, 12x12 and 16x16 from either seat; a model of
- * another network is refused on another map with a message that says so.
+ * trained on 8x8, the same file plays 8x8, 10x10, 12x12 and 16x16 from either seat, and its
+ * training goes on on another map; a model of another network is refused on another map with a
+ * message that says so.
  */
 class GridnetTest {
     @Test
@@ -35,6 +36,15 @@ class GridnetTest {
         Path model = out.resolve("final.safetensors");
         try (Agent trained = Agent.load(model)) {
             assertEquals(2, trained.stats().updates());
+        }
+        // Its training goes on on another map size.
+        Path moved = out.resolve("on-10x10");
+        Train.run(new CommandLine(new String[] {"--out", moved.toString(), "--resume", model.toString(), "--map", "10x10",
+                "--envs", "2", "--num-steps", "16", "--steps", "96", "--opponent", "randombiased", "--max-steps", "200"},
+                Train.OPTIONS, Set.of()), moved);
+        try (Agent resumed = Agent.load(moved.resolve("final.safetensors"))) {
+            assertEquals(3, resumed.stats().updates());
+            assertEquals(ObservationEncoder.size(10, 10), resumed.obsDim());
         }
         UnitTypeTable utt = new UnitTypeTable();
         for (GameMap map : GameMap.values()) {
@@ -86,6 +96,13 @@ class GridnetTest {
             IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> policy.forMap(16, 16));
             assertTrue(e.getMessage().contains("only a gridnet"), e.getMessage());
         }
+        // Nor does its training move to another map.
+        Path out = dir.resolve("moved");
+        Exception refused = assertThrows(Exception.class, () -> Train.run(new CommandLine(new String[] {"--out",
+                out.toString(), "--resume", ckpt.toString(), "--map", "16x16", "--envs", "1", "--steps", "64"},
+                Train.OPTIONS, Set.of()), out));
+        assertTrue(refused.getMessage().contains("only a gridnet's run moves to another map size")
+                && refused.getMessage().contains("obs_shape"), refused.getMessage());
         UnitTypeTable utt = new UnitTypeTable();
         JointPPOBot bot = new JointPPOBot(utt, ckpt, false);
         try {
