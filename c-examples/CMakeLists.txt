@@ -129,7 +129,7 @@ if(JOINTPPO_FROM STREQUAL "checkout")
   add_test(NAME export_model
            COMMAND ${JOINTPPO_CHECKOUT}/target/release/jointppo export --checkpoint ${MODEL} --out ${EXPORTED})
   set_tests_properties(export_model PROPERTIES FIXTURES_SETUP exported_model)
-  set(POLICY_ARGS ${MODEL} ${EXPORTED})
+  set(POLICY_ARGS ${MODEL} ${EXPORTED} "${JOINTPPO_CHECKOUT}/models/microrts-gridnet-10x10.safetensors")
 else()
   set(POLICY_ARGS ${MODEL})
 endif()

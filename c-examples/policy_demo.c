@@ -2,10 +2,11 @@
  * policy_demo: acting with a trained policy from C, through the play-only functions
  * (jp_policy_*), which libjointppo_policy.so exports without libtorch and libjointppo.so too.
  *
- *   policy_demo CHECKPOINT [POLICY_FILE]
+ *   policy_demo CHECKPOINT [POLICY_FILE [GRIDNET_MODEL]]
  *
  * It loads the checkpoint (the committed microRTS model) and, if given, the policy file
- * `jointppo export` wrote from it; acts greedily and sampled on a few rows of microRTS-like
+ * `jointppo export` wrote from it (and a gridnet model, which it plays on a 16x16 map with
+ * jp_policy_for_map); acts greedily and sampled on a few rows of microRTS-like
  * observations and masks; checks that both files give the same greedy actions, that every
  * row alone acts as in the batch, that sampled actions are legal and a seed repeats them.
  * Then it walks the error paths (NULL pointers, wrong lengths, rows 0, a mask byte other than
@@ -43,10 +44,10 @@ static double uniform(void) {
 }
 
 /* microRTS-like rows: sparse 0/1 planes; masks with three free units, each with NOOP legal. */
-static void fill(const JpPolicyInfo *info, float *obs, uint8_t *masks) {
+static void fill(const JpPolicyInfo *info, size_t cells, float *obs, uint8_t *masks) {
   for (size_t i = 0; i < ROWS * info->obs_dim; i++) obs[i] = uniform() < 0.1 ? 1.0f : 0.0f;
   memset(masks, 0, ROWS * info->mask_len);
-  size_t cells = 100, unit = (info->mask_len - cells) / cells;
+  size_t unit = (info->mask_len - cells) / cells;
   for (size_t r = 0; r < ROWS; r++) {
     uint8_t *m = masks + r * info->mask_len;
     for (int u = 0; u < 3; u++) {
@@ -128,9 +129,40 @@ static void errors(JpPolicy *p, const JpPolicyInfo *info, const float *obs, cons
   free(actions);
 }
 
+/* A gridnet model (trained on 10x10) on a 16x16 map: the new policy's shapes are the map's,
+   its greedy cells legal there; the model itself is unchanged. */
+static void other_map(const char *path) {
+  JpPolicy *g = load(path), *big = NULL;
+  if (g == NULL) return;
+  JpPolicyInfo own, info;
+  CHECK(jp_policy_info(g, &own) == JP_OK && own.obs_dim == 2700, "gridnet info: %s", jp_last_error());
+  CHECK(jp_policy_for_map(g, 16, 16, &big) == JP_OK && big != NULL, "for_map: %s", jp_last_error());
+  if (big == NULL) return;
+  CHECK(jp_policy_info(big, &info) == JP_OK, "16x16 info: %s", jp_last_error());
+  CHECK(info.obs_dim == 27 * 256 && info.n_sub == 8 && info.mask_len == 256 * 79,
+        "16x16 info %zu %zu %zu", info.obs_dim, info.n_sub, info.mask_len);
+  size_t n_obs = ROWS * info.obs_dim, n_masks = ROWS * info.mask_len, n_act = ROWS * info.n_sub;
+  float *obs = malloc(n_obs * sizeof(float)), *actions = malloc(n_act * sizeof(float));
+  uint8_t *masks = malloc(n_masks);
+  fill(&info, 256, obs, masks);
+  CHECK(jp_policy_act_greedy(big, ROWS, obs, n_obs, masks, n_masks, actions, n_act) == JP_OK,
+        "16x16 act_greedy: %s", jp_last_error());
+  for (size_t r = 0; r < ROWS; r++) {
+    CHECK(masks[r * info.mask_len + (size_t)actions[r * info.n_sub]], "16x16 cell of row %zu", r);
+  }
+  /* The 10x10 policy refuses the 16x16 rows. */
+  EXPECT_ERR(jp_policy_act_greedy(g, ROWS, obs, n_obs, masks, n_masks, actions, n_act),
+             JP_ERR_INVALID_ARGUMENT, "obs");
+  EXPECT_ERR(jp_policy_for_map(g, 0, 16, &big), JP_ERR_INVALID_ARGUMENT, "0x16");
+  CHECK(jp_policy_free(big) == JP_OK && jp_policy_free(g) == JP_OK, "free gridnets");
+  free(obs);
+  free(actions);
+  free(masks);
+}
+
 int main(int argc, char **argv) {
   if (argc < 2) {
-    fprintf(stderr, "usage: %s CHECKPOINT [POLICY_FILE]\n", argv[0]);
+    fprintf(stderr, "usage: %s CHECKPOINT [POLICY_FILE [GRIDNET_MODEL]]\n", argv[0]);
     return 2;
   }
   CHECK(jp_abi_version() == JP_ABI_VERSION, "ABI %u, header %u", jp_abi_version(), JP_ABI_VERSION);
@@ -145,7 +177,7 @@ int main(int argc, char **argv) {
   uint8_t *masks = malloc(n_masks);
   float *greedy = malloc(n_act * sizeof(float));
   float *other = malloc(n_act * sizeof(float));
-  fill(&info, obs, masks);
+  fill(&info, 100, obs, masks);
 
   CHECK(jp_policy_act_greedy(p, ROWS, obs, n_obs, masks, n_masks, greedy, n_act) == JP_OK,
         "act_greedy: %s", jp_last_error());
@@ -179,6 +211,8 @@ int main(int argc, char **argv) {
       CHECK(jp_policy_free(exported) == JP_OK, "free exported");
     }
   }
+
+  if (argc > 3) other_map(argv[3]);
 
   errors(p, &info, obs, masks);
   CHECK(jp_policy_free(p) == JP_OK, "free");
