@@ -66,6 +66,12 @@ fn with_policy<T>(handle: jlong, f: impl FnOnce(&mut Policy) -> Result<T>) -> Re
     POLICIES.with(id, f)
 }
 
+/// Puts `policy` in the registry: its handle for Java.
+fn register(policy: Policy) -> Result<jlong> {
+    let id = POLICIES.insert(policy)?;
+    Ok(i64::try_from(id).map_err(|_| HandleError::Exhausted)?)
+}
+
 /// `long load(String path)`: a policy from a policy file or a checkpoint.
 #[unsafe(no_mangle)]
 pub extern "system" fn Java_jointppo_Policy_load<'local>(
@@ -75,8 +81,7 @@ pub extern "system" fn Java_jointppo_Policy_load<'local>(
 ) -> jlong {
     call(&mut env, |env| {
         let path = arrays::string(env, "path", &path)?;
-        let id = POLICIES.insert(Policy::load(Path::new(&path))?)?;
-        Ok(i64::try_from(id).map_err(|_| HandleError::Exhausted)?)
+        register(Policy::load(Path::new(&path))?)
     })
 }
 
@@ -100,9 +105,7 @@ pub extern "system" fn Java_jointppo_Policy_forMap<'local>(
             })
         };
         let (height, width) = (side("height", height)?, side("width", width)?);
-        let resized = with_policy(handle, |p| Ok(p.for_map(height, width)?))?;
-        let id = POLICIES.insert(resized)?;
-        Ok(i64::try_from(id).map_err(|_| HandleError::Exhausted)?)
+        register(with_policy(handle, |p| Ok(p.for_map(height, width)?))?)
     })
 }
 
