@@ -252,9 +252,10 @@ impl Config {
         };
         fixed("num_envs", cfg.num_envs == self.num_envs)?;
         fixed("num_steps", cfg.num_steps == self.num_steps)?;
-        fixed("network", cfg.without_map()?.2 == self.without_map()?.2)?;
-        fixed("action", cfg.without_map()?.1 == self.without_map()?.1)?;
-        fixed("obs_dim", cfg.without_map()?.0 == self.without_map()?.0)?;
+        let (was, now) = (self.without_map()?, cfg.without_map()?);
+        fixed("network", now.2 == was.2)?;
+        fixed("action", now.1 == was.1)?;
+        fixed("obs_dim", now.0 == was.0)?;
         Ok(cfg)
     }
 
