@@ -15,9 +15,9 @@ import jointppo.Action;
 import jointppo.Agent;
 
 /**
- * One model for both seats: on the point-symmetric basesWorkers10x10, player 1's turned view of
- * a game is player 0's view of the mirrored game, so the same actions in both seats keep the two
- * games mirror images of each other.
+ * One model for both seats: on the point-symmetric basesWorkers maps (every {@link GameMap}),
+ * player 1's turned view of a game is player 0's view of the mirrored game, so the same actions
+ * in both seats keep the two games mirror images of each other.
  */
 class SeatTest {
     private static final GameMap MAP = GameMap.BASES_WORKERS_10X10;
@@ -51,11 +51,17 @@ class SeatTest {
     }
 
     @Test
-    void theSameActionsFromBothSeatsPlayMirroredGames() {
+    void theSameActionsFromBothSeatsPlayMirroredGamesOnEveryMap() {
+        for (GameMap map : GameMap.values()) {
+            playMirrored(map);
+        }
+    }
+
+    private static void playMirrored(GameMap map) {
         // Env 0: the agent as player 0; env 1: as player 1; both against a bot that does nothing.
-        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP,
+        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map,
                 List.of(Opponent.PASSIVE, Opponent.PASSIVE), List.of(Seat.PLAYER_0, Seat.PLAYER_1), 10_000);
-                Agent agent = TestAgents.untrained(MAP, 1)) {
+                Agent agent = TestAgents.untrained(map, 1)) {
             agent.setTraining(false);
             int d = env.obsDim();
             int m = env.maskLen();
@@ -63,7 +69,7 @@ class SeatTest {
             float[] first = Arrays.copyOfRange(s.obs(), 0, d);
             for (int t = 0; t < 600; t++) {
                 float[] obs0 = Arrays.copyOfRange(s.obs(), 0, d);
-                assertArrayEquals(obs0, Arrays.copyOfRange(s.obs(), d, 2 * d), "observations at step " + t);
+                assertArrayEquals(obs0, Arrays.copyOfRange(s.obs(), d, 2 * d), map + ": observations at step " + t);
                 boolean[] masks0 = Arrays.copyOfRange(s.masks(), 0, m);
                 assertArrayEquals(masks0, Arrays.copyOfRange(s.masks(), m, 2 * m), "masks at step " + t);
                 Action a = agent.act(obs0, masks0);
