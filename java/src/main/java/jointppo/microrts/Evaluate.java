@@ -18,7 +18,8 @@ public final class Evaluate {
             usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--side 0|1|both]
                             [--map 10x10] [--max-cycles 5000] [--greedy]
               --games is per seat; --greedy takes the most likely actions instead of sampling them
-              as in training; --opponent takes any bot Opponent knows, by short name or class name""";
+              as in training; --opponent takes any bot Opponent knows, by short name or class name;
+              --map 8x8|10x10|12x12|16x16: a gridnet model plays any of them, others only their own""";
 
     private Evaluate() {}
 
