@@ -112,6 +112,25 @@ impl NetworkConfig {
                         "must be at least 1",
                     ));
                 }
+                // Past 1x1 a block halves nothing but its decoder still doubles: bound the
+                // decoder's map (else a long `channels` asks for a map of 2^blocks cells a side).
+                let [_, h, w] = *obs_shape;
+                let decoded = |side: usize| {
+                    let encoded = channels.iter().fold(side, |s, _| s.div_ceil(2));
+                    channels
+                        .iter()
+                        .try_fold(encoded, |s, _| s.checked_mul(2))
+                        .filter(|&d| d <= 4 * side)
+                };
+                if decoded(h).is_none() || decoded(w).is_none() {
+                    return Err(Error::config(
+                        format!("{path}.channels"),
+                        format!(
+                            "{} blocks decode a {h}x{w} map to more than 4 times its side; use fewer blocks for a map this small",
+                            channels.len()
+                        ),
+                    ));
+                }
             }
         }
         Ok(())

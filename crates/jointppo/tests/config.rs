@@ -146,6 +146,16 @@ fn a_network_that_cannot_give_the_actions_is_named() {
         ],
     );
     assert_eq!(path, "network.channels");
+    // Blocks past what halves the map would only grow the decoder's map (2^blocks a side).
+    let (path, reason) = err(
+        &microrts,
+        &[
+            "network={ kind = \"gridnet\", obs_shape = [27, 10, 10], channels = [1, 1, 1, 1, 1, 1, 1, 1] }",
+            "action.per_entity_logits=true",
+        ],
+    );
+    assert_eq!(path, "network.channels");
+    assert!(reason.contains("8 blocks decode a 10x10 map"), "{reason}");
     let (path, _) = err(
         &microrts,
         &[
