@@ -87,9 +87,8 @@ pub fn categorical_sample(
         for (h, &start_h) in offsets.iter().enumerate() {
             if h == 1 && space.autoregressive {
                 // The later heads take the masks of the entity head 0 picked.
-                let entity = out.actions[b * k] as usize;
+                let start = space.entity_start(out.actions[b * k] as usize);
                 let rest = n_logits - space.heads[0];
-                let start = space.heads[0] + entity * rest;
                 head_mask[space.heads[0]..].copy_from_slice(&row_mask[start..start + rest]);
             }
             let gate_open = space.active_when.iter().filter(|c| c.head == h).all(|c| {

@@ -73,11 +73,18 @@ impl DiscreteSpace {
         }
     }
 
+    /// Where `entity`'s entries of heads `1..` start in a row laid out per entity (a mask row
+    /// of an autoregressive space; a row of outputs with `per_entity_logits`): after the
+    /// entity head's `heads[0]`, `n_logits() - heads[0]` per entity.
+    pub fn entity_start(&self, entity: usize) -> usize {
+        self.heads[0] + entity * (self.n_logits() - self.heads[0])
+    }
+
     /// Where in one row of network outputs the logits of heads `1..` for `entity` start (they
     /// are contiguous, `n_logits() - heads[0]` of them).
     pub fn later_logits_start(&self, entity: usize) -> usize {
         if self.per_entity_logits {
-            self.heads[0] + entity * (self.n_logits() - self.heads[0])
+            self.entity_start(entity)
         } else {
             self.heads[0]
         }

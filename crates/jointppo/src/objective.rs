@@ -211,11 +211,18 @@ pub fn minibatch_objective(
     let batch = mb.adv.len();
     let k = policy.space.n_sub();
     let obs = tensor_2d(mb.obs, policy.obs_dim);
-    let idx = Tensor::from_slice(&mb.actions.iter().map(|&a| a as i64).collect::<Vec<i64>>())
-        .view([batch as i64, k as i64]);
-    let (out, values_t) = match &policy.space {
-        ActionSpace::Discrete(space) => policy.net.forward_heads(&obs, space, &idx),
-        ActionSpace::Continuous { .. } => policy.net.forward(&obs),
+    // The stored choices as indices (discrete heads only: the gridnet reads the chosen cell's).
+    let (out, values_t, idx) = match &policy.space {
+        ActionSpace::Discrete(space) => {
+            let idx: Vec<i64> = mb.actions.iter().map(|&a| a as i64).collect();
+            let idx = Tensor::from_slice(&idx).view([batch as i64, k as i64]);
+            let (out, values) = policy.net.forward_heads(&obs, space, &idx);
+            (out, values, Some(idx))
+        }
+        ActionSpace::Continuous { .. } => {
+            let (out, values) = policy.net.forward(&obs);
+            (out, values, None)
+        }
     };
     let (value_loss, value_grad) = value_terms(&to_vec(&values_t.detach()), mb, coef);
     let value_term = weighted_sum(&values_t, &value_grad);
@@ -235,6 +242,7 @@ pub fn minibatch_objective(
             })
         }
         ActionSpace::Discrete(space) => {
+            let idx = idx.expect("a discrete space's indices are built above");
             let masks = bool_2d(mb.head_masks, space.n_logits());
             let active = bool_2d(mb.active, k).to_kind(Kind::Float);
             let new_logp_t = categorical_log_prob(space, &out, &masks, &idx, &active);
