@@ -199,6 +199,13 @@ int main(int argc, char **argv) {
   jp_policy_seed(p, 11);
   CHECK(jp_policy_act(p, ROWS, obs, n_obs, masks, n_masks, again, n_act) == JP_OK, "act again");
   CHECK(memcmp(other, again, n_act * sizeof(float)) == 0, "the same seed samples the same");
+  // A vanishing temperature samples the greedy actions; a meaningless one is refused.
+  CHECK(jp_policy_set_temperature(p, 1e-6f) == JP_OK, "temperature: %s", jp_last_error());
+  CHECK(jp_policy_act(p, ROWS, obs, n_obs, masks, n_masks, again, n_act) == JP_OK, "act cold");
+  CHECK(memcmp(greedy, again, n_act * sizeof(float)) == 0, "near 0 the samples are greedy");
+  EXPECT_ERR(jp_policy_set_temperature(p, 0.0f), JP_ERR_INVALID_ARGUMENT, "temperature");
+  EXPECT_ERR(jp_policy_set_temperature(p, -2.0f), JP_ERR_INVALID_ARGUMENT, "positive finite");
+  CHECK(jp_policy_set_temperature(p, 1.0f) == JP_OK, "temperature 1");
   free(again);
 
   if (argc > 2) {

@@ -46,8 +46,9 @@
  * takes the next observations and reports whether it trained, `jp_agent_train_pending` is
  * gone (the update runs inside `jp_agent_observe`), and `jp_agent_save` works between `act`
  * and `observe`. Version 3: the play-only `jp_policy_*` functions (in `libjointppo.so` and
- * `libjointppo_policy.so`); nothing of version 2 changed. `jp_policy_for_map` came later
- * within version 3 (it changes nothing else; a library without it fails to link).
+ * `libjointppo_policy.so`); nothing of version 2 changed. `jp_policy_for_map` and
+ * `jp_policy_set_temperature` came later within version 3 (they change nothing else; a
+ * library without them fails to link).
  */
 #define JP_ABI_VERSION 3
 
@@ -566,6 +567,16 @@ int32_t jp_policy_info(const struct JpPolicy *policy,
  */
 int32_t jp_policy_seed(struct JpPolicy *policy,
                        uint64_t seed);
+
+/**
+ * Sets the temperature `jp_policy_act` samples at (1 after loading: the policy as trained):
+ * discrete heads draw from `softmax(logits / temperature)`, Gaussian actions take
+ * `temperature` times the noise; `jp_policy_act_greedy` does not change. Errors:
+ * `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (not positive
+ * and finite; the temperature stays as it was). Thread-safe.
+ */
+int32_t jp_policy_set_temperature(struct JpPolicy *policy,
+                                  float temperature);
 
 /**
  * Samples actions for `rows` raw observations (normalised inside as the training agent did):

@@ -22,8 +22,9 @@ pub use policy::*;
 /// takes the next observations and reports whether it trained, `jp_agent_train_pending` is
 /// gone (the update runs inside `jp_agent_observe`), and `jp_agent_save` works between `act`
 /// and `observe`. Version 3: the play-only `jp_policy_*` functions (in `libjointppo.so` and
-/// `libjointppo_policy.so`); nothing of version 2 changed. `jp_policy_for_map` came later
-/// within version 3 (it changes nothing else; a library without it fails to link).
+/// `libjointppo_policy.so`); nothing of version 2 changed. `jp_policy_for_map` and
+/// `jp_policy_set_temperature` came later within version 3 (they change nothing else; a
+/// library without them fails to link).
 pub const JP_ABI_VERSION: u32 = 3;
 
 /// The ABI version of the loaded library; compare it with `JP_ABI_VERSION`. Thread-safe.

@@ -139,6 +139,18 @@ pub extern "C" fn jp_policy_seed(policy: *mut Policy, seed: u64) -> i32 {
     })
 }
 
+/// Sets the temperature `jp_policy_act` samples at (1 after loading: the policy as trained):
+/// discrete heads draw from `softmax(logits / temperature)`, Gaussian actions take
+/// `temperature` times the noise; `jp_policy_act_greedy` does not change. Errors:
+/// `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (not positive
+/// and finite; the temperature stays as it was). Thread-safe.
+#[no_mangle]
+pub extern "C" fn jp_policy_set_temperature(policy: *mut Policy, temperature: f32) -> i32 {
+    guard("jp_policy_set_temperature", || {
+        POLICIES.with(policy, |p| Ok(p.set_temperature(temperature)?))
+    })
+}
+
 /// The body shared by `jp_policy_act` and `jp_policy_act_greedy`.
 ///
 /// # Safety

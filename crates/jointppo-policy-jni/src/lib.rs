@@ -9,7 +9,7 @@ use std::path::Path;
 
 use jni::objects::{JBooleanArray, JClass, JFloatArray, JIntArray, JString};
 use jni::strings::JNIStr;
-use jni::sys::{jboolean, jint, jlong};
+use jni::sys::{jboolean, jfloat, jint, jlong};
 use jni::{Env, EnvUnowned};
 use jointppo_bridge::java::{
     self, arrays, ArrayError, JavaError, ILLEGAL_ARGUMENT, ILLEGAL_STATE, JOINTPPO_EXCEPTION,
@@ -154,6 +154,19 @@ pub extern "system" fn Java_jointppo_Policy_seed<'local>(
             p.seed(seed as u64);
             Ok(())
         })
+    })
+}
+
+/// `void setTemperature(long handle, float t)`: the temperature sampling divides logits by.
+#[unsafe(no_mangle)]
+pub extern "system" fn Java_jointppo_Policy_setTemperature<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    handle: jlong,
+    temperature: jfloat,
+) {
+    call(&mut env, |_| {
+        with_policy(handle, |p| Ok(p.set_temperature(temperature)?))
     })
 }
 

@@ -186,6 +186,9 @@ pub struct Policy {
     actor: Actor,
     log_std: Vec<f32>,
     rng: Rng,
+    /// What sampled actions divide the logits by (discrete) or scale the noise by (continuous):
+    /// 1 samples the policy as trained; below 1 sharpens it towards the greedy action.
+    temperature: f32,
 }
 
 fn bad(path: &Path, reason: impl Into<String>) -> Error {
@@ -278,6 +281,7 @@ impl Policy {
             actor,
             log_std,
             rng: Rng::new(DEFAULT_SEED),
+            temperature: 1.0,
         })
     }
 
@@ -363,6 +367,27 @@ impl Policy {
         self.rng = Rng::new(seed);
     }
 
+    /// Sets the sampling temperature of [`Policy::act`] (1 after loading: the policy as trained).
+    /// Discrete heads sample from `softmax(logits / t)`, Gaussian actions from
+    /// `mean + t * std * noise`; greedy actions do not change. `t` must be positive and finite.
+    pub fn set_temperature(&mut self, t: f32) -> Result<()> {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(Error::arg(
+                "temperature",
+                format!(
+                    "must be a positive finite number (1 samples the policy as trained), got {t}"
+                ),
+            ));
+        }
+        self.temperature = t;
+        Ok(())
+    }
+
+    /// The sampling temperature (see [`Policy::set_temperature`]).
+    pub fn temperature(&self) -> f32 {
+        self.temperature
+    }
+
     /// Actor outputs (Gaussian means or concatenated logits, `[rows, n_outputs]`) for raw
     /// observations `[rows, obs_dim]` (normalised here as the agent does).
     pub fn actor_outputs(&self, obs: &[f32]) -> Result<Vec<f32>> {
@@ -441,6 +466,7 @@ impl Policy {
             actor: Actor::Gridnet(gridnet.for_shape(obs_shape)),
             log_std: self.log_std.clone(),
             rng: self.rng.clone(),
+            temperature: self.temperature,
         })
     }
 
@@ -464,13 +490,22 @@ impl Policy {
         self.meta
             .action
             .rows_of(self.meta.obs_dim, obs, masks, true)?;
-        let out = self.forward(obs);
+        let mut out = self.forward(obs);
         match &self.meta.action {
             ActionSpace::Continuous { .. } => Ok(match rng {
-                Some(rng) => gaussian_sample(&out, &self.log_std, rng),
+                Some(rng) => {
+                    // ln 1 = 0: at temperature 1 the standard deviations are exactly the policy's.
+                    let ln_t = self.temperature.ln();
+                    let log_std: Vec<f32> = self.log_std.iter().map(|l| l + ln_t).collect();
+                    gaussian_sample(&out, &log_std, rng)
+                }
                 None => out,
             }),
             ActionSpace::Discrete(space) => {
+                if rng.is_some() {
+                    let inv_t = 1.0 / self.temperature;
+                    out.iter_mut().for_each(|l| *l *= inv_t);
+                }
                 let sample = categorical_sample(space, &out, masks, rng)?;
                 // A head that always takes part but was not chosen had no legal entry.
                 let k = space.heads.len();

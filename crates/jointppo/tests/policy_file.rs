@@ -5,7 +5,8 @@
 //! actor outputs agree within 1e-5 on many observations, greedy actions are equal and sampled
 //! ones legal under the masks; from the agent in memory, its policy file and its checkpoint.
 //! A gridnet trained on one map size acts on others as libtorch does with the same weights.
-//! And the committed microRTS model and its export act greedily as the libtorch agent does.
+//! And the committed microRTS model and its export act greedily as the libtorch agent does;
+//! sampling at a temperature draws from the tempered policy.
 
 mod common;
 
@@ -668,4 +669,102 @@ fn hostile_policy_files_are_refused_by_name() {
     none[m..].iter_mut().for_each(|b| *b = false);
     assert!(err(policy.act_greedy(&obs, &none)).contains("row 1: head 0 has no legal choice"));
     std::fs::remove_file(&good).unwrap();
+}
+
+/// Sampling at a temperature: discrete heads draw from `softmax(logits / t)` (the entity head's
+/// frequencies over many draws match it, and differ from the policy's own), a vanishing
+/// temperature gives the greedy actions, Gaussian noise scales by `t`; temperature 1 is the
+/// policy as loaded, and a temperature that is not positive and finite is refused by name.
+#[test]
+fn sampling_temperature_sharpens_the_policy_towards_greedy() {
+    let mut rng = Rng::new(21);
+    let agent = Agent::load(&model()).unwrap();
+    let ActionSpace::Discrete(space) = agent.action_space().clone() else {
+        unreachable!("the microRTS model is discrete")
+    };
+    let rows = 16;
+    let obs = observations(&agent, &[], rows, &mut rng);
+    let masks = masks_for(agent.action_space(), rows, &mut rng);
+    let mut play = Policy::load(&model()).unwrap();
+    play.seed(5);
+    let as_loaded = play.act(&obs, &masks).unwrap();
+    play.set_temperature(1.0).unwrap();
+    play.seed(5);
+    assert_eq!(play.act(&obs, &masks).unwrap(), as_loaded, "temperature 1");
+    play.set_temperature(1e-6).unwrap();
+    assert_eq!(
+        play.act(&obs, &masks).unwrap(),
+        play.act_greedy(&obs, &masks).unwrap(),
+        "a vanishing temperature"
+    );
+
+    // The entity head of one row, drawn many times at t = 0.5.
+    let (d, m, entities) = (agent.obs_dim(), space.mask_len(), space.heads[0]);
+    let (row_obs, row_mask) = (&obs[..d], &masks[..m]);
+    let logits = &play.actor_outputs(row_obs).unwrap()[..entities];
+    let softmax = |t: f64| -> Vec<f64> {
+        let w: Vec<f64> = (0..entities)
+            .map(|e| match row_mask[e] {
+                true => (logits[e] as f64 / t).exp(),
+                false => 0.0,
+            })
+            .collect();
+        let sum: f64 = w.iter().sum();
+        w.iter().map(|x| x / sum).collect()
+    };
+    let (t, draws) = (0.5, 4000);
+    play.set_temperature(t as f32).unwrap();
+    let mut counts = vec![0usize; entities];
+    for _ in 0..draws {
+        counts[play.act(row_obs, row_mask).unwrap()[0] as usize] += 1;
+    }
+    let (expected, untempered) = (softmax(t), softmax(1.0));
+    let top = (0..entities)
+        .max_by(|&a, &b| expected[a].total_cmp(&expected[b]))
+        .unwrap();
+    let (p, seen) = (expected[top], counts[top] as f64 / draws as f64);
+    let sigma = (p * (1.0 - p) / draws as f64).sqrt();
+    println!("entity {top}: drawn {seen:.4}, softmax(l / {t}) {p:.4}, softmax(l) {:.4}, sigma {sigma:.4}", untempered[top]);
+    assert!(
+        (seen - p).abs() < 5.0 * sigma,
+        "entity {top}: drawn {seen}, expected {p}"
+    );
+    assert!(
+        (seen - untempered[top]).abs() > 5.0 * sigma,
+        "the draws cannot tell t = {t} from t = 1 here"
+    );
+    assert!(
+        (0..entities).all(|e| row_mask[e] || counts[e] == 0),
+        "a masked entity was drawn"
+    );
+
+    // Gaussian actions: the noise scales by t.
+    let continuous = Agent::new(config("smoke", &[])).unwrap();
+    let file = tmp("temperature.policy.safetensors");
+    continuous.export_policy(&file).unwrap();
+    let mut gaussian = Policy::load(&file).unwrap();
+    std::fs::remove_file(&file).unwrap();
+    let obs = observations(&continuous, &[], 8, &mut rng);
+    let mean = gaussian.actor_outputs(&obs).unwrap();
+    gaussian.seed(3);
+    let at_one = gaussian.act(&obs, &[]).unwrap();
+    gaussian.set_temperature(0.25).unwrap();
+    gaussian.seed(3);
+    let at_quarter = gaussian.act(&obs, &[]).unwrap();
+    let scaled: Vec<f32> = mean
+        .iter()
+        .zip(&at_one)
+        .map(|(mu, a)| mu + 0.25 * (a - mu))
+        .collect();
+    assert_close("noise at t = 0.25", &at_quarter, &scaled);
+
+    for bad in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        let err = gaussian.set_temperature(bad).unwrap_err().to_string();
+        assert!(err.contains("temperature"), "{bad}: {err}");
+    }
+    assert_eq!(
+        gaussian.temperature(),
+        0.25,
+        "a refused temperature changes nothing"
+    );
 }

@@ -91,6 +91,15 @@ public final class Policy implements AutoCloseable {
         seed(handle, seed);
     }
 
+    /**
+     * Sets how sharply {@link #act} samples: logits are divided by {@code t} (Gaussian noise
+     * scaled by it) before sampling; 1, the default, samples the policy as trained, smaller
+     * values lean towards {@link #actGreedy}'s choices. {@code t} must be positive and finite.
+     */
+    public void setTemperature(float t) {
+        setTemperature(handle, t);
+    }
+
     public int obsDim() {
         return obsDim;
     }
@@ -120,6 +129,8 @@ public final class Policy implements AutoCloseable {
     private static native int[] shape(long handle);
 
     private static native void seed(long handle, long seed);
+
+    private static native void setTemperature(long handle, float t);
 
     private static native void act(long handle, float[] obs, boolean[] masks, boolean greedy, float[] actions);
 }

@@ -115,6 +115,10 @@ class PolicyTest {
         assertTrue(e.getMessage().contains("finite"), e.getMessage());
         e = assertThrows(IllegalArgumentException.class, () -> policy.act(o, new boolean[ml]));
         assertTrue(e.getMessage().contains("no legal choice"), e.getMessage());
+        for (float t : new float[] {0f, -1f, Float.NaN, Float.POSITIVE_INFINITY}) {
+            e = assertThrows(IllegalArgumentException.class, () -> policy.setTemperature(t));
+            assertTrue(e.getMessage().contains("temperature"), e.getMessage());
+        }
         assertArrayEquals(before, policy.actGreedy(o, m).actions(), "still acts as before");
 
         // Files that are no policy: a missing one, garbage, a truncated copy.

@@ -63,6 +63,15 @@ final class CommandLine {
         }
     }
 
+    float getFloat(String name, float fallback) {
+        String v = values.get(name);
+        try {
+            return v == null ? fallback : Float.parseFloat(v);
+        } catch (NumberFormatException e) {
+            throw new IllegalArgumentException("--" + name + " must be a number, got `" + v + "`");
+        }
+    }
+
     int getInt(String name, int fallback) {
         return Math.toIntExact(getLong(name, fallback));
     }

@@ -16,9 +16,11 @@ import rts.units.UnitTypeTable;
 public final class Evaluate {
     static final String USAGE = """
             usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--side 0|1|both]
-                            [--map 10x10] [--max-cycles 5000] [--greedy]
-              --games is per seat; --greedy takes the most likely actions instead of sampling them
-              as in training; --opponent takes any bot Opponent knows, by short name or class name;
+                            [--map 10x10] [--max-cycles 5000] [--temperature 1 | --greedy] [--seed 0]
+              --games is per seat; --temperature T samples from softmax(logits / T), 1 as in
+              training (--greedy, or 0: the most likely actions); --seed starts the bot's random
+              stream (the same seed plays the same games: screen checkpoints on one seed, report
+              on another); --opponent takes any bot Opponent knows, by short name or class name;
               --map 8x8|10x10|12x12|16x16: a gridnet model plays any of them, others only their own""";
 
     private Evaluate() {}
@@ -26,7 +28,7 @@ public final class Evaluate {
     public static void main(String[] args) throws Exception {
         CommandLine.run(USAGE, () -> {
             CommandLine cl = new CommandLine(args, Set.of("checkpoint", "opponent", "games", "map", "max-cycles",
-                    "side"), Set.of("greedy"));
+                    "side", "temperature", "seed"), Set.of("greedy"));
             Path checkpoint = Path.of(cl.required("checkpoint"));
             Opponent opponent = Opponent.parse(cl.get("opponent", "coacai"));
             GameMap map = GameMap.parse(cl.get("map", "10x10"));
@@ -36,8 +38,13 @@ public final class Evaluate {
             if (games < 1 || maxCycles < 1) {
                 throw new IllegalArgumentException("--games and --max-cycles must be at least 1");
             }
+            if (cl.has("greedy") && cl.has("temperature")) {
+                throw new IllegalArgumentException("--greedy is --temperature 0: give one of them");
+            }
+            float temperature = cl.has("greedy") ? 0f : cl.getFloat("temperature", 1f);
             UnitTypeTable utt = new UnitTypeTable();
-            JointPPOBot bot = new JointPPOBot(utt, checkpoint, cl.has("greedy"));
+            JointPPOBot bot = new JointPPOBot(utt, checkpoint, temperature);
+            bot.seed(cl.getLong("seed", 0));
             List<Long> nanos = new ArrayList<>();
             try {
                 for (Seat seat : seats) {

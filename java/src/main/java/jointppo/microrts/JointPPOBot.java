@@ -39,36 +39,80 @@ import util.Pair;
  * <p>Built reflectively by tournaments with {@code (UnitTypeTable)}: the model then comes from
  * the system property {@code jointppo.bot.checkpoint}, else the model inside the bot jar
  * ({@value #DEFAULT_MODEL_RESOURCE}, which {@code scripts/package bot} puts there), else the
- * committed 10x10 model of this checkout, and the bot samples its actions as in training (the
- * most likely actions play worse: against CoacAI they let games stall into draws).
+ * committed 10x10 model of this checkout; it samples at the temperature of the system property
+ * {@code jointppo.bot.temperature}, else {@value #DEFAULT_TEMPERATURE} (see {@link #DEFAULT_TEMPERATURE}).
  */
 public class JointPPOBot extends AI {
     public static final String CHECKPOINT_PROPERTY = "jointppo.bot.checkpoint";
     public static final String DEFAULT_MODEL_RESOURCE = "/jointppo/microrts/default-model.safetensors";
     public static final String DEFAULT_MODEL = "models/microrts-10x10-coacai.safetensors";
+    public static final String TEMPERATURE_PROPERTY = "jointppo.bot.temperature";
+    /**
+     * The temperature a bot built by name samples at: 1 is the policy as trained; 0 takes the
+     * most likely actions, which play worse (against CoacAI they let games stall into draws, and
+     * against a deterministic bot every game is the same game).
+     */
+    public static final float DEFAULT_TEMPERATURE = 1f;
 
     /** The jar's model, copied out once per JVM (the runtime loads files). */
     private static Path extractedModel;
 
     private final UnitTypeTable utt;
     private final Path checkpoint;
-    private final boolean greedy;
+    /** 0: the most likely actions; otherwise what sampling divides the logits by. */
+    private final float temperature;
     private final Policy policy;
     /** A gridnet {@link #policy} for the map size being played, where that is not its own. */
     private Policy resized;
     private final int maxAttackRadius;
 
     public JointPPOBot(UnitTypeTable utt) {
-        this(utt, defaultModel(), false);
+        this(utt, defaultModel(), defaultTemperature());
     }
 
     /** Plays {@code model} (a policy file or a checkpoint); {@code greedy} takes the most likely action, else samples. */
     public JointPPOBot(UnitTypeTable utt, Path model, boolean greedy) {
+        this(utt, model, greedy ? 0f : 1f);
+    }
+
+    /**
+     * Plays {@code model} sampling at {@code temperature} (1: as trained; below 1 sharper; 0: the
+     * most likely action).
+     */
+    public JointPPOBot(UnitTypeTable utt, Path model, float temperature) {
+        if (!(temperature >= 0 && Float.isFinite(temperature))) {
+            throw new IllegalArgumentException("temperature must be 0 (the most likely actions) or positive, got "
+                    + temperature);
+        }
         this.utt = utt;
         this.checkpoint = model;
-        this.greedy = greedy;
+        this.temperature = temperature;
         this.policy = Policy.load(model);
+        if (temperature > 0) {
+            policy.setTemperature(temperature);
+        }
         this.maxAttackRadius = utt.getMaxAttackRange() * 2 + 1;
+    }
+
+    /** Restarts the random stream the bot samples from (seed 0 after loading): same seed, same games. */
+    public void seed(long seed) {
+        policy.seed(seed);
+        if (resized != null) {
+            resized.seed(seed);
+        }
+    }
+
+    /** The temperature of a bot built by name: the system property, else {@link #DEFAULT_TEMPERATURE}. */
+    static float defaultTemperature() {
+        String property = System.getProperty(TEMPERATURE_PROPERTY);
+        if (property == null || property.isBlank()) {
+            return DEFAULT_TEMPERATURE;
+        }
+        try {
+            return Float.parseFloat(property.trim());
+        } catch (NumberFormatException e) {
+            throw new IllegalArgumentException("-D" + TEMPERATURE_PROPERTY + " must be a number, got `" + property + "`");
+        }
     }
 
     /** The model a bot built by name plays: the property, else the jar's model, else the checkout's. */
@@ -128,7 +172,7 @@ public class JointPPOBot extends AI {
                 k++;
             }
             ActionMasks.write(masks, 0, cells, freeCells, unitMasks, seat);
-            Action a = greedy ? acting.actGreedy(obs, masks) : acting.act(obs, masks);
+            Action a = temperature == 0 ? acting.actGreedy(obs, masks) : acting.act(obs, masks);
             int[] action = new int[MicroRtsVecEnv.SUB_ACTIONS];
             for (int j = 0; j < action.length; j++) {
                 action[j] = a.choice(0, j);
@@ -213,14 +257,14 @@ public class JointPPOBot extends AI {
 
     @Override
     public AI clone() {
-        return new JointPPOBot(utt, checkpoint, greedy);
+        return new JointPPOBot(utt, checkpoint, temperature);
     }
 
     @Override
     public List<ParameterSpecification> getParameters() {
         return Arrays.asList(
                 new ParameterSpecification("Checkpoint", String.class, checkpoint.toString()),
-                new ParameterSpecification("Greedy", boolean.class, greedy));
+                new ParameterSpecification("Temperature", float.class, temperature));
     }
 
     /** Frees the native policy now; otherwise that waits until the bot is garbage (microRTS never closes bots). */
@@ -233,6 +277,7 @@ public class JointPPOBot extends AI {
 
     @Override
     public String toString() {
-        return "JointPPOBot(" + checkpoint.getFileName() + (greedy ? ", greedy" : ", sampling") + ")";
+        String play = temperature == 0 ? "greedy" : temperature == 1 ? "sampling" : "sampling at temperature " + temperature;
+        return "JointPPOBot(" + checkpoint.getFileName() + ", " + play + ")";
     }
 }

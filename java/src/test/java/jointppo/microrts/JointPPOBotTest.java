@@ -4,6 +4,7 @@ import static org.junit.jupiter.api.Assertions.assertEquals;
 import static org.junit.jupiter.api.Assertions.assertFalse;
 import static org.junit.jupiter.api.Assertions.assertNotEquals;
 import static org.junit.jupiter.api.Assertions.assertNotSame;
+import static org.junit.jupiter.api.Assertions.assertThrows;
 import static org.junit.jupiter.api.Assertions.assertTrue;
 
 import java.lang.reflect.Field;
@@ -51,17 +52,10 @@ class JointPPOBotTest {
         for (boolean greedy : new boolean[] {true, false}) {
             JointPPOBot bot = new JointPPOBot(utt, ckpt, greedy);
             try {
-                GameState gs = new GameState(PhysicalGameState.load(
-                        MicrortsHome.locate().resolve(MAP.path()).toString(), utt), utt);
-                String start = units(gs);
-                AI passive = new ai.PassiveAI();
-                for (int t = 0; t < 200; t++) {
-                    gs.issueSafe(bot.getAction(0, gs));
-                    gs.issueSafe(passive.getAction(1, gs));
-                    gs.cycle();
-                }
+                String start = unitsAfter(bot, utt, 0);
+                String after = unitsAfter(bot, utt, 200);
                 if (!greedy) { // an untrained greedy policy may well stand still
-                    assertNotEquals(start, units(gs), bot + " did something");
+                    assertNotEquals(start, after, bot + " did something");
                 }
             } finally {
                 bot.close();
@@ -114,6 +108,60 @@ class JointPPOBotTest {
                 bot.close();
             }
         }
+    }
+
+    @Test
+    void theSeedReplaysGamesAndTheTemperatureReachesThePolicy(@TempDir Path dir) throws Exception {
+        UnitTypeTable utt = new UnitTypeTable();
+        Path ckpt = untrainedCheckpoint(dir);
+        JointPPOBot sampling = new JointPPOBot(utt, ckpt, 1f);
+        JointPPOBot cold = new JointPPOBot(utt, ckpt, 1e-6f);
+        JointPPOBot greedy = new JointPPOBot(utt, ckpt, 0f);
+        try {
+            sampling.seed(7);
+            String first = unitsAfter(sampling, utt, 200);
+            sampling.seed(7);
+            assertEquals(first, unitsAfter(sampling, utt, 200), "the same seed plays the same game");
+            sampling.seed(8);
+            assertNotEquals(first, unitsAfter(sampling, utt, 200), "another seed plays another game");
+            assertEquals(unitsAfter(greedy, utt, 200), unitsAfter(cold, utt, 200),
+                    "a vanishing temperature plays the most likely actions");
+            assertEquals(1e-6f, cold.getParameters().get(1).defaultValue);
+        } finally {
+            sampling.close();
+            cold.close();
+            greedy.close();
+        }
+        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                () -> new JointPPOBot(utt, ckpt, -0.5f));
+        assertTrue(e.getMessage().contains("temperature"), e.getMessage());
+        String before = System.getProperty(JointPPOBot.TEMPERATURE_PROPERTY);
+        try {
+            System.setProperty(JointPPOBot.TEMPERATURE_PROPERTY, "warm");
+            e = assertThrows(IllegalArgumentException.class, JointPPOBot::defaultTemperature);
+            assertTrue(e.getMessage().contains(JointPPOBot.TEMPERATURE_PROPERTY), e.getMessage());
+            System.setProperty(JointPPOBot.TEMPERATURE_PROPERTY, "0.5");
+            assertEquals(0.5f, JointPPOBot.defaultTemperature());
+        } finally {
+            if (before == null) {
+                System.clearProperty(JointPPOBot.TEMPERATURE_PROPERTY);
+            } else {
+                System.setProperty(JointPPOBot.TEMPERATURE_PROPERTY, before);
+            }
+        }
+    }
+
+    /** The units after {@code cycles} cycles of {@code bot} as player 0 against PassiveAI. */
+    private static String unitsAfter(JointPPOBot bot, UnitTypeTable utt, int cycles) throws Exception {
+        GameState gs = new GameState(PhysicalGameState.load(
+                MicrortsHome.locate().resolve(MAP.path()).toString(), utt), utt);
+        AI passive = new ai.PassiveAI();
+        for (int t = 0; t < cycles; t++) {
+            gs.issueSafe(bot.getAction(0, gs));
+            gs.issueSafe(passive.getAction(1, gs));
+            gs.cycle();
+        }
+        return units(gs);
     }
 
     /** The units of a game state, in ID order: type, owner, position, hit points. */
