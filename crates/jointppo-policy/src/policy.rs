@@ -472,8 +472,8 @@ impl Policy {
 
     /// Sampled actions `[rows, n_sub]` (discrete choices as whole numbers, 0 for a head that
     /// takes no part) for raw observations `[rows, obs_dim]` under `masks` `[rows, mask_len]`
-    /// (empty for continuous actions): Gaussian `mean + std * noise`, or each head's choice
-    /// drawn from its legal entries.
+    /// (empty for continuous actions), at the temperature set (see [`Policy::set_temperature`]):
+    /// Gaussian `mean + std * noise`, or each head's choice drawn from its legal entries.
     pub fn act(&mut self, obs: &[f32], masks: &[bool]) -> Result<Vec<f32>> {
         let mut rng = self.rng.clone();
         let actions = self.act_with(obs, masks, Some(&mut rng))?;

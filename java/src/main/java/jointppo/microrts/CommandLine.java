@@ -55,20 +55,20 @@ final class CommandLine {
     }
 
     long getLong(String name, long fallback) {
-        String v = values.get(name);
-        try {
-            return v == null ? fallback : Long.parseLong(v);
-        } catch (NumberFormatException e) {
-            throw new IllegalArgumentException("--" + name + " must be an integer, got `" + v + "`");
-        }
+        return parsed(name, fallback, Long::parseLong, "an integer");
     }
 
     float getFloat(String name, float fallback) {
+        return parsed(name, fallback, Float::parseFloat, "a number");
+    }
+
+    /** {@code --name}'s value read by {@code parse}, else {@code fallback}; a bad one names what it must be. */
+    private <T> T parsed(String name, T fallback, java.util.function.Function<String, T> parse, String kind) {
         String v = values.get(name);
         try {
-            return v == null ? fallback : Float.parseFloat(v);
+            return v == null ? fallback : parse.apply(v);
         } catch (NumberFormatException e) {
-            throw new IllegalArgumentException("--" + name + " must be a number, got `" + v + "`");
+            throw new IllegalArgumentException("--" + name + " must be " + kind + ", got `" + v + "`");
         }
     }
 
