@@ -11,7 +11,9 @@ import rts.units.UnitTypeTable;
 /**
  * Plays N games of a checkpoint ({@link JointPPOBot}) against a bot from one seat or both, in
  * microRTS's own game loop and a fresh opponent per game; prints the tally per seat and how long
- * the bot's {@code getAction} took (p50, p99, max over every cycle of every game).
+ * the bot's {@code getAction} took (p50, p99, max over every cycle of every game). An opponent
+ * whose {@code getAction} throws loses that game, as in microRTS's tournaments (counted and
+ * printed with its exception); the bot's own failure stops the evaluation with its message.
  */
 public final class Evaluate {
     static final String USAGE = """
@@ -49,19 +51,27 @@ public final class Evaluate {
             try {
                 for (Seat seat : seats) {
                     GameRecord record = new GameRecord(games);
+                    int opponentCrashes = 0;
                     for (int g = 0; g < games; g++) {
                         Match.Result r = Match.playFrom(seat, MicrortsHome.locate(), map, utt, bot,
                                 opponent.create(utt), maxCycles);
+                        if (r.crashed() == seat.player()) {
+                            throw new IllegalStateException("game " + (g + 1) + " as player " + seat.player()
+                                    + ": the bot failed at cycle " + r.cycles() + ": " + r.crash(), r.crash());
+                        }
                         GameOutcome o = r.outcomeFor(seat.player());
                         nanos.addAll(r.getActionNanos().get(seat.player()));
                         record.record(o);
-                        System.out.printf(Locale.ROOT, "game %d as player %d: %s after %d cycles%n", g + 1,
-                                seat.player(), o, r.cycles());
+                        String how = r.crashed() >= 0 ? " (" + opponent.cliName() + " crashed: " + r.crash() + ")" : "";
+                        opponentCrashes += r.crashed() >= 0 ? 1 : 0;
+                        System.out.printf(Locale.ROOT, "game %d as player %d: %s after %d cycles%s%n", g + 1,
+                                seat.player(), o, r.cycles(), how);
                     }
                     System.out.printf(Locale.ROOT,
-                            "%s vs %s on %s as player %d, %d games: %d wins, %d draws, %d losses (win rate %.2f)%n",
+                            "%s vs %s on %s as player %d, %d games: %d wins, %d draws, %d losses (win rate %.2f)%s%n",
                             bot, opponent.cliName(), map.path(), seat.player(), games, record.wins(), record.draws(),
-                            record.losses(), record.winRate());
+                            record.losses(), record.winRate(),
+                            opponentCrashes > 0 ? "; " + opponentCrashes + " of the wins by the opponent's crash" : "");
                 }
             } finally {
                 bot.close();

@@ -12,16 +12,19 @@ import rts.units.UnitTypeTable;
 
 /**
  * One microRTS game between two bots, the way microRTS's own game loop runs it: every cycle both
- * bots choose on the same state, then both actions are issued and the game advances.
+ * bots choose on the same state, then both actions are issued and the game advances. A bot whose
+ * {@code getAction} throws loses the game there, as in microRTS's tournaments.
  */
 public final class Match {
     private Match() {}
 
     /**
      * How a game ended for player 0, and how long each {@code getAction} call took, per player
-     * ({@code getActionNanos.get(p)}: one entry per cycle).
+     * ({@code getActionNanos.get(p)}: one entry per cycle); {@code crashed} is the player whose
+     * {@code getAction} threw {@code crash} (and so lost), -1 if neither did.
      */
-    public record Result(GameOutcome outcome, int cycles, List<List<Long>> getActionNanos) {
+    public record Result(GameOutcome outcome, int cycles, List<List<Long>> getActionNanos, int crashed,
+            Exception crash) {
         /** The outcome for {@code player}. */
         public GameOutcome outcomeFor(int player) {
             if (player == 0 || outcome == GameOutcome.DRAW) {
@@ -60,24 +63,34 @@ public final class Match {
         }
         boolean over = false;
         PlayerAction[] actions = new PlayerAction[2];
-        while (!over && gs.getTime() < maxCycles) {
-            for (int p = 0; p < 2; p++) {
+        int crashed = -1;
+        Exception crash = null;
+        while (!over && crashed < 0 && gs.getTime() < maxCycles) {
+            for (int p = 0; p < 2 && crashed < 0; p++) {
                 long start = System.nanoTime();
-                actions[p] = bots[p].getAction(p, gs);
+                try {
+                    actions[p] = bots[p].getAction(p, gs);
+                } catch (Exception e) {
+                    crashed = p;
+                    crash = e;
+                }
                 nanos.get(p).add(System.nanoTime() - start);
             }
-            gs.issueSafe(actions[0]);
-            gs.issueSafe(actions[1]);
-            over = gs.cycle();
+            if (crashed < 0) {
+                gs.issueSafe(actions[0]);
+                gs.issueSafe(actions[1]);
+                over = gs.cycle();
+            }
         }
+        int winner = crashed >= 0 ? 1 - crashed : gs.winner();
         for (AI bot : bots) {
-            bot.gameOver(gs.winner());
+            bot.gameOver(winner);
         }
-        GameOutcome outcome = switch (gs.winner()) {
+        GameOutcome outcome = switch (winner) {
             case 0 -> GameOutcome.WIN;
             case 1 -> GameOutcome.LOSS;
             default -> GameOutcome.DRAW;
         };
-        return new Result(outcome, gs.getTime(), nanos);
+        return new Result(outcome, gs.getTime(), nanos, crashed, crash);
     }
 }
