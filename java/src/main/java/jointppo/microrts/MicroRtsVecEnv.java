@@ -1,6 +1,7 @@
 package jointppo.microrts;
 
 import java.nio.file.Path;
+import java.util.Arrays;
 import java.util.Collections;
 import java.util.List;
 
@@ -24,8 +25,11 @@ import tests.JNIVecClient;
  * Observations, masks and actions are as the env's {@link Seat} sees the board.
  */
 public final class MicroRtsVecEnv implements AutoCloseable {
-    /** Weights of WinLoss, ResourceGather, ProduceWorker, ProduceBuilding, Attack, ProduceCombatUnit. */
-    public static final double[] REWARD_WEIGHTS = {10, 1, 1, 0.2, 1, 4};
+    /** The rewards an env sums, in the order of the weights ({@code Train --reward-weights}). */
+    public static final List<String> REWARDS = List.of("WinLoss", "ResourceGather", "ProduceWorker",
+            "ProduceBuilding", "Attack", "ProduceCombatUnit");
+    /** Gym-μRTS's weights of {@link #REWARDS}, the paper's. */
+    private static final double[] DEFAULT_REWARD_WEIGHTS = {10, 1, 1, 0.2, 1, 4};
     /** Sub-actions per step: source cell, then {@link ActionMasks#PARAMETER_HEADS}. */
     public static final int SUB_ACTIONS = 8;
 
@@ -34,20 +38,25 @@ public final class MicroRtsVecEnv implements AutoCloseable {
     private final int maxSteps;
     private final Seat[] seats;
     private final int[] players;
+    private final double[] rewardWeights;
 
     /** The agent as player 0 of every env; see the general constructor. */
     public MicroRtsVecEnv(Path micrortsHome, GameMap map, List<Opponent> opponents, int maxSteps) {
-        this(micrortsHome, map, opponents, Collections.nCopies(opponents.size(), Seat.PLAYER_0), maxSteps);
+        this(micrortsHome, map, opponents, Collections.nCopies(opponents.size(), Seat.PLAYER_0), maxSteps,
+                defaultRewardWeights());
     }
 
     /**
      * {@code opponents.get(i)} plays env {@code i} against the agent in {@code seats.get(i)};
-     * episodes are cut at {@code maxSteps} steps.
+     * episodes are cut at {@code maxSteps} steps; a step's reward is {@link #REWARDS} weighted by
+     * {@code rewardWeights}.
      */
-    public MicroRtsVecEnv(Path micrortsHome, GameMap map, List<Opponent> opponents, List<Seat> seats, int maxSteps) {
+    public MicroRtsVecEnv(Path micrortsHome, GameMap map, List<Opponent> opponents, List<Seat> seats, int maxSteps,
+            double[] rewardWeights) {
         if (opponents.isEmpty() || maxSteps < 1 || seats.size() != opponents.size()) {
             throw new IllegalArgumentException("need at least one env, a seat per env and maxSteps >= 1");
         }
+        this.rewardWeights = checkedRewardWeights(rewardWeights);
         this.map = map;
         this.maxSteps = maxSteps;
         this.seats = seats.toArray(new Seat[0]);
@@ -65,6 +74,22 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         } catch (Exception e) {
             throw new IllegalStateException("cannot start microRTS on " + map.path() + ": " + e, e);
         }
+    }
+
+    /** A copy of Gym-μRTS's reward weights, {@code {10, 1, 1, 0.2, 1, 4}}. */
+    public static double[] defaultRewardWeights() {
+        return DEFAULT_REWARD_WEIGHTS.clone();
+    }
+
+    /** {@code weights}, copied, once it is one finite number per reward of {@link #REWARDS}. */
+    static double[] checkedRewardWeights(double[] weights) {
+        if (weights == null || weights.length != REWARDS.size()
+                || !Arrays.stream(weights).allMatch(Double::isFinite)) {
+            throw new IllegalArgumentException("reward weights must be " + REWARDS.size()
+                    + " finite numbers, one for each of " + String.join(", ", REWARDS) + "; got "
+                    + Arrays.toString(weights));
+        }
+        return weights.clone();
     }
 
     public int numEnvs() {
@@ -123,8 +148,8 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         for (int i = 0; i < n; i++) {
             double[] raw = r.reward[i];
             double weighted = 0;
-            for (int j = 0; j < REWARD_WEIGHTS.length; j++) {
-                weighted += REWARD_WEIGHTS[j] * raw[j];
+            for (int j = 0; j < rewardWeights.length; j++) {
+                weighted += rewardWeights[j] * raw[j];
             }
             rewards[i] = (float) weighted;
             if (r.done[i][0]) {

@@ -36,9 +36,12 @@ public final class Train {
                          [--loss compound|sub-action|mix-ratio|mix-loss] [--w 0.5] [--clip 0.1]
                          [--seed 1] [--network mlp|cnn|gridnet] [--learner serial|async] [--samplers 2]
                          [--checkpoint-every 10] [--resume CKPT] [--set key.path=value ...]
+                         [--reward-weights 10,1,1,0.2,1,4]
               opponents are dealt to the envs round-robin (any bot Opponent knows, by short or class name);
               --seat both: each opponent's envs alternate between the agent as player 0 and as player 1;
               --steps counts env steps (unit actions);
+              --reward-weights weigh WinLoss, ResourceGather, ProduceWorker, ProduceBuilding, Attack and
+              ProduceCombatUnit (Gym-μRTS's weights by default; a resumed run takes them from here, not the checkpoint);
               --resume CKPT continues a run; its --set overrides change hyperparameters (e.g. learning_rate,
               total_timesteps, ent_coef), not what shapes the agent (num_envs, num_steps, network); with
               --map, a gridnet's run goes on on that map size
@@ -46,7 +49,7 @@ public final class Train {
               async: --envs are split over --samplers threads, --resume and checkpoints are serial only""";
     static final Set<String> OPTIONS = Set.of("out", "map", "opponent", "envs", "steps", "num-steps",
             "max-steps", "network", "loss", "w", "clip", "seed", "learner", "samplers", "checkpoint-every",
-            "resume", "seat");
+            "resume", "seat", "reward-weights");
 
     private Train() {}
 
@@ -67,18 +70,19 @@ public final class Train {
         List<Opponent> opponents = dealOpponents(cl.get("opponent", "coacai"), envs);
         List<Seat> seats = dealSeats(cl.get("seat", "both"), opponents);
         List<String> overrides = overrides(cl, map, envs);
+        double[] rewardWeights = rewardWeights(cl.get("reward-weights", null));
         Files.createDirectories(out);
         Files.writeString(out.resolve("command.txt"), "Train " + String.join(" ", cl.original()) + "\n",
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND);
         if (learner.equals("serial")) {
-            trainSerial(cl, out, map, opponents, seats, overrides);
+            trainSerial(cl, out, map, opponents, seats, overrides, rewardWeights);
         } else {
-            trainAsync(cl, out, map, opponents, seats, overrides);
+            trainAsync(cl, out, map, opponents, seats, overrides, rewardWeights);
         }
     }
 
     private static void trainSerial(CommandLine cl, Path out, GameMap map, List<Opponent> opponents,
-            List<Seat> seats, List<String> overrides) throws IOException {
+            List<Seat> seats, List<String> overrides, double[] rewardWeights) throws IOException {
         int envs = opponents.size();
         long steps = cl.getLong("steps", 1_000_000);
         int checkpointEvery = cl.getInt("checkpoint-every", 10);
@@ -88,7 +92,7 @@ public final class Train {
                         ? resume(cl, map)
                         : Agent.create(AgentConfig.paperPreset(), overrides.toArray(new String[0]));
                 MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, opponents, seats,
-                        cl.getInt("max-steps", 2000));
+                        cl.getInt("max-steps", 2000), rewardWeights);
                 MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats,
                         agent.stats().globalStep())) {
             if (agent.numEnvs() != envs || agent.obsDim() != env.obsDim()) {
@@ -142,7 +146,7 @@ public final class Train {
     }
 
     private static void trainAsync(CommandLine cl, Path out, GameMap map, List<Opponent> opponents,
-            List<Seat> seats, List<String> overrides) throws IOException {
+            List<Seat> seats, List<String> overrides, double[] rewardWeights) throws IOException {
         if (cl.has("resume")) {
             throw new IllegalArgumentException("--resume is for the serial learner");
         }
@@ -162,7 +166,7 @@ public final class Train {
             try (Agent agent = AsyncTraining.train(AgentConfig.paperPreset(), o, i -> {
                 List<Opponent> mine = opponents.subList(i * perSampler, (i + 1) * perSampler);
                 MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, mine,
-                        seats.subList(i * perSampler, (i + 1) * perSampler), maxSteps);
+                        seats.subList(i * perSampler, (i + 1) * perSampler), maxSteps, rewardWeights);
                 opened.add(env);
                 return new MicroRtsBatchEnv(env, mine, metrics);
             }, json -> {
@@ -173,6 +177,25 @@ public final class Train {
             } finally {
                 opened.forEach(MicroRtsVecEnv::close);
             }
+        }
+    }
+
+    /** {@code --reward-weights}' comma-separated numbers, else Gym-μRTS's. */
+    static double[] rewardWeights(String given) {
+        if (given == null) {
+            return MicroRtsVecEnv.defaultRewardWeights();
+        }
+        String[] parts = given.split(",", -1);
+        double[] weights = new double[parts.length];
+        try {
+            for (int i = 0; i < parts.length; i++) {
+                weights[i] = Double.parseDouble(parts[i].trim());
+            }
+            return MicroRtsVecEnv.checkedRewardWeights(weights);
+        } catch (IllegalArgumentException e) {
+            throw new IllegalArgumentException("--reward-weights `" + given + "`: must be "
+                    + MicroRtsVecEnv.REWARDS.size() + " finite numbers separated by commas, one for each of "
+                    + String.join(", ", MicroRtsVecEnv.REWARDS), e);
         }
     }
 

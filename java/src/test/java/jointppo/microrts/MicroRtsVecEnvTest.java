@@ -4,6 +4,7 @@ import static org.junit.jupiter.api.Assertions.assertArrayEquals;
 import static org.junit.jupiter.api.Assertions.assertEquals;
 import static org.junit.jupiter.api.Assertions.assertFalse;
 import static org.junit.jupiter.api.Assertions.assertNull;
+import static org.junit.jupiter.api.Assertions.assertThrows;
 import static org.junit.jupiter.api.Assertions.assertTrue;
 
 import java.util.Collections;
@@ -187,16 +188,29 @@ class MicroRtsVecEnvTest {
     }
 
     @Test
-    void producingAWorkerIsRewarded() {
-        try (MicroRtsVecEnv env = env(1, Opponent.PASSIVE, 1000)) {
+    void producingAWorkerIsRewardedAtItsWeight() {
+        assertEquals(1.0, workerReward(MicroRtsVecEnv.defaultRewardWeights()), 1e-6, "ProduceWorker weighs 1");
+        assertEquals(7.0, workerReward(new double[] {0, 0, 7, 0, 0, 0}), 1e-6, "--reward-weights 0,0,7,0,0,0");
+        assertEquals(-0.5, workerReward(Train.rewardWeights("10, 1, -0.5, 0.2, 1, 4")), 1e-6, "a negative weight");
+        for (String bad : new String[] {"1,2,3", "1,1,1,1,1,x", "1,1,1,1,1,NaN", "1,1,1,1,1,1,1", ""}) {
+            IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> Train.rewardWeights(bad));
+            assertTrue(e.getMessage().contains("--reward-weights") && e.getMessage().contains("ProduceCombatUnit"),
+                    e.getMessage());
+        }
+    }
+
+    /** The reward of the base producing a worker to its south (then waiting for it) under {@code weights}. */
+    private static double workerReward(double[] weights) {
+        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP, List.of(Opponent.PASSIVE),
+                List.of(Seat.PLAYER_0), 1000, weights)) {
             env.reset();
             // The base (cell 12) produces a worker to its south (direction 2); then wait.
             Step s = env.step(new int[][] {{12, 4, 0, 0, 0, 2, 3, 0}});
             double total = s.rewards()[0];
-            for (int t = 0; t < 200 && total < 1; t++) {
+            for (int t = 0; t < 200 && total == 0; t++) {
                 total += env.step(new int[][] {{11, 0, 0, 0, 0, 0, 0, 0}}).rewards()[0];
             }
-            assertEquals(1.0, total, 1e-6, "ProduceWorker weighs 1");
+            return total;
         }
     }
 

@@ -60,7 +60,8 @@ class SeatTest {
     private static void playMirrored(GameMap map) {
         // Env 0: the agent as player 0; env 1: as player 1; both against a bot that does nothing.
         try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map,
-                List.of(Opponent.PASSIVE, Opponent.PASSIVE), List.of(Seat.PLAYER_0, Seat.PLAYER_1), 10_000);
+                List.of(Opponent.PASSIVE, Opponent.PASSIVE), List.of(Seat.PLAYER_0, Seat.PLAYER_1), 10_000,
+                MicroRtsVecEnv.defaultRewardWeights());
                 Agent agent = TestAgents.untrained(map, 1)) {
             agent.setTraining(false);
             int d = env.obsDim();
