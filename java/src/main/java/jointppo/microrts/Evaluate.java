@@ -4,8 +4,12 @@ import java.nio.file.Path;
 import java.util.ArrayList;
 import java.util.List;
 import java.util.Locale;
+import java.util.Map;
 import java.util.Set;
+import java.util.TreeMap;
 
+import rts.GameState;
+import rts.units.Unit;
 import rts.units.UnitTypeTable;
 
 /**
@@ -19,10 +23,12 @@ public final class Evaluate {
     static final String USAGE = """
             usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--side 0|1|both]
                             [--map 10x10] [--max-cycles 5000] [--temperature 1 | --greedy] [--seed 0]
+                            [--census CYCLES]
               --games is per seat; --temperature T samples from softmax(logits / T), 1 as in
               training (--greedy, or 0: the most likely actions); --seed starts the bot's random
               stream (the same seed plays the same games: screen checkpoints on one seed, report
-              on another); --opponent takes any bot Opponent knows, by short name or class name;
+              on another); --census N prints every N cycles of every game each player's units and
+              resources; --opponent takes any bot Opponent knows, by short name or class name;
               --map 8x8|10x10|12x12|16x16: a gridnet model plays any of them, others only their own""";
 
     private Evaluate() {}
@@ -30,15 +36,16 @@ public final class Evaluate {
     public static void main(String[] args) throws Exception {
         CommandLine.run(USAGE, () -> {
             CommandLine cl = new CommandLine(args, Set.of("checkpoint", "opponent", "games", "map", "max-cycles",
-                    "side", "temperature", "seed"), Set.of("greedy"));
+                    "side", "temperature", "seed", "census"), Set.of("greedy"));
             Path checkpoint = Path.of(cl.required("checkpoint"));
             Opponent opponent = Opponent.parse(cl.get("opponent", "coacai"));
             GameMap map = GameMap.parse(cl.get("map", "10x10"));
             List<Seat> seats = Seat.parse(cl.get("side", "0"), "--side");
             int games = cl.getInt("games", 50);
             int maxCycles = cl.getInt("max-cycles", 5000);
-            if (games < 1 || maxCycles < 1) {
-                throw new IllegalArgumentException("--games and --max-cycles must be at least 1");
+            int census = cl.getInt("census", 0);
+            if (games < 1 || maxCycles < 1 || census < 0) {
+                throw new IllegalArgumentException("--games and --max-cycles must be at least 1, --census at least 0");
             }
             if (cl.has("greedy") && cl.has("temperature")) {
                 throw new IllegalArgumentException("--greedy is --temperature 0: give one of them");
@@ -54,7 +61,11 @@ public final class Evaluate {
                     int opponentCrashes = 0;
                     for (int g = 0; g < games; g++) {
                         Match.Result r = Match.playFrom(seat, MicrortsHome.locate(), map, utt, bot,
-                                opponent.create(utt), maxCycles);
+                                opponent.create(utt), maxCycles, gs -> {
+                                    if (census > 0 && gs.getTime() % census == 0) {
+                                        System.out.println("  cycle " + gs.getTime() + ": " + census(gs));
+                                    }
+                                });
                         if (r.crashed() == seat.player()) {
                             throw new IllegalStateException("game " + (g + 1) + " as player " + seat.player()
                                     + ": the bot failed at cycle " + r.cycles() + ": " + r.crash(), r.crash());
@@ -78,6 +89,23 @@ public final class Evaluate {
             }
             System.out.println(timing(nanos));
         });
+    }
+
+    /** "player 0 Base 1, Worker 3, bank 6 | player 1 ...": each player's units by type, and resources. */
+    static String census(GameState gs) {
+        List<String> players = new ArrayList<>();
+        for (int p = 0; p < 2; p++) {
+            Map<String, Integer> units = new TreeMap<>();
+            for (Unit u : gs.getPhysicalGameState().getUnits()) {
+                if (u.getPlayer() == p) {
+                    units.merge(u.getType().name, 1, Integer::sum);
+                }
+            }
+            StringBuilder line = new StringBuilder("player " + p);
+            units.forEach((type, n) -> line.append(' ').append(type).append(' ').append(n).append(','));
+            players.add(line.append(" bank ").append(gs.getPlayer(p).getResources()).toString());
+        }
+        return String.join(" | ", players);
     }
 
     /** "getAction over N calls: p50 .. ms, p99 .. ms, max .. ms". */

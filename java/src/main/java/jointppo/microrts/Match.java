@@ -3,6 +3,7 @@ package jointppo.microrts;
 import java.nio.file.Path;
 import java.util.ArrayList;
 import java.util.List;
+import java.util.function.Consumer;
 
 import ai.core.AI;
 import rts.GameState;
@@ -46,14 +47,26 @@ public final class Match {
     /** {@link #playTimed} with {@code bot} in {@code seat} and {@code opponent} in the other. */
     public static Result playFrom(Seat seat, Path micrortsHome, GameMap map, UnitTypeTable utt, AI bot,
             AI opponent, int maxCycles) throws Exception {
+        return playFrom(seat, micrortsHome, map, utt, bot, opponent, maxCycles, gs -> { });
+    }
+
+    /** {@link #playFrom}, {@code watch} seeing the state after every cycle. */
+    public static Result playFrom(Seat seat, Path micrortsHome, GameMap map, UnitTypeTable utt, AI bot,
+            AI opponent, int maxCycles, Consumer<GameState> watch) throws Exception {
         return seat == Seat.PLAYER_0
-                ? playTimed(micrortsHome, map, utt, bot, opponent, maxCycles)
-                : playTimed(micrortsHome, map, utt, opponent, bot, maxCycles);
+                ? playTimed(micrortsHome, map, utt, bot, opponent, maxCycles, watch)
+                : playTimed(micrortsHome, map, utt, opponent, bot, maxCycles, watch);
     }
 
     /** {@link #play}, with the cycle count and every {@code getAction} call's wall time. */
     public static Result playTimed(Path micrortsHome, GameMap map, UnitTypeTable utt, AI player0, AI player1,
             int maxCycles) throws Exception {
+        return playTimed(micrortsHome, map, utt, player0, player1, maxCycles, gs -> { });
+    }
+
+    /** {@link #playTimed}, {@code watch} seeing the state after every cycle. */
+    public static Result playTimed(Path micrortsHome, GameMap map, UnitTypeTable utt, AI player0, AI player1,
+            int maxCycles, Consumer<GameState> watch) throws Exception {
         PhysicalGameState pgs = PhysicalGameState.load(micrortsHome.resolve(map.path()).toString(), utt);
         GameState gs = new GameState(pgs, utt);
         AI[] bots = {player0, player1};
@@ -80,6 +93,7 @@ public final class Match {
                 gs.issueSafe(actions[0]);
                 gs.issueSafe(actions[1]);
                 over = gs.cycle();
+                watch.accept(gs);
             }
         }
         int winner = crashed >= 0 ? 1 - crashed : gs.winner();

@@ -4,11 +4,15 @@ import static org.junit.jupiter.api.Assertions.assertEquals;
 import static org.junit.jupiter.api.Assertions.assertNull;
 import static org.junit.jupiter.api.Assertions.assertSame;
 
+import java.util.ArrayList;
+import java.util.List;
+
 import org.junit.jupiter.api.Test;
 
 import ai.PassiveAI;
 import ai.core.AI;
 import rts.GameState;
+import rts.PhysicalGameState;
 import rts.PlayerAction;
 import rts.units.UnitTypeTable;
 
@@ -53,9 +57,22 @@ class MatchTest {
             assertEquals(GameOutcome.LOSS, r.outcomeFor(loser));
             assertEquals(38, r.getActionNanos().get(loser).size(), "its calls, the one that threw included");
         }
-        Match.Result calm = Match.playTimed(MicrortsHome.locate(), MAP, utt, new PassiveAI(), new PassiveAI(), 100);
+        List<Integer> watched = new ArrayList<>();
+        Match.Result calm = Match.playTimed(MicrortsHome.locate(), MAP, utt, new PassiveAI(), new PassiveAI(), 100,
+                gs -> watched.add(gs.getTime()));
+        assertEquals(100, watched.size(), "the watcher sees every cycle");
+        assertEquals(1, watched.get(0));
+        assertEquals(100, watched.get(99));
         assertEquals(-1, calm.crashed());
         assertNull(calm.crash());
         assertEquals(GameOutcome.DRAW, calm.outcome());
+    }
+
+    @Test
+    void theCensusCountsEachPlayersUnitsAndBank() throws Exception {
+        UnitTypeTable utt = new UnitTypeTable();
+        GameState gs = new GameState(PhysicalGameState.load(
+                MicrortsHome.locate().resolve(MAP.path()).toString(), utt), utt);
+        assertEquals("player 0 Base 1, Worker 1, bank 5 | player 1 Base 1, Worker 1, bank 5", Evaluate.census(gs));
     }
 }
