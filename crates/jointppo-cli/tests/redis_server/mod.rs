@@ -353,8 +353,11 @@ pub fn updates_so_far(out: &Path) -> usize {
         .unwrap_or(0)
 }
 
+/// Waits until the trainer writing to `out` has logged `n` updates. The deadline is generous:
+/// the suite's Redis tests run side by side, each with a trainer and samplers, and on a busy
+/// two-core machine one update of the small run has taken over two minutes.
 pub fn wait_for_updates(out: &Path, n: usize) {
-    let deadline = Instant::now() + Duration::from_secs(120);
+    let deadline = Instant::now() + Duration::from_secs(300);
     while updates_so_far(out) < n {
         assert!(Instant::now() < deadline, "the trainer made no progress");
         sleep(Duration::from_millis(50));
