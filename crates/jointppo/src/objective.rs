@@ -211,23 +211,15 @@ pub fn minibatch_objective(
     let batch = mb.adv.len();
     let k = policy.space.n_sub();
     let obs = tensor_2d(mb.obs, policy.obs_dim);
-    // The stored choices as indices (discrete heads only: the gridnet reads the chosen cell's).
-    let (out, values_t, idx) = match &policy.space {
-        ActionSpace::Discrete(space) => {
-            let idx: Vec<i64> = mb.actions.iter().map(|&a| a as i64).collect();
-            let idx = Tensor::from_slice(&idx).view([batch as i64, k as i64]);
-            let (out, values) = policy.net.forward_heads(&obs, space, &idx);
-            (out, values, Some(idx))
-        }
-        ActionSpace::Continuous { .. } => {
-            let (out, values) = policy.net.forward(&obs);
-            (out, values, None)
-        }
+    // The value loss and its term of the objective, from either network's values.
+    let value_part = |values_t: &Tensor| {
+        let (value_loss, value_grad) = value_terms(&to_vec(&values_t.detach()), mb, coef);
+        (value_loss, weighted_sum(values_t, &value_grad))
     };
-    let (value_loss, value_grad) = value_terms(&to_vec(&values_t.detach()), mb, coef);
-    let value_term = weighted_sum(&values_t, &value_grad);
     match &policy.space {
         ActionSpace::Continuous { .. } => {
+            let (out, values_t) = policy.net.forward(&obs);
+            let (value_loss, value_term) = value_part(&values_t);
             let log_std_t = policy
                 .net
                 .log_std
@@ -242,7 +234,11 @@ pub fn minibatch_objective(
             })
         }
         ActionSpace::Discrete(space) => {
-            let idx = idx.expect("a discrete space's indices are built above");
+            // The stored choices as indices (the gridnet reads the chosen cell's logits by them).
+            let idx: Vec<i64> = mb.actions.iter().map(|&a| a as i64).collect();
+            let idx = Tensor::from_slice(&idx).view([batch as i64, k as i64]);
+            let (out, values_t) = policy.net.forward_heads(&obs, space, &idx);
+            let (value_loss, value_term) = value_part(&values_t);
             let masks = bool_2d(mb.head_masks, space.n_logits());
             let active = bool_2d(mb.active, k).to_kind(Kind::Float);
             let new_logp_t = categorical_log_prob(space, &out, &masks, &idx, &active);
