@@ -18,8 +18,9 @@ import jointppo.Stats;
 
 /**
  * A training run's metrics.jsonl (one line per PPO update) and progress lines: the win rate of
- * the last {@value #RECENT_GAMES} games, overall, per opponent and per seat, with the learner's
- * statistics.
+ * the last {@value #RECENT_GAMES} games, overall, per opponent and per seat, each opponent's
+ * raw rewards per game over its last {@value #RECENT_GAMES} games ({@link RecentRewards}), and
+ * the learner's statistics.
  */
 final class MetricsLog implements Closeable {
     static final int RECENT_GAMES = 100;
@@ -27,6 +28,7 @@ final class MetricsLog implements Closeable {
     private final PrintWriter out;
     private final GameRecord all = new GameRecord(RECENT_GAMES);
     private final Map<String, GameRecord> byOpponent = new LinkedHashMap<>();
+    private final Map<String, RecentRewards> rewardsByOpponent = new LinkedHashMap<>();
     private final Map<Seat, GameRecord> bySeat = new EnumMap<>(Seat.class);
     private final long startStep;
     private final long startNanos = System.nanoTime();
@@ -35,15 +37,20 @@ final class MetricsLog implements Closeable {
         this.out = new PrintWriter(Files.newBufferedWriter(file, StandardCharsets.UTF_8,
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND));
         opponents.forEach(o -> byOpponent.putIfAbsent(o.cliName(), new GameRecord(RECENT_GAMES)));
+        opponents.forEach(o -> rewardsByOpponent.putIfAbsent(o.cliName(), new RecentRewards(RECENT_GAMES)));
         seats.forEach(s -> bySeat.putIfAbsent(s, new GameRecord(RECENT_GAMES)));
         this.startStep = startStep;
     }
 
-    /** Records a finished game against {@code opponent}, the agent in {@code seat} (any thread). */
-    void record(Opponent opponent, Seat seat, GameOutcome outcome) {
+    /**
+     * Records a finished game against {@code opponent}, the agent in {@code seat}, with its raw
+     * rewards summed over the game (any thread).
+     */
+    void record(Opponent opponent, Seat seat, GameOutcome outcome, double[] gameRewards) {
         all.record(outcome);
         byOpponent.get(opponent.cliName()).record(outcome);
         bySeat.get(seat).record(outcome);
+        rewardsByOpponent.get(opponent.cliName()).record(gameRewards);
     }
 
     /** Writes the line of the update {@code s} ends; {@code extra} is more JSON fields or "". */
@@ -56,9 +63,12 @@ final class MetricsLog implements Closeable {
         out.printf(Locale.ROOT,
                 "{\"global_step\": %d, \"update\": %d, \"win_rate\": %s, \"recent_games\": %d, \"games\": %d,"
                         + " \"wins\": %d, \"losses\": %d, \"draws\": %d, \"episodic_return_mean\": %s,"
-                        + " \"env_steps_per_s\": %.1f, \"by_opponent\": %s, \"by_seat\": %s, %s\"learner\": %s}%n",
+                        + " \"env_steps_per_s\": %.1f, \"by_opponent\": %s, \"by_seat\": %s,"
+                        + " \"game_rewards_by_opponent\": %s, %s\"learner\": %s}%n",
                 s.globalStep(), s.updates(), json(all.winRate()), all.recentCount(), all.total(), all.wins(),
                 all.losses(), all.draws(), json(s.episodicReturnMean()), sps, perOpponent, perSeat,
+                rewardsByOpponent.entrySet().stream().map(e -> "\"" + e.getKey() + "\": " + e.getValue().json())
+                        .collect(Collectors.joining(", ", "{", "}")),
                 extra.isEmpty() ? "" : extra + ", ", s.json());
         out.flush();
         System.out.printf(Locale.ROOT, "update %d  step %d  win rate %.2f over %d games  %.0f steps/s  %s%n",

@@ -51,7 +51,8 @@ final class MicroRtsBatchEnv implements BatchEnv {
                 System.arraycopy(current.obs(), i * d, finalObs, i * d, d);
             }
             if (next.outcomes()[i] != null) {
-                metrics.record(opponents.get(i), env.seat(i), next.outcomes()[i]);
+                metrics.record(opponents.get(i), env.seat(i), next.outcomes()[i],
+                        next.gameRewards()[i]);
             }
         }
         System.arraycopy(next.obs(), 0, obs, 0, obs.length);

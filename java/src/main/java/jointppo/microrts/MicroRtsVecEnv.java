@@ -39,6 +39,8 @@ public final class MicroRtsVecEnv implements AutoCloseable {
     private final Seat[] seats;
     private final int[] players;
     private final double[] rewardWeights;
+    /** Each env's raw {@link #REWARDS} summed over its current game. */
+    private final double[][] gameRewards;
 
     /** The agent as player 0 of every env; see the general constructor. */
     public MicroRtsVecEnv(Path micrortsHome, GameMap map, List<Opponent> opponents, int maxSteps) {
@@ -61,6 +63,7 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         this.maxSteps = maxSteps;
         this.seats = seats.toArray(new Seat[0]);
         this.players = seats.stream().mapToInt(Seat::player).toArray();
+        this.gameRewards = new double[seats.size()][REWARDS.size()];
         UnitTypeTable utt = new UnitTypeTable();
         RewardFunctionInterface[] rewards = {
             new WinLossRewardFunction(), new ResourceGatherRewardFunction(),
@@ -112,7 +115,10 @@ public final class MicroRtsVecEnv implements AutoCloseable {
     public Step reset() {
         JNIVecClient.Responses r = engine(() -> client.reset(players));
         int n = numEnvs();
-        return step(r, new float[n], new boolean[n], new boolean[n], new GameOutcome[n]);
+        for (double[] game : gameRewards) {
+            Arrays.fill(game, 0);
+        }
+        return step(r, new float[n], new boolean[n], new boolean[n], new GameOutcome[n], new double[n][]);
     }
 
     /** The agent's seat in env {@code i}. */
@@ -145,11 +151,13 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         boolean[] terminated = new boolean[n];
         boolean[] truncated = new boolean[n];
         GameOutcome[] outcomes = new GameOutcome[n];
+        double[][] finished = new double[n][];
         for (int i = 0; i < n; i++) {
             double[] raw = r.reward[i];
             double weighted = 0;
             for (int j = 0; j < rewardWeights.length; j++) {
                 weighted += rewardWeights[j] * raw[j];
+                gameRewards[i][j] += raw[j];
             }
             rewards[i] = (float) weighted;
             if (r.done[i][0]) {
@@ -157,19 +165,21 @@ public final class MicroRtsVecEnv implements AutoCloseable {
                 // JNIVecClient reports its step limit as done too; undecided there means cut off.
                 truncated[i] = outcomes[i] == GameOutcome.DRAW && stepsBefore[i] + 1 >= maxSteps;
                 terminated[i] = !truncated[i];
+                finished[i] = gameRewards[i].clone();
+                Arrays.fill(gameRewards[i], 0);
             }
         }
-        return step(r, rewards, terminated, truncated, outcomes);
+        return step(r, rewards, terminated, truncated, outcomes, finished);
     }
 
     private Step step(JNIVecClient.Responses r, float[] rewards, boolean[] terminated,
-            boolean[] truncated, GameOutcome[] outcomes) {
+            boolean[] truncated, GameOutcome[] outcomes, double[][] gameRewards) {
         int n = numEnvs();
         float[] obs = new float[n * obsDim()];
         for (int i = 0; i < n; i++) {
             ObservationEncoder.encode(r.observation[i], seats[i], obs, i * obsDim());
         }
-        return new Step(obs, masks(), rewards, terminated, truncated, outcomes);
+        return new Step(obs, masks(), rewards, terminated, truncated, outcomes, gameRewards);
     }
 
     /** Every env's autoregressive mask, from the engine's free units and their valid actions. */

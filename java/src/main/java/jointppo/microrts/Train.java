@@ -117,7 +117,8 @@ public final class Train {
                 step += envs;
                 for (int i = 0; i < envs; i++) {
                     if (next.outcomes()[i] != null) {
-                        metrics.record(opponents.get(i), seats.get(i), next.outcomes()[i]);
+                        metrics.record(opponents.get(i), seats.get(i), next.outcomes()[i],
+                        next.gameRewards()[i]);
                     }
                 }
                 s = next;

@@ -199,6 +199,34 @@ class MicroRtsVecEnvTest {
         }
     }
 
+    @Test
+    void aGamesRawRewardsArriveWithItsEndWhateverTheWeights() {
+        double[] none = new double[MicroRtsVecEnv.REWARDS.size()];
+        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP, List.of(Opponent.PASSIVE),
+                List.of(Seat.PLAYER_0), 40, none)) {
+            env.reset();
+            // The base (cell 12) produces a worker to its south, then the base's worker waits.
+            Step s = env.step(new int[][] {{12, 4, 0, 0, 0, 2, 3, 0}});
+            int[][] noop = {{11, 0, 0, 0, 0, 0, 0, 0}};
+            for (int t = 1; t < 40; t++) {
+                assertNull(s.gameRewards()[0], "the game goes on at step " + t);
+                assertEquals(0f, s.rewards()[0], "every weight is 0");
+                s = env.step(noop);
+            }
+            assertTrue(s.truncated()[0]);
+            double[] game = s.gameRewards()[0];
+            assertEquals(MicroRtsVecEnv.REWARDS.size(), game.length);
+            assertEquals(1.0, game[MicroRtsVecEnv.REWARDS.indexOf("ProduceWorker")], 1e-9, "one worker made");
+            game[MicroRtsVecEnv.REWARDS.indexOf("ProduceWorker")] = 0;
+            assertArrayEquals(none, game, 1e-9, "nothing else happened");
+            for (int t = 0; t < 40; t++) { // the next game: nothing made, and the tally started again
+                s = env.step(noop);
+            }
+            assertTrue(s.truncated()[0]);
+            assertArrayEquals(none, s.gameRewards()[0], 1e-9);
+        }
+    }
+
     /** The reward of the base producing a worker to its south (then waiting for it) under {@code weights}. */
     private static double workerReward(double[] weights) {
         try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP, List.of(Opponent.PASSIVE),

@@ -27,12 +27,22 @@ class TrainTest {
     void aShortRunTrainsAndWritesMetricsAndCheckpoints(@TempDir Path out) throws Exception {
         Train.run(args("--out", out.toString(), "--envs", "4", "--num-steps", "32", "--steps", "1024",
                 "--opponent", "randombiased,workerrush", "--loss", "sub-action", "--clip", "0.2",
-                "--checkpoint-every", "4", "--max-steps", "300"), out);
+                "--checkpoint-every", "4", "--max-steps", "100"), out);
         List<String> lines = Files.readAllLines(out.resolve("metrics.jsonl"));
         assertEquals(8, lines.size());
         JsonObject last = JsonParser.parseString(lines.get(7)).getAsJsonObject();
         assertEquals(1024, last.get("global_step").getAsLong());
         assertTrue(last.getAsJsonObject("by_opponent").has("workerrush"));
+        // Each opponent's games' raw rewards, per game: their WinLoss sums to wins - losses.
+        double winsLessLosses = 0;
+        for (String bot : List.of("randombiased", "workerrush")) {
+            JsonObject made = last.getAsJsonObject("game_rewards_by_opponent").getAsJsonObject(bot);
+            assertEquals(MicroRtsVecEnv.REWARDS, List.copyOf(made.keySet()));
+            int games = last.getAsJsonObject("by_opponent").getAsJsonObject(bot).get("games").getAsInt();
+            assertTrue(games > 0, bot);
+            winsLessLosses += games * made.get("WinLoss").getAsDouble();
+        }
+        assertEquals(last.get("wins").getAsDouble() - last.get("losses").getAsDouble(), winsLessLosses, 1e-9);
         JsonObject byKind = last.getAsJsonObject("learner").getAsJsonObject("last_update")
                 .getAsJsonObject("unclipped_by_kind");
         assertTrue(byKind.getAsJsonObject("sub-action").has("sample_frac"), byKind.toString());
