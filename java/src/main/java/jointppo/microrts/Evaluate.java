@@ -8,6 +8,7 @@ import java.util.Map;
 import java.util.Set;
 import java.util.TreeMap;
 
+import jointppo.JointPpoException;
 import rts.GameState;
 import rts.units.Unit;
 import rts.units.UnitTypeTable;
@@ -34,61 +35,79 @@ public final class Evaluate {
     private Evaluate() {}
 
     public static void main(String[] args) throws Exception {
-        CommandLine.run(USAGE, () -> {
-            CommandLine cl = new CommandLine(args, Set.of("checkpoint", "opponent", "games", "map", "max-cycles",
-                    "side", "temperature", "seed", "census"), Set.of("greedy"));
-            Path checkpoint = Path.of(cl.required("checkpoint"));
-            Opponent opponent = Opponent.parse(cl.get("opponent", "coacai"));
-            GameMap map = GameMap.parse(cl.get("map", "10x10"));
-            List<Seat> seats = Seat.parse(cl.get("side", "0"), "--side");
-            int games = cl.getInt("games", 50);
-            int maxCycles = cl.getInt("max-cycles", 5000);
-            int census = cl.getInt("census", 0);
-            if (games < 1 || maxCycles < 1 || census < 0) {
-                throw new IllegalArgumentException("--games and --max-cycles must be at least 1, --census at least 0");
-            }
-            if (cl.has("greedy") && cl.has("temperature")) {
-                throw new IllegalArgumentException("--greedy is --temperature 0: give one of them");
-            }
-            float temperature = cl.has("greedy") ? 0f : cl.getFloat("temperature", 1f);
-            UnitTypeTable utt = new UnitTypeTable();
-            JointPPOBot bot = new JointPPOBot(utt, checkpoint, temperature);
-            bot.seed(cl.getLong("seed", 0));
-            List<Long> nanos = new ArrayList<>();
-            try {
-                for (Seat seat : seats) {
-                    GameRecord record = new GameRecord(games);
-                    int opponentCrashes = 0;
-                    for (int g = 0; g < games; g++) {
-                        Match.Result r = Match.playFrom(seat, MicrortsHome.locate(), map, utt, bot,
-                                opponent.create(utt), maxCycles, gs -> {
-                                    if (census > 0 && gs.getTime() % census == 0) {
-                                        System.out.println("  cycle " + gs.getTime() + ": " + census(gs));
-                                    }
-                                });
-                        if (r.crashed() == seat.player()) {
-                            throw new IllegalStateException("game " + (g + 1) + " as player " + seat.player()
-                                    + ": the bot failed at cycle " + r.cycles() + ": " + r.crash(), r.crash());
-                        }
-                        GameOutcome o = r.outcomeFor(seat.player());
-                        nanos.addAll(r.getActionNanos().get(seat.player()));
-                        record.record(o);
-                        String how = r.crashed() >= 0 ? " (" + opponent.cliName() + " crashed: " + r.crash() + ")" : "";
-                        opponentCrashes += r.crashed() >= 0 ? 1 : 0;
-                        System.out.printf(Locale.ROOT, "game %d as player %d: %s after %d cycles%s%n", g + 1,
-                                seat.player(), o, r.cycles(), how);
+        CommandLine.run(USAGE, () -> run(args));
+    }
+
+    /** The main's body: bad arguments, a checkpoint that cannot be read or cannot play the map among them, throw. */
+    static void run(String[] args) throws Exception {
+        CommandLine cl = new CommandLine(args, Set.of("checkpoint", "opponent", "games", "map", "max-cycles",
+                "side", "temperature", "seed", "census"), Set.of("greedy"));
+        Path checkpoint = Path.of(cl.required("checkpoint"));
+        Opponent opponent = Opponent.parse(cl.get("opponent", "coacai"));
+        GameMap map = GameMap.parse(cl.get("map", "10x10"));
+        List<Seat> seats = Seat.parse(cl.get("side", "0"), "--side");
+        int games = cl.getInt("games", 50);
+        int maxCycles = cl.getInt("max-cycles", 5000);
+        int census = cl.getInt("census", 0);
+        if (games < 1 || maxCycles < 1 || census < 0) {
+            throw new IllegalArgumentException("--games and --max-cycles must be at least 1, --census at least 0");
+        }
+        if (cl.has("greedy") && cl.has("temperature")) {
+            throw new IllegalArgumentException("--greedy is --temperature 0: give one of them");
+        }
+        float temperature = cl.has("greedy") ? 0f : cl.getFloat("temperature", 1f);
+        UnitTypeTable utt = new UnitTypeTable();
+        JointPPOBot bot = loadBot(utt, checkpoint, temperature);
+        try {
+            bot.prepareFor(map.height(), map.width());
+        } catch (IllegalArgumentException e) {
+            bot.close();
+            throw e;
+        }
+        bot.seed(cl.getLong("seed", 0));
+        List<Long> nanos = new ArrayList<>();
+        try {
+            for (Seat seat : seats) {
+                GameRecord record = new GameRecord(games);
+                int opponentCrashes = 0;
+                for (int g = 0; g < games; g++) {
+                    Match.Result r = Match.playFrom(seat, MicrortsHome.locate(), map, utt, bot,
+                            opponent.create(utt), maxCycles, gs -> {
+                                if (census > 0 && gs.getTime() % census == 0) {
+                                    System.out.println("  cycle " + gs.getTime() + ": " + census(gs));
+                                }
+                            });
+                    if (r.crashed() == seat.player()) {
+                        throw new IllegalStateException("game " + (g + 1) + " as player " + seat.player()
+                                + ": the bot failed at cycle " + r.cycles() + ": " + r.crash(), r.crash());
                     }
-                    System.out.printf(Locale.ROOT,
-                            "%s vs %s on %s as player %d, %d games: %d wins, %d draws, %d losses (win rate %.2f)%s%n",
-                            bot, opponent.cliName(), map.path(), seat.player(), games, record.wins(), record.draws(),
-                            record.losses(), record.winRate(),
-                            opponentCrashes > 0 ? "; " + opponentCrashes + " of the wins by the opponent's crash" : "");
+                    GameOutcome o = r.outcomeFor(seat.player());
+                    nanos.addAll(r.getActionNanos().get(seat.player()));
+                    record.record(o);
+                    String how = r.crashed() >= 0 ? " (" + opponent.cliName() + " crashed: " + r.crash() + ")" : "";
+                    opponentCrashes += r.crashed() >= 0 ? 1 : 0;
+                    System.out.printf(Locale.ROOT, "game %d as player %d: %s after %d cycles%s%n", g + 1,
+                            seat.player(), o, r.cycles(), how);
                 }
-            } finally {
-                bot.close();
+                System.out.printf(Locale.ROOT,
+                        "%s vs %s on %s as player %d, %d games: %d wins, %d draws, %d losses (win rate %.2f)%s%n",
+                        bot, opponent.cliName(), map.path(), seat.player(), games, record.wins(), record.draws(),
+                        record.losses(), record.winRate(),
+                        opponentCrashes > 0 ? "; " + opponentCrashes + " of the wins by the opponent's crash" : "");
             }
-            System.out.println(timing(nanos));
-        });
+        } finally {
+            bot.close();
+        }
+        System.out.println(timing(nanos));
+    }
+
+    /** The bot of {@code checkpoint}, or why it cannot be read (missing, not a policy) as bad input. */
+    private static JointPPOBot loadBot(UnitTypeTable utt, Path checkpoint, float temperature) {
+        try {
+            return new JointPPOBot(utt, checkpoint, temperature);
+        } catch (JointPpoException e) {
+            throw new IllegalArgumentException("--checkpoint " + checkpoint + ": " + e.getMessage(), e);
+        }
     }
 
     /** "player 0 Base 1, Worker 3, bank 6 | player 1 ...": each player's units by type, and resources. */

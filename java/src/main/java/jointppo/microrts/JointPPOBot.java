@@ -186,6 +186,15 @@ public class JointPPOBot extends AI {
     }
 
     /**
+     * Readies the bot for {@code height x width} maps before its first game (a gridnet's weights
+     * for that size), refusing there, with the reason, a model that cannot play them; without
+     * it the first {@code getAction} on such a map does both.
+     */
+    public void prepareFor(int height, int width) {
+        policyFor(height, width);
+    }
+
+    /**
      * The policy for an {@code h x w} map: the loaded one on its own map size, else (a gridnet)
      * the same weights for this size, kept for the next call.
      */
@@ -201,7 +210,7 @@ public class JointPPOBot extends AI {
                 }
                 resized = next;
             } catch (IllegalArgumentException e) {
-                throw new IllegalStateException("checkpoint " + checkpoint + " was trained on another map size and cannot play "
+                throw new IllegalArgumentException("checkpoint " + checkpoint + " was trained on another map size and cannot play "
                         + w + "x" + h + ": " + e.getMessage(), e);
             }
         }

@@ -206,7 +206,7 @@ public final class Train {
             return Agent.load(Path.of(cl.required("resume")), resumeOverrides(cl, map).toArray(new String[0]));
         } catch (IllegalArgumentException | jointppo.JointPpoException e) {
             if (!cl.has("map")) {
-                throw e;
+                throw new IllegalArgumentException("--resume " + cl.required("resume") + ": " + e.getMessage(), e);
             }
             throw new IllegalArgumentException("--resume " + cl.required("resume") + " --map " + cl.get("map", "")
                     + ": only a gridnet's run moves to another map size, and from a checkpoint written at an update ("

@@ -108,7 +108,7 @@ class GridnetTest {
         try {
             GameState gs = new GameState(PhysicalGameState.load(
                     MicrortsHome.locate().resolve(GameMap.BASES_WORKERS_16X16.path()).toString(), utt), utt);
-            IllegalStateException e = assertThrows(IllegalStateException.class, () -> bot.getAction(0, gs));
+            IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> bot.getAction(0, gs));
             assertTrue(e.getMessage().contains("trained on another map size") && e.getMessage().contains("16x16"),
                     e.getMessage());
         } finally {

@@ -177,8 +177,7 @@ class JointPPOBotTest {
         // A deterministic opponent, and greedy actions: the libtorch agent's in the env, the
         // play-only runtime's in the bot, from the committed model (which does something).
         int cycles = 200; // well before the model has beaten the passive bot (the env would restart)
-        Path ckpt = Path.of(System.getProperty("jointppo.models", "../models"))
-                .resolve("microrts-10x10-coacai.safetensors");
+        Path ckpt = TestAgents.committedModel();
         Map<Integer, String> inEnv = new HashMap<>();
         try (Agent agent = Agent.load(ckpt);
                 MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP, List.of(Opponent.PASSIVE), 100_000)) {

@@ -1,11 +1,15 @@
 package jointppo.microrts;
 
+import static org.junit.jupiter.api.Assertions.assertTrue;
+
+import java.nio.file.Files;
+import java.nio.file.Path;
 import java.util.ArrayList;
 import java.util.List;
 
 import jointppo.Agent;
 
-/** Untrained agents for microRTS tests: the paper's preset fitted to a map (MLP network). */
+/** Agents for microRTS tests: the paper's preset fitted to a map (MLP network), and the committed model. */
 final class TestAgents {
     private TestAgents() {}
 
@@ -14,5 +18,13 @@ final class TestAgents {
         o.add(AgentConfig.MLP);
         o.addAll(List.of(extra));
         return Agent.create(AgentConfig.paperPreset(), o.toArray(new String[0]));
+    }
+
+    /** The committed 10x10 model (models/, or the {@code jointppo.models} folder). */
+    static Path committedModel() {
+        Path model = Path.of(System.getProperty("jointppo.models", "../models"))
+                .resolve("microrts-10x10-coacai.safetensors");
+        assertTrue(Files.isRegularFile(model), "no committed model at " + model);
+        return model;
     }
 }

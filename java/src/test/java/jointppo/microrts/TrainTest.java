@@ -115,5 +115,9 @@ class TrainTest {
         assertThrows(IllegalArgumentException.class, () -> args("--bogus", "1"));
         assertThrows(IllegalArgumentException.class,
                 () -> Train.run(args("--envs", "2", "--steps", "64", "--w", "2"), out));
+        Path missing = out.resolve("missing.safetensors");
+        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                () -> Train.run(args("--resume", missing.toString(), "--envs", "2", "--steps", "64"), out));
+        assertTrue(e.getMessage().startsWith("--resume " + missing), e.getMessage());
     }
 }

@@ -2,7 +2,6 @@ package jointppo.microrts;
 
 import static org.junit.jupiter.api.Assertions.assertTrue;
 
-import java.nio.file.Files;
 import java.nio.file.Path;
 
 import org.junit.jupiter.api.Test;
@@ -19,9 +18,7 @@ class TrainedModelTest {
 
     @Test
     void theCommittedModelBeatsCoacAIFromBothSeats() throws Exception {
-        Path model = Path.of(System.getProperty("jointppo.models", "../models"))
-                .resolve("microrts-10x10-coacai.safetensors");
-        assertTrue(Files.isRegularFile(model), "no committed model at " + model);
+        Path model = TestAgents.committedModel();
         UnitTypeTable utt = new UnitTypeTable();
         JointPPOBot bot = new JointPPOBot(utt, model, false);
         StringBuilder tally = new StringBuilder();
