@@ -29,7 +29,8 @@ public final class Evaluate {
               training (--greedy, or 0: the most likely actions); --seed starts the bot's random
               stream (the same seed plays the same games: screen checkpoints on one seed, report
               on another); --census N prints every N cycles of every game each player's units and
-              resources; --opponent takes any bot Opponent knows, by short name or class name;
+              resources; --opponent takes any bot Opponent knows, by short name or class name, or
+              a model file (FILE.safetensors, played by a sampling JointPPOBot);
               --map 8x8|10x10|12x12|16x16: a gridnet model plays any of them, others only their own""";
 
     private Evaluate() {}

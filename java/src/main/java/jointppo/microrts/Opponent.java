@@ -2,12 +2,16 @@ package jointppo.microrts;
 
 import java.lang.reflect.Constructor;
 import java.lang.reflect.InvocationTargetException;
+import java.nio.file.Files;
+import java.nio.file.Path;
 import java.util.LinkedHashMap;
 import java.util.List;
 import java.util.Locale;
 import java.util.Map;
 
 import ai.core.AI;
+import jointppo.JointPpoException;
+import jointppo.Policy;
 import rts.units.UnitTypeTable;
 
 /**
@@ -15,7 +19,10 @@ import rts.units.UnitTypeTable;
  * {@code coacai}, {@code workerrush}, {@code mixedbot}; case and punctuation ignored, a trailing
  * "ai" optional) or by its class name ({@code ai.abstraction.HeavyRush}, {@code GNS.Droplet}).
  * Built reflectively: the bot's jar (microrts.jar, Coac.jar or a competition bot's jar from
- * gym-microrts, all put in .deps/microrts by scripts/setup) must be on the class path.
+ * gym-microrts, all put in .deps/microrts by scripts/setup) must be on the class path. A path
+ * ending in {@code .safetensors} names a trained model instead (a checkpoint or an exported
+ * policy), played by a {@link JointPPOBot} that samples: training against a frozen earlier self,
+ * or one model evaluated against another.
  */
 public final class Opponent {
     /** The bots gym-microrts 0.3.2 ships, by short name (as in its {@code microrts_ai.py} where it names them). */
@@ -52,13 +59,18 @@ public final class Opponent {
     public static final Opponent PASSIVE = parse("passive");
 
     private final String name;
-    private final Constructor<? extends AI> constructor;
-    private final boolean takesUnitTypes;
+    /** What makes two opponents the same bot: its class name, or its model file. */
+    private final String identity;
+    private final Factory factory;
 
-    private Opponent(String name, Constructor<? extends AI> constructor) {
+    private Opponent(String name, String identity, Factory factory) {
         this.name = name;
-        this.constructor = constructor;
-        this.takesUnitTypes = constructor.getParameterCount() == 1;
+        this.identity = identity;
+        this.factory = factory;
+    }
+
+    private interface Factory {
+        AI create(UnitTypeTable utt) throws ReflectiveOperationException;
     }
 
     /** The short names {@link #parse} knows, in the order above. */
@@ -69,7 +81,7 @@ public final class Opponent {
     /** A fresh bot of this kind for the unit type table {@code utt}. */
     public AI create(UnitTypeTable utt) {
         try {
-            return takesUnitTypes ? constructor.newInstance(utt) : constructor.newInstance();
+            return factory.create(utt);
         } catch (InvocationTargetException e) {
             throw new IllegalStateException("the bot " + name + " failed to start: " + e.getCause(), e.getCause());
         } catch (ReflectiveOperationException e) {
@@ -77,13 +89,19 @@ public final class Opponent {
         }
     }
 
-    /** The short name, or the class name for a bot given by class. */
+    /** The short name, or the class name for a bot given by class, or the model's path as given. */
     public String cliName() {
         return name;
     }
 
-    /** The opponent named {@code name}: a short name of {@link #knownNames} or an AI's class name. */
+    /**
+     * The opponent named {@code name}: a short name of {@link #knownNames}, an AI's class name, or
+     * a model file ({@code .safetensors}), which must load.
+     */
     public static Opponent parse(String name) {
+        if (name.endsWith(".safetensors")) {
+            return model(name);
+        }
         String key = name.toLowerCase(Locale.ROOT).replaceAll("[^a-z0-9]", "");
         String className = KNOWN.get(key);
         String shortName = key;
@@ -99,7 +117,25 @@ public final class Opponent {
             shortName = name;
             className = name;
         }
-        return new Opponent(shortName, constructor(name, className));
+        Constructor<? extends AI> constructor = constructor(name, className);
+        return new Opponent(shortName, className, constructor.getParameterCount() == 1
+                ? constructor::newInstance : utt -> constructor.newInstance());
+    }
+
+    /** A trained model as the opponent: refused here, by name, when its file does not load. */
+    private static Opponent model(String name) {
+        Path file = Path.of(name);
+        if (!Files.isRegularFile(file)) {
+            throw new IllegalArgumentException("opponent `" + name + "`: no such model file");
+        }
+        try {
+            Policy.load(file).close();
+        } catch (JointPpoException e) {
+            throw new IllegalArgumentException("opponent `" + name + "`: not a model this bot plays: "
+                    + e.getMessage(), e);
+        }
+        return new Opponent(name, file.toAbsolutePath().normalize().toString(),
+                utt -> new JointPPOBot(utt, file, JointPPOBot.DEFAULT_TEMPERATURE));
     }
 
     private static Constructor<? extends AI> constructor(String name, String className) {
@@ -129,12 +165,12 @@ public final class Opponent {
 
     @Override
     public boolean equals(Object o) {
-        return o instanceof Opponent other && other.constructor.equals(constructor);
+        return o instanceof Opponent other && other.identity.equals(identity);
     }
 
     @Override
     public int hashCode() {
-        return constructor.hashCode();
+        return identity.hashCode();
     }
 
     @Override

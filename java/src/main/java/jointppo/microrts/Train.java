@@ -37,7 +37,8 @@ public final class Train {
                          [--seed 1] [--network mlp|cnn|gridnet] [--learner serial|async] [--samplers 2]
                          [--checkpoint-every 10] [--resume CKPT] [--set key.path=value ...]
                          [--reward-weights 10,1,1,0.2,1,4]
-              opponents are dealt to the envs round-robin (any bot Opponent knows, by short or class name);
+              opponents are dealt to the envs round-robin (any bot Opponent knows, by short or class name,
+              or a model file, FILE.safetensors: an earlier checkpoint to play against itself);
               --seat both: each opponent's envs alternate between the agent as player 0 and as player 1;
               --steps counts env steps (unit actions);
               --reward-weights weigh WinLoss, ResourceGather, ProduceWorker, ProduceBuilding, Attack and

@@ -5,7 +5,11 @@ import static org.junit.jupiter.api.Assertions.assertNotNull;
 import static org.junit.jupiter.api.Assertions.assertThrows;
 import static org.junit.jupiter.api.Assertions.assertTrue;
 
+import java.nio.file.Files;
+import java.nio.file.Path;
+
 import org.junit.jupiter.api.Test;
+import org.junit.jupiter.api.io.TempDir;
 
 import ai.core.AI;
 import rts.GameState;
@@ -44,5 +48,25 @@ class OpponentTest {
         assertTrue(e.getMessage().contains("coacai") && e.getMessage().contains("nobody"), e.getMessage());
         e = assertThrows(IllegalArgumentException.class, () -> Opponent.parse("java.lang.String"));
         assertTrue(e.getMessage().contains("not a microRTS AI"), e.getMessage());
+    }
+
+    @Test
+    void aModelFileIsAnOpponentThatPlaysEitherSeat(@TempDir Path dir) throws Exception {
+        String model = TestAgents.committedModel().toString();
+        Opponent self = Opponent.parse(model);
+        assertEquals(model, self.cliName());
+        assertEquals(self, Opponent.parse(TestAgents.committedModel().toAbsolutePath().toString()));
+        // The model against itself: either seat, the board turned for player 1.
+        UnitTypeTable utt = new UnitTypeTable();
+        Match.Result r = Match.playTimed(MicrortsHome.locate(), GameMap.BASES_WORKERS_10X10, utt, self.create(utt),
+                self.create(utt), 300);
+        assertEquals(-1, r.crashed(), "a crash: " + r.crash());
+        assertEquals(300, r.getActionNanos().get(1).size());
+        var e = assertThrows(IllegalArgumentException.class,
+                () -> Opponent.parse(dir.resolve("missing.safetensors").toString()));
+        assertTrue(e.getMessage().contains("no such model file"), e.getMessage());
+        Path notAModel = Files.writeString(dir.resolve("notes.safetensors"), "not a model");
+        e = assertThrows(IllegalArgumentException.class, () -> Opponent.parse(notAModel.toString()));
+        assertTrue(e.getMessage().contains("opponent `" + notAModel + "`"), e.getMessage());
     }
 }

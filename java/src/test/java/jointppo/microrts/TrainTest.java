@@ -59,6 +59,19 @@ class TrainTest {
     }
 
     @Test
+    void aModelFileIsAnOpponentToTrainAgainst(@TempDir Path out) throws Exception {
+        String model = TestAgents.committedModel().toString();
+        Train.run(args("--out", out.toString(), "--envs", "2", "--num-steps", "32", "--steps", "256",
+                "--opponent", model, "--max-steps", "60"), out);
+        List<String> lines = Files.readAllLines(out.resolve("metrics.jsonl"));
+        JsonObject last = JsonParser.parseString(lines.get(lines.size() - 1)).getAsJsonObject();
+        // Both seats played against it, and its games ended (cut at 60 steps at the latest).
+        assertTrue(last.getAsJsonObject("by_opponent").getAsJsonObject(model).get("games").getAsInt() >= 2,
+                last.toString());
+        assertEquals(2, last.getAsJsonObject("by_seat").size());
+    }
+
+    @Test
     void aSignalStopsTheRunAtACheckpointInsteadOfCrashingIt(@TempDir Path out) throws Exception {
         // A training JVM of its own, sent SIGTERM once it has trained: it saves and exits cleanly.
         List<String> command = new java.util.ArrayList<>(List.of(
