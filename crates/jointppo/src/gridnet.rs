@@ -43,7 +43,16 @@ pub fn gridnet(
 ) -> (nn::Sequential, nn::Sequential, CellHead) {
     let (down, up) = gridnet_shapes(c, channels, per_cell);
     let shape = [-1, c as i64, h as i64, w as i64];
-    let mut encoder = nn::seq().add_fn(move |x| x.view(shape));
+    // Channels-last strides (an NHWC copy seen as NCHW): libtorch's convolutions keep them and
+    // its max pool then runs its vectorised kernel. Forward and backward of the encoder, the
+    // decoder and every cell's outputs took 0.91x the time of the contiguous layout (batch 384,
+    // one thread, five interleaved rounds; session 11).
+    let mut encoder = nn::seq().add_fn(move |x| {
+        x.view(shape)
+            .permute([0, 2, 3, 1])
+            .contiguous()
+            .permute([0, 3, 1, 2])
+    });
     for (i, &(inputs, outputs)) in down.iter().enumerate() {
         let cfg = nn::ConvConfig {
             padding: 1,
