@@ -173,13 +173,13 @@ public final class MicroRtsVecEnv implements AutoCloseable {
     }
 
     private Step step(JNIVecClient.Responses r, float[] rewards, boolean[] terminated,
-            boolean[] truncated, GameOutcome[] outcomes, double[][] gameRewards) {
+            boolean[] truncated, GameOutcome[] outcomes, double[][] finished) {
         int n = numEnvs();
         float[] obs = new float[n * obsDim()];
         for (int i = 0; i < n; i++) {
             ObservationEncoder.encode(r.observation[i], seats[i], obs, i * obsDim());
         }
-        return new Step(obs, masks(), rewards, terminated, truncated, outcomes, gameRewards);
+        return new Step(obs, masks(), rewards, terminated, truncated, outcomes, finished);
     }
 
     /** Every env's autoregressive mask, from the engine's free units and their valid actions. */
