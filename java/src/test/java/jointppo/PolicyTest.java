@@ -12,6 +12,8 @@ import java.util.Random;
 import org.junit.jupiter.api.Test;
 import org.junit.jupiter.api.io.TempDir;
 
+import jointppo.microrts.TestAgents;
+
 /**
  * The play-only Policy (libjointppo_policy_jni.so, no libtorch) on the committed microRTS model
  * and on its export: it acts as the libtorch Agent does, refuses bad input with the exceptions
@@ -19,13 +21,6 @@ import org.junit.jupiter.api.io.TempDir;
  */
 class PolicyTest {
     static final int ROWS = 3;
-
-    static Path model() {
-        Path model = Path.of(System.getProperty("jointppo.models", "../models"))
-                .resolve("microrts-10x10-coacai.safetensors");
-        assertTrue(Files.isRegularFile(model), "no committed model at " + model);
-        return model;
-    }
 
     /** Sparse 0/1 planes, as the microRTS encoder gives. */
     static float[] obs(int rows, int obsDim, Random rng) {
@@ -60,13 +55,13 @@ class PolicyTest {
     void theCommittedModelAndItsExportActAsTheAgent(@TempDir Path dir) {
         Path exported = dir.resolve("policy.safetensors");
         Random rng = new Random(7);
-        try (Agent agent = Agent.load(model())) {
+        try (Agent agent = Agent.load(TestAgents.committedModel())) {
             agent.exportPolicy(exported);
             assertTrue(Files.isRegularFile(exported));
             float[] o = obs(ROWS, agent.obsDim(), rng);
             boolean[] m = masks(ROWS, agent.maskLen(), rng);
             float[] expected = agent.actGreedy(o, m).actions();
-            for (Path file : new Path[] {model(), exported}) {
+            for (Path file : new Path[] {TestAgents.committedModel(), exported}) {
                 try (Policy policy = Policy.load(file)) {
                     assertEquals(agent.obsDim(), policy.obsDim());
                     assertEquals(agent.maskLen(), policy.maskLen());
@@ -95,7 +90,7 @@ class PolicyTest {
     @Test
     void badInputIsAnExceptionAndThePolicyGoesOn(@TempDir Path dir) throws Exception {
         Random rng = new Random(3);
-        Policy policy = Policy.load(model());
+        Policy policy = Policy.load(TestAgents.committedModel());
         int d = policy.obsDim();
         int ml = policy.maskLen();
         float[] o = obs(1, d, rng);
@@ -127,7 +122,7 @@ class PolicyTest {
         Files.write(garbage, new byte[] {1, 2, 3, 4, 5, 6, 7, 8, 9});
         assertThrows(JointPpoException.class, () -> Policy.load(garbage));
         Path truncated = dir.resolve("truncated.safetensors");
-        byte[] bytes = Files.readAllBytes(model());
+        byte[] bytes = Files.readAllBytes(TestAgents.committedModel());
         Files.write(truncated, java.util.Arrays.copyOf(bytes, bytes.length / 2));
         assertThrows(JointPpoException.class, () -> Policy.load(truncated));
         assertThrows(IllegalArgumentException.class, () -> Policy.load(null));

@@ -59,15 +59,10 @@ public final class Evaluate {
         float temperature = cl.has("greedy") ? 0f : cl.getFloat("temperature", 1f);
         UnitTypeTable utt = new UnitTypeTable();
         JointPPOBot bot = loadBot(utt, checkpoint, temperature);
-        try {
-            bot.prepareFor(map.height(), map.width());
-        } catch (IllegalArgumentException e) {
-            bot.close();
-            throw e;
-        }
-        bot.seed(cl.getLong("seed", 0));
         List<Long> nanos = new ArrayList<>();
         try {
+            bot.prepareFor(map.height(), map.width());
+            bot.seed(cl.getLong("seed", 0));
             for (Seat seat : seats) {
                 GameRecord record = new GameRecord(games);
                 int opponentCrashes = 0;

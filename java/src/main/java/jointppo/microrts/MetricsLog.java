@@ -13,6 +13,7 @@ import java.util.List;
 import java.util.Locale;
 import java.util.Map;
 import java.util.stream.Collectors;
+import java.util.stream.IntStream;
 
 import jointppo.Stats;
 
@@ -67,8 +68,7 @@ final class MetricsLog implements Closeable {
                         + " \"game_rewards_by_opponent\": %s, %s\"learner\": %s}%n",
                 s.globalStep(), s.updates(), json(all.winRate()), all.recentCount(), all.total(), all.wins(),
                 all.losses(), all.draws(), json(s.episodicReturnMean()), sps, perOpponent, perSeat,
-                rewardsByOpponent.entrySet().stream().map(e -> "\"" + e.getKey() + "\": " + e.getValue().json())
-                        .collect(Collectors.joining(", ", "{", "}")),
+                rewards(rewardsByOpponent),
                 extra.isEmpty() ? "" : extra + ", ", s.json());
         out.flush();
         System.out.printf(Locale.ROOT, "update %d  step %d  win rate %.2f over %d games  %.0f steps/s  %s%n",
@@ -82,6 +82,16 @@ final class MetricsLog implements Closeable {
                 .map(e -> String.format(Locale.ROOT, "\"%s\": {\"win_rate\": %s, \"recent_games\": %d, \"games\": %d}",
                         e.getKey(), json(e.getValue().winRate()), e.getValue().recentCount(), e.getValue().total()))
                 .collect(Collectors.joining(", ", "{", "}"));
+    }
+
+    /** Each key's mean raw rewards per game, keyed by the rewards' names (null before any game). */
+    private static String rewards(Map<String, RecentRewards> byKey) {
+        return byKey.entrySet().stream().map(e -> {
+            double[] means = e.getValue().means();
+            return IntStream.range(0, means.length)
+                    .mapToObj(j -> "\"" + MicroRtsVecEnv.REWARDS.get(j) + "\": " + json(means[j]))
+                    .collect(Collectors.joining(", ", "\"" + e.getKey() + "\": {", "}"));
+        }).collect(Collectors.joining(", ", "{", "}"));
     }
 
     private static String json(double v) {

@@ -1,9 +1,6 @@
 package jointppo.microrts;
 
 import java.util.ArrayDeque;
-import java.util.Locale;
-import java.util.stream.Collectors;
-import java.util.stream.IntStream;
 
 /**
  * The raw rewards ({@link MicroRtsVecEnv#REWARDS}) of the most recent finished games, averaged per
@@ -42,14 +39,5 @@ final class RecentRewards {
             sum[j] /= recent.size();
         }
         return sum;
-    }
-
-    /** {@link #means()} as a JSON object keyed by the rewards' names (null before any game). */
-    String json() {
-        double[] m = means();
-        return IntStream.range(0, m.length)
-                .mapToObj(j -> String.format(Locale.ROOT, "\"%s\": %s", MicroRtsVecEnv.REWARDS.get(j),
-                        Double.isFinite(m[j]) ? Double.toString(m[j]) : "null"))
-                .collect(Collectors.joining(", ", "{", "}"));
     }
 }

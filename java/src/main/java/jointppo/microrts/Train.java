@@ -119,7 +119,7 @@ public final class Train {
                 for (int i = 0; i < envs; i++) {
                     if (next.outcomes()[i] != null) {
                         metrics.record(opponents.get(i), seats.get(i), next.outcomes()[i],
-                        next.gameRewards()[i]);
+                                next.gameRewards()[i]);
                     }
                 }
                 s = next;

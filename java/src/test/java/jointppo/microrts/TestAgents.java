@@ -10,7 +10,7 @@ import java.util.List;
 import jointppo.Agent;
 
 /** Agents for microRTS tests: the paper's preset fitted to a map (MLP network), and the committed model. */
-final class TestAgents {
+public final class TestAgents {
     private TestAgents() {}
 
     static Agent untrained(GameMap map, int envs, String... extra) {
@@ -21,7 +21,7 @@ final class TestAgents {
     }
 
     /** The committed 10x10 model (models/, or the {@code jointppo.models} folder). */
-    static Path committedModel() {
+    public static Path committedModel() {
         Path model = Path.of(System.getProperty("jointppo.models", "../models"))
                 .resolve("microrts-10x10-coacai.safetensors");
         assertTrue(Files.isRegularFile(model), "no committed model at " + model);
