@@ -25,11 +25,16 @@ import tests.JNIVecClient;
  * Observations, masks and actions are as the env's {@link Seat} sees the board.
  */
 public final class MicroRtsVecEnv implements AutoCloseable {
-    /** The rewards an env sums, in the order of the weights ({@code Train --reward-weights}). */
+    /**
+     * The rewards an env sums, in the order of the weights ({@code Train --reward-weights}):
+     * Gym-μRTS's six, then ours, {@link BarracksRewardFunction}.
+     */
     public static final List<String> REWARDS = List.of("WinLoss", "ResourceGather", "ProduceWorker",
-            "ProduceBuilding", "Attack", "ProduceCombatUnit");
-    /** Gym-μRTS's weights of {@link #REWARDS}, the paper's. */
-    private static final double[] DEFAULT_REWARD_WEIGHTS = {10, 1, 1, 0.2, 1, 4};
+            "ProduceBuilding", "Attack", "ProduceCombatUnit", "FirstBarracks");
+    /** How many of {@link #REWARDS} are Gym-μRTS's, the first ones. */
+    private static final int GYM_MICRORTS_REWARDS = 6;
+    /** Gym-μRTS's weights of its rewards, the paper's; ours weighs 0 unless asked for. */
+    private static final double[] DEFAULT_REWARD_WEIGHTS = {10, 1, 1, 0.2, 1, 4, 0};
     /** Sub-actions per step: source cell, then {@link ActionMasks#PARAMETER_HEADS}. */
     public static final int SUB_ACTIONS = 8;
 
@@ -69,6 +74,7 @@ public final class MicroRtsVecEnv implements AutoCloseable {
             new WinLossRewardFunction(), new ResourceGatherRewardFunction(),
             new ProduceWorkerRewardFunction(), new ProduceBuildingRewardFunction(),
             new AttackRewardFunction(), new ProduceCombatUnitRewardFunction(),
+            new BarracksRewardFunction(),
         };
         AI[] bots = opponents.stream().map(o -> o.create(utt)).toArray(AI[]::new);
         try {
@@ -79,20 +85,23 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         }
     }
 
-    /** A copy of Gym-μRTS's reward weights, {@code {10, 1, 1, 0.2, 1, 4}}. */
+    /** A copy of Gym-μRTS's reward weights, {@code {10, 1, 1, 0.2, 1, 4}}, and 0 for ours. */
     public static double[] defaultRewardWeights() {
         return DEFAULT_REWARD_WEIGHTS.clone();
     }
 
-    /** {@code weights}, copied, once it is one finite number per reward of {@link #REWARDS}. */
+    /**
+     * {@code weights}, copied, once it is one finite number per reward of {@link #REWARDS}, or one
+     * per Gym-μRTS reward (as Gym-μRTS takes them: ours then weighs 0).
+     */
     static double[] checkedRewardWeights(double[] weights) {
-        if (weights == null || weights.length != REWARDS.size()
+        if (weights == null || (weights.length != REWARDS.size() && weights.length != GYM_MICRORTS_REWARDS)
                 || !Arrays.stream(weights).allMatch(Double::isFinite)) {
             throw new IllegalArgumentException("reward weights must be " + REWARDS.size()
-                    + " finite numbers, one for each of " + String.join(", ", REWARDS) + "; got "
-                    + Arrays.toString(weights));
+                    + " finite numbers, one for each of " + String.join(", ", REWARDS) + " (or Gym-μRTS's first "
+                    + GYM_MICRORTS_REWARDS + "); got " + Arrays.toString(weights));
         }
-        return weights.clone();
+        return Arrays.copyOf(weights, REWARDS.size());
     }
 
     public int numEnvs() {

@@ -192,10 +192,36 @@ class MicroRtsVecEnvTest {
         assertEquals(1.0, workerReward(MicroRtsVecEnv.defaultRewardWeights()), 1e-6, "ProduceWorker weighs 1");
         assertEquals(7.0, workerReward(new double[] {0, 0, 7, 0, 0, 0}), 1e-6, "--reward-weights 0,0,7,0,0,0");
         assertEquals(-0.5, workerReward(Train.rewardWeights("10, 1, -0.5, 0.2, 1, 4")), 1e-6, "a negative weight");
-        for (String bad : new String[] {"1,2,3", "1,1,1,1,1,x", "1,1,1,1,1,NaN", "1,1,1,1,1,1,1", ""}) {
+        for (String bad : new String[] {"1,2,3", "1,1,1,1,1,x", "1,1,1,1,1,NaN", "1,1,1,1,1,1,1,1", ""}) {
             IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> Train.rewardWeights(bad));
             assertTrue(e.getMessage().contains("--reward-weights") && e.getMessage().contains("ProduceCombatUnit"),
                     e.getMessage());
+        }
+    }
+
+    @Test
+    void theFirstBarracksIsRewardedWhenItStandsNotWhenItIsOrdered() {
+        double[] onlyBarracks = new double[MicroRtsVecEnv.REWARDS.size()];
+        onlyBarracks[MicroRtsVecEnv.REWARDS.indexOf("FirstBarracks")] = 2.5;
+        assertEquals(7, Train.rewardWeights("10,1,1,0.2,1,4,3").length, "our reward's weight given");
+        assertEquals(0, Train.rewardWeights("10,1,1,0.2,1,4")[6], "Gym-μRTS's six: ours weighs 0");
+        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP, List.of(Opponent.PASSIVE),
+                List.of(Seat.PLAYER_0), 1000, onlyBarracks)) {
+            env.reset();
+            // The worker (cell 11) builds a barracks to its south with the 5 resources it starts with.
+            Step s = env.step(new int[][] {{11, 4, 0, 0, 0, 2, 2, 0}});
+            assertEquals(0f, s.rewards()[0], "ordered, not yet standing");
+            int paidAt = -1;
+            double total = 0;
+            for (int t = 1; t < 400; t++) {
+                s = env.step(new int[][] {{12, 0, 0, 0, 0, 0, 0, 0}});
+                if (s.rewards()[0] != 0 && paidAt < 0) {
+                    paidAt = t;
+                }
+                total += s.rewards()[0];
+            }
+            assertEquals(2.5, total, 1e-6, "paid once, at its weight");
+            assertTrue(paidAt >= 100, "paid when the barracks stands (its build takes 200 cycles), step " + paidAt);
         }
     }
 
