@@ -27,14 +27,14 @@ import tests.JNIVecClient;
 public final class MicroRtsVecEnv implements AutoCloseable {
     /**
      * The rewards an env sums, in the order of the weights ({@code Train --reward-weights}):
-     * Gym-μRTS's six, then ours, {@link BarracksRewardFunction}.
+     * Gym-μRTS's six, then ours, {@link BarracksRewardFunction} and {@link HitpointsLostRewardFunction}.
      */
     public static final List<String> REWARDS = List.of("WinLoss", "ResourceGather", "ProduceWorker",
-            "ProduceBuilding", "Attack", "ProduceCombatUnit", "FirstBarracks");
+            "ProduceBuilding", "Attack", "ProduceCombatUnit", "FirstBarracks", "HitpointsLost");
     /** How many of {@link #REWARDS} are Gym-μRTS's, the first ones. */
     private static final int GYM_MICRORTS_REWARDS = 6;
-    /** Gym-μRTS's weights of its rewards, the paper's; ours weighs 0 unless asked for. */
-    private static final double[] DEFAULT_REWARD_WEIGHTS = {10, 1, 1, 0.2, 1, 4, 0};
+    /** Gym-μRTS's weights of its rewards, the paper's; ours weigh 0 unless asked for. */
+    private static final double[] DEFAULT_REWARD_WEIGHTS = {10, 1, 1, 0.2, 1, 4, 0, 0};
     /** Sub-actions per step: source cell, then {@link ActionMasks#PARAMETER_HEADS}. */
     public static final int SUB_ACTIONS = 8;
 
@@ -74,7 +74,7 @@ public final class MicroRtsVecEnv implements AutoCloseable {
             new WinLossRewardFunction(), new ResourceGatherRewardFunction(),
             new ProduceWorkerRewardFunction(), new ProduceBuildingRewardFunction(),
             new AttackRewardFunction(), new ProduceCombatUnitRewardFunction(),
-            new BarracksRewardFunction(),
+            new BarracksRewardFunction(), new HitpointsLostRewardFunction(),
         };
         AI[] bots = opponents.stream().map(o -> o.create(utt)).toArray(AI[]::new);
         try {
@@ -85,21 +85,21 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         }
     }
 
-    /** A copy of Gym-μRTS's reward weights, {@code {10, 1, 1, 0.2, 1, 4}}, and 0 for ours. */
+    /** A copy of Gym-μRTS's reward weights, {@code {10, 1, 1, 0.2, 1, 4}}, and 0 for each of ours. */
     public static double[] defaultRewardWeights() {
         return DEFAULT_REWARD_WEIGHTS.clone();
     }
 
     /**
-     * {@code weights}, copied, once it is one finite number per reward of {@link #REWARDS}, or one
-     * per Gym-μRTS reward (as Gym-μRTS takes them: ours then weighs 0).
+     * {@code weights}, copied, once they are finite numbers for the first {@link #REWARDS}: at
+     * least Gym-μRTS's six (as Gym-μRTS takes them), at most one for each; those not given weigh 0.
      */
     static double[] checkedRewardWeights(double[] weights) {
-        if (weights == null || (weights.length != REWARDS.size() && weights.length != GYM_MICRORTS_REWARDS)
+        if (weights == null || weights.length < GYM_MICRORTS_REWARDS || weights.length > REWARDS.size()
                 || !Arrays.stream(weights).allMatch(Double::isFinite)) {
-            throw new IllegalArgumentException("reward weights must be " + REWARDS.size()
-                    + " finite numbers, one for each of " + String.join(", ", REWARDS) + " (or Gym-μRTS's first "
-                    + GYM_MICRORTS_REWARDS + "); got " + Arrays.toString(weights));
+            throw new IllegalArgumentException("reward weights must be " + GYM_MICRORTS_REWARDS + " to "
+                    + REWARDS.size() + " finite numbers, one for each of " + String.join(", ", REWARDS)
+                    + " in this order (those left off weigh 0); got " + Arrays.toString(weights));
         }
         return Arrays.copyOf(weights, REWARDS.size());
     }

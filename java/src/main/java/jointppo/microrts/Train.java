@@ -36,15 +36,16 @@ public final class Train {
                          [--loss compound|sub-action|mix-ratio|mix-loss] [--w 0.5] [--clip 0.1]
                          [--seed 1] [--network mlp|cnn|gridnet] [--learner serial|async] [--samplers 2]
                          [--checkpoint-every 10] [--resume CKPT] [--set key.path=value ...]
-                         [--reward-weights 10,1,1,0.2,1,4,0]
+                         [--reward-weights 10,1,1,0.2,1,4,0,0]
               opponents are dealt to the envs round-robin (any bot Opponent knows, by short or class name,
               or a model file, FILE.safetensors: an earlier checkpoint to play against itself);
               --seat both: each opponent's envs alternate between the agent as player 0 and as player 1;
               --steps counts env steps (unit actions);
               --reward-weights weigh WinLoss, ResourceGather, ProduceWorker, ProduceBuilding, Attack,
-              ProduceCombatUnit (Gym-μRTS's six, its weights by default) and FirstBarracks (ours: a barracks
-              completed while none stands; 0 by default, and where only six are given); a resumed run takes
-              them from here, not the checkpoint;
+              ProduceCombatUnit (Gym-μRTS's six, its weights by default), then ours: FirstBarracks (a
+              barracks completed while none stands) and HitpointsLost (the hitpoints the agent's units lost;
+              weigh it negative); 6 to 8 numbers, those left off weigh 0; a resumed run takes them from
+              here, not the checkpoint;
               --resume CKPT continues a run; its --set overrides change hyperparameters (e.g. learning_rate,
               total_timesteps, ent_coef), not what shapes the agent (num_envs, num_steps, network); with
               --map, a gridnet's run goes on on that map size
@@ -198,8 +199,8 @@ public final class Train {
             return MicroRtsVecEnv.checkedRewardWeights(weights);
         } catch (IllegalArgumentException e) {
             throw new IllegalArgumentException("--reward-weights `" + given + "`: must be "
-                    + MicroRtsVecEnv.REWARDS.size() + " finite numbers separated by commas, one for each of "
-                    + String.join(", ", MicroRtsVecEnv.REWARDS) + " (or the first six, Gym-μRTS's)", e);
+                    + "6 to " + MicroRtsVecEnv.REWARDS.size() + " finite numbers separated by commas, for "
+                    + String.join(", ", MicroRtsVecEnv.REWARDS) + " in this order (those left off weigh 0)", e);
         }
     }
 

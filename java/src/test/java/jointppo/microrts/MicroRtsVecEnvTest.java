@@ -192,7 +192,7 @@ class MicroRtsVecEnvTest {
         assertEquals(1.0, workerReward(MicroRtsVecEnv.defaultRewardWeights()), 1e-6, "ProduceWorker weighs 1");
         assertEquals(7.0, workerReward(new double[] {0, 0, 7, 0, 0, 0}), 1e-6, "--reward-weights 0,0,7,0,0,0");
         assertEquals(-0.5, workerReward(Train.rewardWeights("10, 1, -0.5, 0.2, 1, 4")), 1e-6, "a negative weight");
-        for (String bad : new String[] {"1,2,3", "1,1,1,1,1,x", "1,1,1,1,1,NaN", "1,1,1,1,1,1,1,1", ""}) {
+        for (String bad : new String[] {"1,2,3", "1,1,1,1,1,x", "1,1,1,1,1,NaN", "1,1,1,1,1,1,1,1,1", ""}) {
             IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> Train.rewardWeights(bad));
             assertTrue(e.getMessage().contains("--reward-weights") && e.getMessage().contains("ProduceCombatUnit"),
                     e.getMessage());
@@ -203,7 +203,7 @@ class MicroRtsVecEnvTest {
     void theFirstBarracksIsRewardedWhenItStandsNotWhenItIsOrdered() {
         double[] onlyBarracks = new double[MicroRtsVecEnv.REWARDS.size()];
         onlyBarracks[MicroRtsVecEnv.REWARDS.indexOf("FirstBarracks")] = 2.5;
-        assertEquals(7, Train.rewardWeights("10,1,1,0.2,1,4,3").length, "our reward's weight given");
+        assertEquals(3, Train.rewardWeights("10,1,1,0.2,1,4,3")[6], "our reward's weight given");
         assertEquals(0, Train.rewardWeights("10,1,1,0.2,1,4")[6], "Gym-μRTS's six: ours weighs 0");
         try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP, List.of(Opponent.PASSIVE),
                 List.of(Seat.PLAYER_0), 1000, onlyBarracks)) {
@@ -222,6 +222,29 @@ class MicroRtsVecEnvTest {
             }
             assertEquals(2.5, total, 1e-6, "paid once, at its weight");
             assertTrue(paidAt >= 100, "paid when the barracks stands (its build takes 200 cycles), step " + paidAt);
+        }
+    }
+
+    @Test
+    void everyHitpointTheAgentLosesIsCountedOnce() {
+        double[] onlyLosses = Train.rewardWeights("0,0,0,0,0,0,0,-1");
+        assertEquals(MicroRtsVecEnv.REWARDS.size(), onlyLosses.length);
+        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP, List.of(Opponent.parse("workerrush")),
+                List.of(Seat.PLAYER_1), 5000, onlyLosses)) {
+            // The agent does nothing while WorkerRush kills its worker (1 hitpoint) and its base (10).
+            double total = 0;
+            Step s = env.reset();
+            for (int t = 0; t < 5000 && s.gameRewards()[0] == null; t++) {
+                int free = 0;
+                while (free < CELLS - 1 && !s.masks()[free]) {
+                    free++;
+                }
+                s = env.step(new int[][] {{free, 0, 0, 0, 0, 0, 0, 0}});
+                total += s.rewards()[0];
+            }
+            assertEquals(GameOutcome.LOSS, s.outcomes()[0], "the rush won");
+            assertEquals(-11, total, 1e-6, "the base's 10 and the worker's 1, each once");
+            assertEquals(11, s.gameRewards()[0][MicroRtsVecEnv.REWARDS.indexOf("HitpointsLost")], 1e-9);
         }
     }
 

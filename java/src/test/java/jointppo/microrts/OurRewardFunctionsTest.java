@@ -10,8 +10,8 @@ import rts.TraceEntry;
 import rts.units.Unit;
 import rts.units.UnitTypeTable;
 
-/** The first-barracks reward on states built by hand: when it pays, for whom. */
-class BarracksRewardFunctionTest {
+/** Our rewards on states built by hand: when they pay, and for whom. */
+class OurRewardFunctionsTest {
     private static final UnitTypeTable UTT = new UnitTypeTable();
 
     @Test
@@ -22,6 +22,28 @@ class BarracksRewardFunctionTest {
         assertEquals(0, reward(0, 0, 0), "none yet");
         assertEquals(1, reward(0, 1, 1), "player 1's first, paid to player 1");
         assertEquals(0, reward(0, 1, 1, 0), "the opponent's first is not ours");
+    }
+
+    @Test
+    void hitpointsLostCountsTheDamageAndTheDeadOfOnePlayer() throws Exception {
+        PhysicalGameState before = withBarracks(0, 0);
+        PhysicalGameState after = before.clone();
+        Unit base = unitOf(after, 0, "Base");
+        base.setHitPoints(base.getHitPoints() - 3);
+        after.removeUnit(unitOf(after, 0, "Worker"));
+        after.removeUnit(unitOf(after, 1, "Worker"));
+        HitpointsLostRewardFunction f = new HitpointsLostRewardFunction();
+        f.computeReward(0, 1, new TraceEntry(before, 0), new GameState(after, UTT));
+        assertEquals(4, f.getReward(), "3 off the base, the dead worker's 1");
+        f.computeReward(1, 0, new TraceEntry(before, 0), new GameState(after, UTT));
+        assertEquals(1, f.getReward(), "player 1 lost its worker only");
+        f.computeReward(0, 1, new TraceEntry(before, 0), new GameState(before, UTT));
+        assertEquals(0, f.getReward(), "nothing happened");
+    }
+
+    private static Unit unitOf(PhysicalGameState pgs, int player, String type) {
+        return pgs.getUnits().stream().filter(u -> u.getPlayer() == player && u.getType().name.equals(type))
+                .findFirst().orElseThrow();
     }
 
     /** The reward to {@code player} when {@code owner}'s barracks go from {@code before} to {@code after}. */
