@@ -97,11 +97,16 @@ public final class MicroRtsVecEnv implements AutoCloseable {
     static double[] checkedRewardWeights(double[] weights) {
         if (weights == null || weights.length < GYM_MICRORTS_REWARDS || weights.length > REWARDS.size()
                 || !Arrays.stream(weights).allMatch(Double::isFinite)) {
-            throw new IllegalArgumentException("reward weights must be " + GYM_MICRORTS_REWARDS + " to "
-                    + REWARDS.size() + " finite numbers, one for each of " + String.join(", ", REWARDS)
-                    + " in this order (those left off weigh 0); got " + Arrays.toString(weights));
+            throw new IllegalArgumentException("reward weights must be " + rewardWeightsForm() + "; got "
+                    + Arrays.toString(weights));
         }
         return Arrays.copyOf(weights, REWARDS.size());
+    }
+
+    /** What {@link #checkedRewardWeights} accepts, in words, for the messages that refuse the rest. */
+    static String rewardWeightsForm() {
+        return GYM_MICRORTS_REWARDS + " to " + REWARDS.size() + " finite numbers, for "
+                + String.join(", ", REWARDS) + " in this order (those left off weigh 0)";
     }
 
     public int numEnvs() {

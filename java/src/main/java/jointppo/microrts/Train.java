@@ -199,8 +199,7 @@ public final class Train {
             return MicroRtsVecEnv.checkedRewardWeights(weights);
         } catch (IllegalArgumentException e) {
             throw new IllegalArgumentException("--reward-weights `" + given + "`: must be "
-                    + "6 to " + MicroRtsVecEnv.REWARDS.size() + " finite numbers separated by commas, for "
-                    + String.join(", ", MicroRtsVecEnv.REWARDS) + " in this order (those left off weigh 0)", e);
+                    + MicroRtsVecEnv.rewardWeightsForm() + ", separated by commas", e);
         }
     }
 

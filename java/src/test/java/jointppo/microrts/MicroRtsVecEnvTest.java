@@ -202,9 +202,10 @@ class MicroRtsVecEnvTest {
     @Test
     void theFirstBarracksIsRewardedWhenItStandsNotWhenItIsOrdered() {
         double[] onlyBarracks = new double[MicroRtsVecEnv.REWARDS.size()];
-        onlyBarracks[MicroRtsVecEnv.REWARDS.indexOf("FirstBarracks")] = 2.5;
-        assertEquals(3, Train.rewardWeights("10,1,1,0.2,1,4,3")[6], "our reward's weight given");
-        assertEquals(0, Train.rewardWeights("10,1,1,0.2,1,4")[6], "Gym-μRTS's six: ours weighs 0");
+        int firstBarracks = MicroRtsVecEnv.REWARDS.indexOf("FirstBarracks");
+        assertEquals(3, Train.rewardWeights("10,1,1,0.2,1,4,3")[firstBarracks], "our reward's weight given");
+        assertEquals(0, Train.rewardWeights("10,1,1,0.2,1,4")[firstBarracks], "Gym-μRTS's six: ours weighs 0");
+        onlyBarracks[firstBarracks] = 2.5;
         try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), MAP, List.of(Opponent.PASSIVE),
                 List.of(Seat.PLAYER_0), 1000, onlyBarracks)) {
             env.reset();
