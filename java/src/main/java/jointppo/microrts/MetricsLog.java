@@ -19,7 +19,8 @@ import jointppo.Stats;
 
 /**
  * A training run's metrics.jsonl (one line per PPO update) and progress lines: the win rate of
- * the last {@value #RECENT_GAMES} games, overall, per opponent and per seat, each opponent's
+ * the last {@value #RECENT_GAMES} games, overall, per opponent, per seat and per opponent and
+ * seat (an opponent can be far harder from one seat than from the other), each opponent's
  * raw rewards per game over its last {@value #RECENT_GAMES} games ({@link RecentRewards}), and
  * the learner's statistics.
  */
@@ -31,6 +32,7 @@ final class MetricsLog implements Closeable {
     private final Map<String, GameRecord> byOpponent = new LinkedHashMap<>();
     private final Map<String, RecentRewards> rewardsByOpponent = new LinkedHashMap<>();
     private final Map<Seat, GameRecord> bySeat = new EnumMap<>(Seat.class);
+    private final Map<String, Map<Seat, GameRecord>> byOpponentSeat = new LinkedHashMap<>();
     private final long startStep;
     private final long startNanos = System.nanoTime();
 
@@ -40,6 +42,10 @@ final class MetricsLog implements Closeable {
         opponents.forEach(o -> byOpponent.putIfAbsent(o.cliName(), new GameRecord(RECENT_GAMES)));
         opponents.forEach(o -> rewardsByOpponent.putIfAbsent(o.cliName(), new RecentRewards(RECENT_GAMES)));
         seats.forEach(s -> bySeat.putIfAbsent(s, new GameRecord(RECENT_GAMES)));
+        for (int i = 0; i < opponents.size(); i++) {
+            byOpponentSeat.computeIfAbsent(opponents.get(i).cliName(), k -> new EnumMap<>(Seat.class))
+                    .putIfAbsent(seats.get(i), new GameRecord(RECENT_GAMES));
+        }
         this.startStep = startStep;
     }
 
@@ -51,6 +57,7 @@ final class MetricsLog implements Closeable {
         all.record(outcome);
         byOpponent.get(opponent.cliName()).record(outcome);
         bySeat.get(seat).record(outcome);
+        byOpponentSeat.get(opponent.cliName()).get(seat).record(outcome);
         rewardsByOpponent.get(opponent.cliName()).record(gameRewards);
     }
 
@@ -58,16 +65,17 @@ final class MetricsLog implements Closeable {
     void update(Stats s, String extra) {
         double sps = (s.globalStep() - startStep) / ((System.nanoTime() - startNanos) / 1e9);
         String perOpponent = records(byOpponent);
-        Map<String, GameRecord> seats = new LinkedHashMap<>();
-        bySeat.forEach((seat, r) -> seats.put("p" + seat.player(), r));
-        String perSeat = records(seats);
+        String perSeat = records(keyedBySeat(bySeat));
+        String perOpponentSeat = byOpponentSeat.entrySet().stream()
+                .map(e -> "\"" + e.getKey() + "\": " + records(keyedBySeat(e.getValue())))
+                .collect(Collectors.joining(", ", "{", "}"));
         out.printf(Locale.ROOT,
                 "{\"global_step\": %d, \"update\": %d, \"win_rate\": %s, \"recent_games\": %d, \"games\": %d,"
                         + " \"wins\": %d, \"losses\": %d, \"draws\": %d, \"episodic_return_mean\": %s,"
-                        + " \"env_steps_per_s\": %.1f, \"by_opponent\": %s, \"by_seat\": %s,"
+                        + " \"env_steps_per_s\": %.1f, \"by_opponent\": %s, \"by_seat\": %s, \"by_opponent_seat\": %s,"
                         + " \"game_rewards_by_opponent\": %s, %s\"learner\": %s}%n",
                 s.globalStep(), s.updates(), json(all.winRate()), all.recentCount(), all.total(), all.wins(),
-                all.losses(), all.draws(), json(s.episodicReturnMean()), sps, perOpponent, perSeat,
+                all.losses(), all.draws(), json(s.episodicReturnMean()), sps, perOpponent, perSeat, perOpponentSeat,
                 rewards(rewardsByOpponent),
                 extra.isEmpty() ? "" : extra + ", ", s.json());
         out.flush();
@@ -77,10 +85,18 @@ final class MetricsLog implements Closeable {
                         e.getKey(), e.getValue().winRate())).collect(Collectors.joining(", ")));
     }
 
+    private static Map<String, GameRecord> keyedBySeat(Map<Seat, GameRecord> records) {
+        Map<String, GameRecord> keyed = new LinkedHashMap<>();
+        records.forEach((seat, r) -> keyed.put("p" + seat.player(), r));
+        return keyed;
+    }
+
     private static String records(Map<String, GameRecord> byKey) {
         return byKey.entrySet().stream()
-                .map(e -> String.format(Locale.ROOT, "\"%s\": {\"win_rate\": %s, \"recent_games\": %d, \"games\": %d}",
-                        e.getKey(), json(e.getValue().winRate()), e.getValue().recentCount(), e.getValue().total()))
+                .map(e -> String.format(Locale.ROOT,
+                        "\"%s\": {\"win_rate\": %s, \"recent_games\": %d, \"games\": %d, \"draws\": %d}",
+                        e.getKey(), json(e.getValue().winRate()), e.getValue().recentCount(), e.getValue().total(),
+                        e.getValue().draws()))
                 .collect(Collectors.joining(", ", "{", "}"));
     }
 

@@ -69,6 +69,12 @@ class TrainTest {
         assertTrue(last.getAsJsonObject("by_opponent").getAsJsonObject(model).get("games").getAsInt() >= 2,
                 last.toString());
         assertEquals(2, last.getAsJsonObject("by_seat").size());
+        // The same games split by seat: each seat's count, and the two adding up to the opponent's.
+        JsonObject bySeat = last.getAsJsonObject("by_opponent_seat").getAsJsonObject(model);
+        assertEquals(java.util.Set.of("p0", "p1"), bySeat.keySet());
+        assertEquals(last.getAsJsonObject("by_opponent").getAsJsonObject(model).get("games").getAsInt(),
+                bySeat.getAsJsonObject("p0").get("games").getAsInt() + bySeat.getAsJsonObject("p1").get("games").getAsInt());
+        assertTrue(bySeat.getAsJsonObject("p0").get("games").getAsInt() > 0, bySeat.toString());
     }
 
     @Test
