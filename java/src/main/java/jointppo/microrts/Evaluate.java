@@ -24,13 +24,16 @@ public final class Evaluate {
     static final String USAGE = """
             usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--side 0|1|both]
                             [--map 10x10] [--max-cycles 5000] [--temperature 1 | --greedy] [--seed 0]
-                            [--census CYCLES]
+                            [--stall 300:3 | --stall off] [--census CYCLES]
               --games is per seat; --temperature T samples from softmax(logits / T), 1 as in
               training (--greedy, or 0: the most likely actions); --seed starts the bot's random
               stream (the same seed plays the same games: screen checkpoints on one seed, report
-              on another); --census N prints every N cycles of every game each player's units and
-              resources; --opponent takes any bot Opponent knows, by short name or class name, or
-              a model file (FILE.safetensors, played by a sampling JointPPOBot);
+              on another); --stall C:T: after C cycles in which no unit was made or lost and no
+              hitpoint changed, the bot samples at temperature T until something does (off:
+              never; the default is every JointPPOBot's); --census N prints every N cycles of
+              every game each player's units and resources; --opponent takes any bot Opponent
+              knows, by short name or class name, or a model file (FILE.safetensors, played by a
+              sampling JointPPOBot);
               --map 8x8|10x10|12x12|16x16: a gridnet model plays any of them, others only their own""";
 
     private Evaluate() {}
@@ -42,7 +45,7 @@ public final class Evaluate {
     /** The main's body: bad arguments, a checkpoint that cannot be read or cannot play the map among them, throw. */
     static void run(String[] args) throws Exception {
         CommandLine cl = new CommandLine(args, Set.of("checkpoint", "opponent", "games", "map", "max-cycles",
-                "side", "temperature", "seed", "census"), Set.of("greedy"));
+                "side", "temperature", "seed", "census", "stall"), Set.of("greedy"));
         Path checkpoint = Path.of(cl.required("checkpoint"));
         Opponent opponent = Opponent.parse(cl.get("opponent", "coacai"));
         GameMap map = GameMap.parse(cl.get("map", "10x10"));
@@ -57,8 +60,9 @@ public final class Evaluate {
             throw new IllegalArgumentException("--greedy is --temperature 0: give one of them");
         }
         float temperature = cl.has("greedy") ? 0f : cl.getFloat("temperature", 1f);
+        StallBreak stall = StallBreak.parse(cl.get("stall", StallBreak.DEFAULT.text()), "--stall");
         UnitTypeTable utt = new UnitTypeTable();
-        JointPPOBot bot = loadBot(utt, checkpoint, temperature);
+        JointPPOBot bot = loadBot(utt, checkpoint, temperature, stall);
         List<Long> nanos = new ArrayList<>();
         try {
             bot.prepareFor(map.height(), map.width());
@@ -98,9 +102,9 @@ public final class Evaluate {
     }
 
     /** The bot of {@code checkpoint}, or why it cannot be read (missing, not a policy) as bad input. */
-    private static JointPPOBot loadBot(UnitTypeTable utt, Path checkpoint, float temperature) {
+    private static JointPPOBot loadBot(UnitTypeTable utt, Path checkpoint, float temperature, StallBreak stall) {
         try {
-            return new JointPPOBot(utt, checkpoint, temperature);
+            return new JointPPOBot(utt, checkpoint, temperature, stall);
         } catch (JointPpoException e) {
             throw new IllegalArgumentException("--checkpoint " + checkpoint + ": " + e.getMessage(), e);
         }

@@ -40,13 +40,16 @@ import util.Pair;
  * the system property {@code jointppo.bot.checkpoint}, else the model inside the bot jar
  * ({@value #DEFAULT_MODEL_RESOURCE}, which {@code scripts/package bot} puts there), else the
  * committed 10x10 model of this checkout; it samples at the temperature of the system property
- * {@code jointppo.bot.temperature}, else {@value #DEFAULT_TEMPERATURE} (see {@link #DEFAULT_TEMPERATURE}).
+ * {@code jointppo.bot.temperature}, else {@value #DEFAULT_TEMPERATURE} (see {@link #DEFAULT_TEMPERATURE}),
+ * and breaks stalls as the property {@code jointppo.bot.stall} says ({@link StallBreak#parse}),
+ * else as {@link StallBreak#DEFAULT}: every bot does, unless given {@link StallBreak#OFF}.
  */
 public class JointPPOBot extends AI {
     public static final String CHECKPOINT_PROPERTY = "jointppo.bot.checkpoint";
     public static final String DEFAULT_MODEL_RESOURCE = "/jointppo/microrts/default-model.safetensors";
     public static final String DEFAULT_MODEL = "models/microrts-10x10-coacai.safetensors";
     public static final String TEMPERATURE_PROPERTY = "jointppo.bot.temperature";
+    public static final String STALL_PROPERTY = "jointppo.bot.stall";
     /**
      * The temperature a bot built by name samples at: 1 is the policy as trained; 0 takes the
      * most likely actions, which play worse (against CoacAI they let games stall into draws, and
@@ -61,13 +64,15 @@ public class JointPPOBot extends AI {
     private final Path checkpoint;
     /** 0: the most likely actions; otherwise what sampling divides the logits by. */
     private final float temperature;
+    private final StallBreak stall;
+    private final StallBreak.Watch stallWatch;
     private final Policy policy;
     /** A gridnet {@link #policy} for the map size being played, where that is not its own. */
     private Policy resized;
     private final int maxAttackRadius;
 
     public JointPPOBot(UnitTypeTable utt) {
-        this(utt, defaultModel(), defaultTemperature());
+        this(utt, defaultModel(), defaultTemperature(), defaultStallBreak());
     }
 
     /** Plays {@code model} (a policy file or a checkpoint); {@code greedy} takes the most likely action, else samples. */
@@ -77,9 +82,14 @@ public class JointPPOBot extends AI {
 
     /**
      * Plays {@code model} sampling at {@code temperature} (1: as trained; below 1 sharper; 0: the
-     * most likely action).
+     * most likely action), breaking stalls as {@link StallBreak#DEFAULT}.
      */
     public JointPPOBot(UnitTypeTable utt, Path model, float temperature) {
+        this(utt, model, temperature, StallBreak.DEFAULT);
+    }
+
+    /** Plays {@code model} sampling at {@code temperature}, breaking stalls as {@code stall} says. */
+    public JointPPOBot(UnitTypeTable utt, Path model, float temperature, StallBreak stall) {
         if (!(temperature >= 0 && Float.isFinite(temperature))) {
             throw new IllegalArgumentException("temperature must be 0 (the most likely actions) or positive, got "
                     + temperature);
@@ -87,10 +97,9 @@ public class JointPPOBot extends AI {
         this.utt = utt;
         this.checkpoint = model;
         this.temperature = temperature;
+        this.stall = stall;
+        this.stallWatch = stall.watch();
         this.policy = Policy.load(model);
-        if (temperature > 0) {
-            policy.setTemperature(temperature);
-        }
         this.maxAttackRadius = utt.getMaxAttackRange() * 2 + 1;
     }
 
@@ -113,6 +122,13 @@ public class JointPPOBot extends AI {
         } catch (NumberFormatException e) {
             throw new IllegalArgumentException("-D" + TEMPERATURE_PROPERTY + " must be a number, got `" + property + "`");
         }
+    }
+
+    /** How a bot built by name breaks stalls: the property, else {@link StallBreak#DEFAULT}. */
+    static StallBreak defaultStallBreak() {
+        String property = System.getProperty(STALL_PROPERTY);
+        return property == null || property.isBlank() ? StallBreak.DEFAULT
+                : StallBreak.parse(property, "-D" + STALL_PROPERTY);
     }
 
     /** The model a bot built by name plays: the property, else the jar's model, else the checkout's. */
@@ -149,6 +165,10 @@ public class JointPPOBot extends AI {
         int h = gs.getPhysicalGameState().getHeight();
         int cells = w * h;
         Policy acting = policyFor(h, w);
+        float t = stallWatch.stalled(gs) ? stall.temperature() : temperature;
+        if (t > 0) {
+            acting.setTemperature(t);
+        }
         int obsDim = acting.obsDim();
         Set<Unit> free = new LinkedHashSet<>();
         for (Unit u : gs.getPhysicalGameState().getUnits()) {
@@ -172,7 +192,7 @@ public class JointPPOBot extends AI {
                 k++;
             }
             ActionMasks.write(masks, 0, cells, freeCells, unitMasks, seat);
-            Action a = temperature == 0 ? acting.actGreedy(obs, masks) : acting.act(obs, masks);
+            Action a = t == 0 ? acting.actGreedy(obs, masks) : acting.act(obs, masks);
             int[] action = new int[MicroRtsVecEnv.SUB_ACTIONS];
             for (int j = 0; j < action.length; j++) {
                 action[j] = a.choice(0, j);
@@ -261,19 +281,21 @@ public class JointPPOBot extends AI {
 
     @Override
     public void reset() {
-        // Nothing carries over between games: each cycle is decided from the state alone.
+        // Nothing else carries over between games: each cycle is decided from the state alone.
+        stallWatch.reset();
     }
 
     @Override
     public AI clone() {
-        return new JointPPOBot(utt, checkpoint, temperature);
+        return new JointPPOBot(utt, checkpoint, temperature, stall);
     }
 
     @Override
     public List<ParameterSpecification> getParameters() {
         return Arrays.asList(
                 new ParameterSpecification("Checkpoint", String.class, checkpoint.toString()),
-                new ParameterSpecification("Temperature", float.class, temperature));
+                new ParameterSpecification("Temperature", float.class, temperature),
+                new ParameterSpecification("StallBreak", String.class, stall.text()));
     }
 
     /** Frees the native policy now; otherwise that waits until the bot is garbage (microRTS never closes bots). */
@@ -286,7 +308,8 @@ public class JointPPOBot extends AI {
 
     @Override
     public String toString() {
-        String play = temperature == 0 ? "greedy" : temperature == 1 ? "sampling" : "sampling at temperature " + temperature;
+        String play = (temperature == 0 ? "greedy" : temperature == 1 ? "sampling" : "sampling at temperature " + temperature)
+                + (stall.cycles() == 0 ? "" : ", stalls broken at " + stall.text());
         return "JointPPOBot(" + checkpoint.getFileName() + ", " + play + ")";
     }
 }

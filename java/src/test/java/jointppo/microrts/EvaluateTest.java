@@ -23,6 +23,10 @@ class EvaluateTest {
         assertTrue(out.contains("game 1 as player 0:") && out.contains("game 1 as player 1:"), out);
         assertTrue(out.contains("vs passive on maps/10x10/basesWorkers10x10.xml as player 1, 1 games:"), out);
         assertTrue(out.contains("getAction over") && out.contains("p99"), out);
+        assertTrue(out.contains("stalls broken at 300:3.0"), out);
+        String off = printed(() -> Evaluate.run(new String[] {"--checkpoint", MODEL, "--opponent", "passive",
+                "--games", "1", "--max-cycles", "10", "--stall", "off"}));
+        assertTrue(off.contains("(microrts-10x10-coacai.safetensors, sampling) vs passive"), off);
     }
 
     @Test
@@ -49,7 +53,8 @@ class EvaluateTest {
     @Test
     void badOptionsAreRefused() {
         for (String[] bad : new String[][] {{"--games", "0"}, {"--side", "2"}, {"--temperature", "-1"},
-                {"--greedy", "--temperature", "1"}, {"--opponent", "nobody"}, {"--census", "-5"}}) {
+                {"--greedy", "--temperature", "1"}, {"--opponent", "nobody"}, {"--census", "-5"},
+                {"--stall", "300"}, {"--stall", "-1:3"}, {"--stall", "300:0"}}) {
             String[] args = new String[bad.length + 2];
             args[0] = "--checkpoint";
             args[1] = MODEL;

@@ -152,6 +152,50 @@ class JointPPOBotTest {
     }
 
     /** The units after {@code cycles} cycles of {@code bot} as player 0 against PassiveAI. */
+    @Test
+    void aStalledGameIsSampledHotterUntilSomethingChanges(@TempDir Path dir) throws Exception {
+        // Greedy bots on a board where nothing happens: one never breaks stalls, the other after 5 cycles.
+        UnitTypeTable utt = new UnitTypeTable();
+        Path ckpt = untrainedCheckpoint(dir);
+        JointPPOBot steady = new JointPPOBot(utt, ckpt, 0f, StallBreak.OFF);
+        JointPPOBot breaking = new JointPPOBot(utt, ckpt, 0f, new StallBreak(5, 1000f));
+        try {
+            GameState gs = new GameState(PhysicalGameState.load(
+                    MicrortsHome.locate().resolve(MAP.path()).toString(), utt), utt);
+            assertEquals(1, choices(breaking, gs), "not stalled yet: the most likely actions");
+            for (int t = 0; t < 4; t++) {
+                gs.cycle(); // no actions: nothing is made, lost or gathered
+            }
+            assertEquals(1, choices(breaking, gs), "4 cycles unchanged are not a stall of 5");
+            gs.cycle();
+            assertTrue(choices(breaking, gs) > 1, "5 cycles unchanged: sampled at temperature 1000");
+            assertEquals(1, choices(steady, gs), "StallBreak.OFF stays greedy");
+            Unit base = gs.getPhysicalGameState().getUnits().stream()
+                    .filter(u -> u.getType().name.equals("Base")).findFirst().orElseThrow();
+            base.setHitPoints(base.getHitPoints() - 1);
+            assertEquals(1, choices(breaking, gs), "a hitpoint lost is a change: greedy again");
+            for (int t = 0; t < 5; t++) {
+                gs.cycle();
+            }
+            assertTrue(choices(breaking, gs) > 1, "stalled again");
+            breaking.reset();
+            assertEquals(1, choices(breaking, gs), "a new game starts unstalled");
+            assertEquals("5:1000.0", breaking.getParameters().get(2).defaultValue);
+        } finally {
+            steady.close();
+            breaking.close();
+        }
+    }
+
+    /** How many different player actions {@code bot} chooses for player 0 in 20 calls on {@code gs}. */
+    private static int choices(JointPPOBot bot, GameState gs) throws Exception {
+        java.util.Set<String> seen = new java.util.HashSet<>();
+        for (int i = 0; i < 20; i++) {
+            seen.add(bot.getAction(0, gs).toString());
+        }
+        return seen.size();
+    }
+
     private static String unitsAfter(JointPPOBot bot, UnitTypeTable utt, int cycles) throws Exception {
         GameState gs = new GameState(PhysicalGameState.load(
                 MicrortsHome.locate().resolve(MAP.path()).toString(), utt), utt);
