@@ -40,6 +40,7 @@ public final class Train {
               opponents are dealt to the envs round-robin (any bot Opponent knows, by short or class name,
               or a model file, FILE.safetensors: an earlier checkpoint to play against itself);
               --seat both: each opponent's envs alternate between the agent as player 0 and as player 1;
+              an entry NAME@0 or NAME@1 seats the agent as that player in all of its envs, whatever --seat says;
               --steps counts env steps (unit actions);
               --reward-weights weigh WinLoss, ResourceGather, ProduceWorker, ProduceBuilding, Attack,
               ProduceCombatUnit (Gym-μRTS's six, its weights by default), then ours: FirstBarracks (a
@@ -71,8 +72,9 @@ public final class Train {
         }
         GameMap map = GameMap.parse(cl.get("map", "10x10"));
         int envs = cl.getInt("envs", 24);
-        List<Opponent> opponents = dealOpponents(cl.get("opponent", "coacai"), envs);
-        List<Seat> seats = dealSeats(cl.get("seat", "both"), opponents);
+        List<String> entries = dealEntries(cl.get("opponent", "coacai"), envs);
+        List<Opponent> opponents = entries.stream().map(Train::opponentOf).toList();
+        List<Seat> seats = dealSeats(cl.get("seat", "both"), entries);
         List<String> overrides = overrides(cl, map, envs);
         double[] rewardWeights = rewardWeights(cl.get("reward-weights", null));
         Files.createDirectories(out);
@@ -255,26 +257,43 @@ public final class Train {
         return o;
     }
 
-    /** {@code "coacai,randombiased"} dealt round-robin over {@code envs} envs. */
-    static List<Opponent> dealOpponents(String names, int envs) {
-        List<Opponent> kinds = Arrays.stream(names.split(",")).map(String::trim).map(Opponent::parse).toList();
-        List<Opponent> dealt = new ArrayList<>();
+    /**
+     * {@code "coacai,randombiased@1"} dealt round-robin over {@code envs} envs, one entry per env,
+     * each checked ({@link Opponent#parse}) before any env starts.
+     */
+    static List<String> dealEntries(String names, int envs) {
+        List<String> kinds = Arrays.stream(names.split(",")).map(String::trim).toList();
+        kinds.forEach(Train::opponentOf);
+        List<String> dealt = new ArrayList<>();
         for (int i = 0; i < envs; i++) {
             dealt.add(kinds.get(i % kinds.size()));
         }
         return dealt;
     }
 
+    /** The bot of an {@code --opponent} entry, its {@code @0} or {@code @1} left off. */
+    static Opponent opponentOf(String entry) {
+        return Opponent.parse(fixedSeat(entry) == null ? entry : entry.substring(0, entry.length() - 2));
+    }
+
+    /** The seat an entry ending in {@code @0} or {@code @1} fixes for its envs, else null. */
+    private static Seat fixedSeat(String entry) {
+        return entry.endsWith("@0") ? Seat.PLAYER_0 : entry.endsWith("@1") ? Seat.PLAYER_1 : null;
+    }
+
     /**
-     * The agent's seat in each env: {@code 0} or {@code 1} everywhere, or {@code both}: the envs
-     * of each opponent alternate, player 0 first, so every opponent is met from both seats.
+     * The agent's seat in each env: an entry's {@code @0} or {@code @1} for its envs, else
+     * {@code side}: {@code 0} or {@code 1} everywhere, or {@code both}: the envs of each opponent
+     * alternate, player 0 first, so every opponent is met from both seats.
      */
-    static List<Seat> dealSeats(String side, List<Opponent> opponents) {
+    static List<Seat> dealSeats(String side, List<String> entries) {
         List<Seat> sides = Seat.parse(side, "--seat");
         java.util.Map<Opponent, Integer> met = new java.util.HashMap<>();
         List<Seat> seats = new ArrayList<>();
-        for (Opponent o : opponents) {
-            seats.add(sides.get((met.merge(o, 1, Integer::sum) - 1) % sides.size()));
+        for (String entry : entries) {
+            Seat fixed = fixedSeat(entry);
+            seats.add(fixed != null ? fixed
+                    : sides.get((met.merge(opponentOf(entry), 1, Integer::sum) - 1) % sides.size()));
         }
         return seats;
     }

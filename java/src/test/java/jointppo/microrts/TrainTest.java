@@ -78,6 +78,27 @@ class TrainTest {
     }
 
     @Test
+    void anEntryCanFixTheSeatOfItsEnvs(@TempDir Path out) throws Exception {
+        // Dealt round-robin: workerrush@1 sits the agent as player 1 in both of its envs, and the
+        // plain entries alternate as --seat both says, workerrush's own envs counted apart.
+        List<String> entries = Train.dealEntries("workerrush@1,workerrush,coacai", 6);
+        assertEquals(List.of(Seat.PLAYER_1, Seat.PLAYER_0, Seat.PLAYER_0, Seat.PLAYER_1, Seat.PLAYER_1, Seat.PLAYER_1),
+                Train.dealSeats("both", entries));
+        assertEquals(Opponent.parse("workerrush"), Train.opponentOf("workerrush@1"));
+        assertEquals(List.of(Seat.PLAYER_1, Seat.PLAYER_0), Train.dealSeats("0", List.of("passive@1", "passive")));
+        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                () -> Train.dealEntries("coacai,nobody@1", 2));
+        assertTrue(e.getMessage().contains("nobody"), e.getMessage());
+        // Through a run: every game against passive was played from seat 1.
+        Train.run(args("--out", out.toString(), "--envs", "2", "--num-steps", "32", "--steps", "192",
+                "--opponent", "passive@1", "--max-steps", "40"), out);
+        List<String> lines = Files.readAllLines(out.resolve("metrics.jsonl"));
+        JsonObject last = JsonParser.parseString(lines.get(lines.size() - 1)).getAsJsonObject();
+        assertEquals(Set.of("p1"), last.getAsJsonObject("by_opponent_seat").getAsJsonObject("passive").keySet());
+        assertTrue(last.getAsJsonObject("by_seat").getAsJsonObject("p1").get("games").getAsInt() >= 2, last.toString());
+    }
+
+    @Test
     void aSignalStopsTheRunAtACheckpointInsteadOfCrashingIt(@TempDir Path out) throws Exception {
         // A training JVM of its own, sent SIGTERM once it has trained: it saves and exits cleanly.
         List<String> command = new java.util.ArrayList<>(List.of(
