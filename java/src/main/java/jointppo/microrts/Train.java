@@ -72,8 +72,8 @@ public final class Train {
         }
         GameMap map = GameMap.parse(cl.get("map", "10x10"));
         int envs = cl.getInt("envs", 24);
-        List<String> entries = dealEntries(cl.get("opponent", "coacai"), envs);
-        List<Opponent> opponents = entries.stream().map(Train::opponentOf).toList();
+        List<Entry> entries = dealEntries(cl.get("opponent", "coacai"), envs);
+        List<Opponent> opponents = entries.stream().map(Entry::opponent).toList();
         List<Seat> seats = dealSeats(cl.get("seat", "both"), entries);
         List<String> overrides = overrides(cl, map, envs);
         double[] rewardWeights = rewardWeights(cl.get("reward-weights", null));
@@ -258,27 +258,27 @@ public final class Train {
     }
 
     /**
-     * {@code "coacai,randombiased@1"} dealt round-robin over {@code envs} envs, one entry per env,
-     * each checked ({@link Opponent#parse}) before any env starts.
+     * One {@code --opponent} entry: the bot, and the seat its {@code @0} or {@code @1} fixes for
+     * its envs (null: {@code --seat} decides).
      */
-    static List<String> dealEntries(String names, int envs) {
-        List<String> kinds = Arrays.stream(names.split(",")).map(String::trim).toList();
-        kinds.forEach(Train::opponentOf);
-        List<String> dealt = new ArrayList<>();
+    record Entry(Opponent opponent, Seat seat) {
+        static Entry parse(String text) {
+            Seat seat = text.endsWith("@0") ? Seat.PLAYER_0 : text.endsWith("@1") ? Seat.PLAYER_1 : null;
+            return new Entry(Opponent.parse(seat == null ? text : text.substring(0, text.length() - 2)), seat);
+        }
+    }
+
+    /**
+     * {@code "coacai,randombiased@1"} dealt round-robin over {@code envs} envs, each entry parsed
+     * once ({@link Opponent#parse} loads a model file) before any env starts.
+     */
+    static List<Entry> dealEntries(String names, int envs) {
+        List<Entry> kinds = Arrays.stream(names.split(",")).map(String::trim).map(Entry::parse).toList();
+        List<Entry> dealt = new ArrayList<>();
         for (int i = 0; i < envs; i++) {
             dealt.add(kinds.get(i % kinds.size()));
         }
         return dealt;
-    }
-
-    /** The bot of an {@code --opponent} entry, its {@code @0} or {@code @1} left off. */
-    static Opponent opponentOf(String entry) {
-        return Opponent.parse(fixedSeat(entry) == null ? entry : entry.substring(0, entry.length() - 2));
-    }
-
-    /** The seat an entry ending in {@code @0} or {@code @1} fixes for its envs, else null. */
-    private static Seat fixedSeat(String entry) {
-        return entry.endsWith("@0") ? Seat.PLAYER_0 : entry.endsWith("@1") ? Seat.PLAYER_1 : null;
     }
 
     /**
@@ -286,14 +286,13 @@ public final class Train {
      * {@code side}: {@code 0} or {@code 1} everywhere, or {@code both}: the envs of each opponent
      * alternate, player 0 first, so every opponent is met from both seats.
      */
-    static List<Seat> dealSeats(String side, List<String> entries) {
+    static List<Seat> dealSeats(String side, List<Entry> entries) {
         List<Seat> sides = Seat.parse(side, "--seat");
         java.util.Map<Opponent, Integer> met = new java.util.HashMap<>();
         List<Seat> seats = new ArrayList<>();
-        for (String entry : entries) {
-            Seat fixed = fixedSeat(entry);
-            seats.add(fixed != null ? fixed
-                    : sides.get((met.merge(opponentOf(entry), 1, Integer::sum) - 1) % sides.size()));
+        for (Entry entry : entries) {
+            seats.add(entry.seat() != null ? entry.seat()
+                    : sides.get((met.merge(entry.opponent(), 1, Integer::sum) - 1) % sides.size()));
         }
         return seats;
     }

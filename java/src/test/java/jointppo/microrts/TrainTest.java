@@ -81,11 +81,12 @@ class TrainTest {
     void anEntryCanFixTheSeatOfItsEnvs(@TempDir Path out) throws Exception {
         // Dealt round-robin: workerrush@1 sits the agent as player 1 in both of its envs, and the
         // plain entries alternate as --seat both says, workerrush's own envs counted apart.
-        List<String> entries = Train.dealEntries("workerrush@1,workerrush,coacai", 6);
+        List<Train.Entry> entries = Train.dealEntries("workerrush@1,workerrush,coacai", 6);
         assertEquals(List.of(Seat.PLAYER_1, Seat.PLAYER_0, Seat.PLAYER_0, Seat.PLAYER_1, Seat.PLAYER_1, Seat.PLAYER_1),
                 Train.dealSeats("both", entries));
-        assertEquals(Opponent.parse("workerrush"), Train.opponentOf("workerrush@1"));
-        assertEquals(List.of(Seat.PLAYER_1, Seat.PLAYER_0), Train.dealSeats("0", List.of("passive@1", "passive")));
+        assertEquals(Opponent.parse("workerrush"), Train.Entry.parse("workerrush@1").opponent());
+        assertEquals(List.of(Seat.PLAYER_1, Seat.PLAYER_0),
+                Train.dealSeats("0", List.of(Train.Entry.parse("passive@1"), Train.Entry.parse("passive"))));
         IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
                 () -> Train.dealEntries("coacai,nobody@1", 2));
         assertTrue(e.getMessage().contains("nobody"), e.getMessage());
