@@ -23,17 +23,18 @@ import rts.units.UnitTypeTable;
 public final class Evaluate {
     static final String USAGE = """
             usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--side 0|1|both]
-                            [--map 10x10] [--max-cycles 5000] [--temperature 1 | --greedy] [--seed 0]
+                            [--map 10x10] [--max-cycles 5000] [--temperature 0.2 | --greedy] [--seed 0]
                             [--stall 300:3 | --stall off] [--census CYCLES]
-              --games is per seat; --temperature T samples from softmax(logits / T), 1 as in
-              training (--greedy, or 0: the most likely actions); --seed starts the bot's random
+              --games is per seat; --temperature T samples from softmax(logits / T) (the
+              default is every JointPPOBot's; 1: as in training; --greedy, or 0: the most
+              likely actions); --seed starts the bot's random
               stream (the same seed plays the same games: screen checkpoints on one seed, report
               on another); --stall C:T: after C cycles in which no unit was made or lost and no
               hitpoint changed, the bot samples at temperature T until something does (off:
               never; the default is every JointPPOBot's); --census N prints every N cycles of
               every game each player's units and resources; --opponent takes any bot Opponent
               knows, by short name or class name, or a model file (FILE.safetensors, played by a
-              sampling JointPPOBot);
+              JointPPOBot at the default temperature);
               --map 8x8|10x10|12x12|16x16: a gridnet model plays any of them, others only their own""";
 
     private Evaluate() {}
@@ -59,7 +60,7 @@ public final class Evaluate {
         if (cl.has("greedy") && cl.has("temperature")) {
             throw new IllegalArgumentException("--greedy is --temperature 0: give one of them");
         }
-        float temperature = cl.has("greedy") ? 0f : cl.getFloat("temperature", 1f);
+        float temperature = cl.has("greedy") ? 0f : cl.getFloat("temperature", JointPPOBot.DEFAULT_TEMPERATURE);
         StallBreak stall = StallBreak.parse(cl.get("stall", StallBreak.DEFAULT.text()), "--stall");
         UnitTypeTable utt = new UnitTypeTable();
         JointPPOBot bot = loadBot(utt, checkpoint, temperature, stall);

@@ -51,11 +51,14 @@ public class JointPPOBot extends AI {
     public static final String TEMPERATURE_PROPERTY = "jointppo.bot.temperature";
     public static final String STALL_PROPERTY = "jointppo.bot.stall";
     /**
-     * The temperature a bot built by name samples at: 1 is the policy as trained; 0 takes the
-     * most likely actions, which play worse (against CoacAI they let games stall into draws, and
-     * against a deterministic bot every game is the same game).
+     * The temperature a bot built by name samples at (and {@code Evaluate}'s default). The policy
+     * was trained at 1, where a tenth of its games as player 1 against the worker rushes slip
+     * away in exchanges a sharper choice wins: on screening games (models/README.md, "The bot's
+     * temperature") 0.2 won 95-98% of them as player 1 where 1 won 67-79%, and lost nothing
+     * against the other bots. Not 0: greedy play against a deterministic bot is one game
+     * replayed, a single line an opponent can learn to beat.
      */
-    public static final float DEFAULT_TEMPERATURE = 1f;
+    public static final float DEFAULT_TEMPERATURE = 0.2f;
 
     /** The jar's model, copied out once per JVM (the runtime loads files). */
     private static Path extractedModel;
@@ -75,7 +78,10 @@ public class JointPPOBot extends AI {
         this(utt, defaultModel(), defaultTemperature(), defaultStallBreak());
     }
 
-    /** Plays {@code model} (a policy file or a checkpoint); {@code greedy} takes the most likely action, else samples. */
+    /**
+     * Plays {@code model} (a policy file or a checkpoint); {@code greedy} takes the most likely
+     * action, else samples as trained (temperature 1).
+     */
     public JointPPOBot(UnitTypeTable utt, Path model, boolean greedy) {
         this(utt, model, greedy ? 0f : 1f);
     }

@@ -10,8 +10,9 @@ import ai.coac.CoacAI;
 import rts.units.UnitTypeTable;
 
 /**
- * The committed model (models/), playing as it is deployed (sampling, microRTS's game loop, a
- * fresh CoacAI each game), must beat CoacAI 9 times in 10 from each seat.
+ * The committed model (models/), playing as it is deployed (sampling at the bot's default
+ * temperature, microRTS's game loop, a fresh CoacAI each game), must beat CoacAI 9 times in 10
+ * from each seat.
  */
 class TrainedModelTest {
     private static final int GAMES = 10;
@@ -20,7 +21,7 @@ class TrainedModelTest {
     void theCommittedModelBeatsCoacAIFromBothSeats() throws Exception {
         Path model = TestAgents.committedModel();
         UnitTypeTable utt = new UnitTypeTable();
-        JointPPOBot bot = new JointPPOBot(utt, model, false);
+        JointPPOBot bot = new JointPPOBot(utt, model, JointPPOBot.DEFAULT_TEMPERATURE);
         StringBuilder tally = new StringBuilder();
         boolean ok = true;
         try {
