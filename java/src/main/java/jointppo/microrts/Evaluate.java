@@ -23,7 +23,7 @@ import rts.units.UnitTypeTable;
 public final class Evaluate {
     static final String USAGE = """
             usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--side 0|1|both]
-                            [--map 10x10] [--max-cycles 5000] [--temperature 0.2 | --greedy] [--seed 0]
+                            [--map 10x10] [--max-cycles 5000] [--temperature %s | --greedy] [--seed 0]
                             [--stall 300:3 | --stall off] [--census CYCLES]
               --games is per seat; --temperature T samples from softmax(logits / T) (the
               default is every JointPPOBot's; 1: as in training; --greedy, or 0: the most
@@ -35,7 +35,8 @@ public final class Evaluate {
               every game each player's units and resources; --opponent takes any bot Opponent
               knows, by short name or class name, or a model file (FILE.safetensors, played by a
               JointPPOBot at the default temperature);
-              --map 8x8|10x10|12x12|16x16: a gridnet model plays any of them, others only their own""";
+              --map 8x8|10x10|12x12|16x16: a gridnet model plays any of them, others only their own"""
+            .formatted(JointPPOBot.DEFAULT_TEMPERATURE);
 
     private Evaluate() {}
 

@@ -53,9 +53,9 @@ public class JointPPOBot extends AI {
     /**
      * The temperature a bot built by name samples at (and {@code Evaluate}'s default). The policy
      * was trained at 1, where a fifth to a third of its games as player 1 against the worker
-     * rushes slip away in exchanges a sharper choice wins: on screening games (models/README.md, "The bot's
-     * temperature") 0.2 won 93-99% of them as player 1 where 1 won 67-79%, and lost nothing
-     * against the other bots. Not 0: greedy play against a deterministic bot is one game
+     * rushes slip away in exchanges a sharper choice wins: on screening games (models/README.md,
+     * "The bot's temperature") 0.2 won 93-99% of them as player 1 where 1 won 67-79%, and lost
+     * nothing against the other bots. Not 0: greedy play against a deterministic bot is one game
      * replayed, a single line an opponent can learn to beat.
      */
     public static final float DEFAULT_TEMPERATURE = 0.2f;
