@@ -169,3 +169,38 @@ fn replays_future_versions_other_runs_and_occupied_stores_are_refused() {
     assert_eq!(acc.dropped.get("foreign"), Some(&1), "{acc:?}");
     assert_eq!(acc.received, acc.trained + acc.dropped_total());
 }
+
+/// A new run on the store (a trainer with `--fresh`) counts its versions from 0 again, so it
+/// publishes the version a sampler of the old run may still hold: the sampler takes the new
+/// run's parameters all the same (it once kept the old ones, and every segment it pushed was
+/// dropped as foreign while the new trainer waited for experience).
+#[test]
+fn a_sampler_follows_a_new_run_that_publishes_the_version_it_holds() {
+    let (cfg, store, old, sampler) = small_run();
+    assert_eq!(sampler.version(), Some(0));
+    let old_run = old.run_id().to_string();
+    drop(old);
+    let new = Trainer::fresh(Agent::new(cfg).unwrap(), store.clone(), None, true).unwrap();
+    assert_ne!(new.run_id(), old_run);
+    let pushing = {
+        let store = store.clone();
+        let mut sampler = sampler;
+        std::thread::spawn(move || {
+            let pushed = sampler.run(store.as_ref(), Duration::from_secs(5));
+            (sampler, pushed)
+        })
+    };
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while store.produced().unwrap() == 0 {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the sampler pushed nothing"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    store.request_stop().unwrap();
+    let (mut sampler, pushed) = pushing.join().unwrap();
+    assert!(pushed.unwrap() >= 1);
+    assert_eq!(sampler.version(), Some(0));
+    assert_eq!(sampler.collect().unwrap().run, new.run_id());
+}
