@@ -2,7 +2,8 @@
 //! entries with overflowing or short shapes (the trainer survives, they are dropped), replays,
 //! reconnections and future versions (nothing trained twice), a frozen server (every command
 //! times out), corrupted parameters (the trainer republishes them), another run's state on the
-//! prefix (refused, or cleared with --fresh, its segments foreign), and who may write
+//! prefix (refused, or cleared with --fresh, its segments foreign; a new run's parameters new to
+//! the store whatever their version), and who may write
 //! (passwords, ACL users, a shared key signing segments and parameters).
 
 mod redis_server;
@@ -11,7 +12,9 @@ use std::path::Path;
 use std::thread::sleep;
 use std::time::{Duration, Instant};
 
+use jointppo::asynchronous::redis_store::{RedisStore, StoreOptions};
 use jointppo::asynchronous::segment::Segment;
+use jointppo::asynchronous::store::ExperienceStore;
 use redis_server::*;
 
 const FORMAT: &[u8] = b"jointppo-segment";
@@ -211,6 +214,40 @@ fn another_runs_state_is_refused_or_cleared_and_its_segments_are_foreign() {
     finish(s1, "sampler s1");
     let acc = assert_nothing_lost(&redis, &second);
     assert!(dropped(&acc, "foreign") >= 1, "{acc}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The store's side of following a new run: the parameters a sampler holds are "nothing new"
+/// only for the same run and version, because every run counts its versions from 0.
+#[test]
+fn a_new_run_publishing_the_held_version_is_new_to_the_store() {
+    let dir = tmp("held");
+    let redis = Redis::start(&dir.join("redis"));
+    let options = StoreOptions {
+        timeout: Duration::from_secs(10),
+        key: None,
+    };
+    let store = RedisStore::connect(&redis.url(), "held", "test", options).unwrap();
+    assert!(
+        store.latest(None).unwrap().is_none(),
+        "nothing published yet"
+    );
+    store.set_run_id("old").unwrap();
+    store.publish(0, b"old parameters".to_vec()).unwrap();
+    let fetched = |held| store.latest(held).unwrap().map(|(v, p)| (v, p.to_vec()));
+    assert_eq!(fetched(Some(("old", 0))), None);
+    assert_eq!(
+        fetched(Some(("old", 1))),
+        Some((0, b"old parameters".to_vec()))
+    );
+    store.clear().unwrap();
+    store.set_run_id("new").unwrap();
+    store.publish(0, b"new parameters".to_vec()).unwrap();
+    assert_eq!(
+        fetched(Some(("old", 0))),
+        Some((0, b"new parameters".to_vec()))
+    );
+    assert_eq!(fetched(Some(("new", 0))), None);
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -95,10 +95,11 @@ impl ExperienceStore for MemoryStore {
         Ok(())
     }
 
-    fn latest(&self, current: Option<u64>) -> Result<Option<(u64, Arc<Vec<u8>>)>> {
+    fn latest(&self, current: Option<(&str, u64)>) -> Result<Option<(u64, Arc<Vec<u8>>)>> {
+        let run = lock(&self.run).clone();
         Ok(lock(&self.params)
             .as_ref()
-            .filter(|(v, _)| current != Some(*v))
+            .filter(|(v, _)| current != run.as_deref().map(|r| (r, *v)))
             .map(|(v, p)| (*v, Arc::clone(p))))
     }
 

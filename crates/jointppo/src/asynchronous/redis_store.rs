@@ -433,20 +433,26 @@ impl ExperienceStore for RedisStore {
         Ok(())
     }
 
-    fn latest(&self, current: Option<u64>) -> Result<Option<(u64, Arc<Vec<u8>>)>> {
-        let (p, v, m) = (
+    fn latest(&self, current: Option<(&str, u64)>) -> Result<Option<(u64, Arc<Vec<u8>>)>> {
+        let (r, p, v, m) = (
+            key(&self.prefix, "run"),
             key(&self.prefix, "params"),
             key(&self.prefix, "params:version"),
             key(&self.prefix, "params:mac"),
         );
-        let version: Option<String> = self.run("read the parameter version", |c| {
-            redis::cmd("GET").arg(&v).query(c)
-        })?;
+        // The cheap check first: the parameters are read only when they are new.
+        let (run, version): (Option<String>, Option<String>) = self
+            .run("read the run and parameter version", |c| {
+                redis::cmd("MGET").arg(&r).arg(&v).query(c)
+            })?;
         let Some(version) = version else {
             return Ok(None);
         };
-        let parsed = version.parse::<u64>().ok();
-        if parsed.is_some() && parsed == current {
+        let held = run
+            .as_deref()
+            .zip(version.parse::<u64>().ok())
+            .is_some_and(|published| Some(published) == current);
+        if held {
             return Ok(None);
         }
         // Version, parameters and signature together, so they belong to each other.

@@ -94,20 +94,11 @@ impl Sampler {
     /// wrongly signed where the store has a key) are `Unusable`: the sampler waits for the
     /// trainer to republish them.
     fn refresh(&mut self, store: &dyn ExperienceStore) -> std::result::Result<bool, Refresh> {
-        let refusal = |e| match e {
+        let held = self.version.map(|version| (self.run.as_str(), version));
+        let latest = store.latest(held).map_err(|e| match e {
             Error::Store { .. } => Refresh::Fatal(e),
             other => Refresh::Unusable(other),
-        };
-        // Every run counts its versions from 0, so a new run on the store (`--fresh`) publishes
-        // the very version this sampler may hold of the old one: the version alone says
-        // "nothing new" only within the run the sampler acts for.
-        let same_run = store
-            .run_id()
-            .map_err(refusal)?
-            .is_some_and(|run| run == self.run);
-        let latest = store
-            .latest(self.version.filter(|_| same_run))
-            .map_err(refusal)?;
+        })?;
         let Some((version, bytes)) = latest else {
             return Ok(false);
         };

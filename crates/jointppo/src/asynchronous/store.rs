@@ -64,10 +64,15 @@ pub trait ExperienceStore: Send + Sync {
     fn ack(&self, ids: &[String]) -> Result<()>;
     /// Publishes encoded parameters as `version`.
     fn publish(&self, version: u64, params: Vec<u8>) -> Result<()>;
-    /// The latest published parameters unless their version is `current` (a sampler follows
-    /// the trainer both forwards and, after a trainer resumed from an older checkpoint or a new
-    /// run on the store, backwards). A store with a key fails on unsigned or wrongly signed ones.
-    fn latest(&self, current: Option<u64>) -> Result<Option<(u64, std::sync::Arc<Vec<u8>>)>>;
+    /// The latest published parameters unless they are `current`, the run and version a sampler
+    /// holds (a sampler follows the trainer both forwards and, after a trainer resumed from an
+    /// older checkpoint, backwards). Every run counts its versions from 0, so a new run on the
+    /// store (`--fresh`) is new whatever its version. A store with a key fails on unsigned or
+    /// wrongly signed parameters.
+    fn latest(
+        &self,
+        current: Option<(&str, u64)>,
+    ) -> Result<Option<(u64, std::sync::Arc<Vec<u8>>)>>;
     /// Tells samplers to stop after their current segment.
     fn request_stop(&self) -> Result<()>;
     /// Withdraws a stop request (a trainer starting or resuming a run).
