@@ -96,8 +96,11 @@ impl ExperienceStore for MemoryStore {
     }
 
     fn latest(&self, current: Option<(&str, u64)>) -> Result<Option<(u64, Arc<Vec<u8>>)>> {
-        let run = lock(&self.run).clone();
-        Ok(lock(&self.params)
+        // Run and parameters under both locks (run first, as in `holds_state`), so they are
+        // read as one, as the Redis store's single MGET does.
+        let run = lock(&self.run);
+        let params = lock(&self.params);
+        Ok(params
             .as_ref()
             .filter(|(v, _)| current != run.as_deref().map(|r| (r, *v)))
             .map(|(v, p)| (*v, Arc::clone(p))))
