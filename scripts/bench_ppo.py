@@ -18,6 +18,7 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 OURS = ROOT / "target/release/jointppo"
 PHYSICS = ROOT / "target/release/examples/bench_step"
+MINIBATCH = ROOT / "target/release/examples/bench_minibatch"
 SB3_PEER = ROOT / "scripts/sb3_ppo_peer.py"
 RESULTS = ROOT / "docs/results/ppo-returns"
 DOC = ROOT / "docs/benchmarks.md"
@@ -114,6 +115,13 @@ def raw_physics(env_id, steps):
     return steps / sps
 
 
+def update_floor(env_id):
+    """`bench_minibatch`: an update's forwards and backwards against a rollout's raw physics,
+    measured and with the products at the core's multiply-add peak."""
+    out, *_ = run([MINIBATCH, "--env", env_id, "--updates", "20"])
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def machine():
     cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
     mem = int(next(l.split()[1] for l in open("/proc/meminfo") if l.startswith("MemTotal"))) / 1048576
@@ -156,6 +164,7 @@ def speed(args):
     header = f"`scripts/bench-ppo speed --steps {steps} --seed {seed}` ({time.strftime('%Y-%m-%d')}); {machine()}"
     print(f"bench-ppo: raw physics, {steps} steps", file=sys.stderr)
     physics = raw_physics(env_id, steps)
+    floor = update_floor(env_id)
     rows = []
     for who, train in [("jointppo", train_ours), ("Stable-Baselines3", train_sb3), ("CleanRL", train_cleanrl)]:
         print(f"bench-ppo: {who}, {steps} steps", file=sys.stderr)
@@ -179,6 +188,19 @@ def speed(args):
     for who, r in rows:
         lines.append(f"| {who} | {r['cpu_s']:.1f} | {r['wall_s']:.1f} | {r['cpu_s'] / ours['cpu_s']:.2f} | "
                      f"{r['wall_s'] / ours['wall_s']:.2f} | {r['cpu_s'] / physics:.2f} | {r['ret']:.1f} | {r['rss_mib']:.0f} |")
+    lines += [
+        "",
+        "Where our time beside the physics goes, from `bench_minibatch` (the same machine, just after",
+        "the raw physics; an update and a rollout's raw physics in alternating stretches of one",
+        "process): one update's 320 minibatch forwards and backwards alone cost",
+        f"**{floor['update_over_physics']:.2f}x** the raw physics of the 2048-step rollout it learns from.",
+        f"They do their products' arithmetic at {floor['gflops']:.1f} GFLOP/s (the products' operations over",
+        f"the whole forward and backward's time), {100 * floor['share_of_peak']:.0f}% of this core's measured",
+        f"multiply-add peak of {floor['peak_gflops']:.1f} GFLOP/s ({floor['peak_lanes']}-lane vectors); at 100%",
+        f"of that peak the products alone would cost {floor['products_at_peak_over_physics']:.2f}x the physics.",
+        "A run at 1.5x the physics has 0.5x for all that is not physics: these products, the",
+        "activations, the loss, Adam, acting and the rollout's own bookkeeping.",
+    ]
     write_section("mujoco-ppo", "\n".join(lines) + "\n")
 
 

@@ -17,11 +17,14 @@
 //! `cargo run --release -p jointppo-mujoco --example bench_step -- [--steps N] [--rounds R]
 //! [--envs ID,ID...] [--vec-env ID | --no-vec]`
 
+mod bench_support;
+
 use std::error::Error;
 
-use jointppo::rng::Rng;
 use jointppo_mujoco::{EnvSpec, Options, VecEnv, ENV_IDS};
 use mujoco_rs::prelude::{MjData, MjModel};
+
+use bench_support::{cpu_seconds, random_actions, thread_cpu_seconds};
 
 struct Args {
     /// Environment steps per measurement.
@@ -53,20 +56,6 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         }
     }
     Ok(args)
-}
-
-/// `n` actions uniform in the bounds, row-major.
-fn random_actions(bounds: &[[f32; 2]], n: usize, seed: u64) -> Vec<f64> {
-    let mut rng = Rng::new(seed);
-    (0..n)
-        .flat_map(|_| {
-            bounds
-                .iter()
-                .map(|&[lo, hi]| [lo as f64, hi as f64])
-                .collect::<Vec<_>>()
-        })
-        .map(|[lo, hi]| lo + (hi - lo) * rng.uniform())
-        .collect()
 }
 
 fn median(mut values: Vec<f64>) -> f64 {
@@ -114,26 +103,6 @@ fn ours_and_raw(
     }
     let steps = (actions.len() / dim) as f64;
     Ok((steps / ours_s, steps / raw_s, episodes))
-}
-
-/// Seconds of CPU time this thread has used.
-fn thread_cpu_seconds() -> f64 {
-    cpu_seconds(libc::CLOCK_THREAD_CPUTIME_ID)
-}
-
-/// Seconds of CPU time all threads of this process have used.
-fn process_cpu_seconds() -> f64 {
-    cpu_seconds(libc::CLOCK_PROCESS_CPUTIME_ID)
-}
-
-fn cpu_seconds(clock: libc::clockid_t) -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec into `ts`, which is valid for writes.
-    unsafe { libc::clock_gettime(clock, &mut ts) };
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
 /// Steps per measured stretch of [`ours_and_raw`].
@@ -187,13 +156,16 @@ fn vectorised(args: &Args, id: &str) -> Result<(), Box<dyn Error>> {
             let (mut sps, mut cores_used) = (Vec::new(), Vec::new());
             for _ in 0..args.rounds {
                 envs.reset();
-                let (start, cpu) = (std::time::Instant::now(), process_cpu_seconds());
+                let (start, cpu) = (
+                    std::time::Instant::now(),
+                    cpu_seconds(libc::CLOCK_PROCESS_CPUTIME_ID),
+                );
                 for row in actions.chunks_exact(n * bounds.len()) {
                     envs.step(row)?;
                 }
                 let wall = start.elapsed().as_secs_f64();
                 sps.push((steps * n) as f64 / wall);
-                cores_used.push((process_cpu_seconds() - cpu) / wall);
+                cores_used.push((cpu_seconds(libc::CLOCK_PROCESS_CPUTIME_ID) - cpu) / wall);
             }
             println!(
                 "{}",
