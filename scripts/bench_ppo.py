@@ -218,8 +218,10 @@ def returns(args):
                 if path.exists():
                     continue
                 print(f"bench-ppo: {w} {env_id} seed {seed}, {steps} steps", file=sys.stderr)
+                # Taken before the run, which is what `machine`'s "at the start" and the commit say.
+                started = dict(date=time.strftime("%Y-%m-%d"), machine=machine(), commit=commit())
                 result = trainers[w](env_id, steps, seed)
-                result.update(date=time.strftime("%Y-%m-%d"), machine=machine(), commit=commit())
+                result.update(started)
                 path.write_text(json.dumps(result, indent=1) + "\n")
     write_section("mujoco-ppo-returns", returns_table(steps))
 
