@@ -20,8 +20,32 @@ impl RunningMeanStd {
         }
     }
 
-    /// Merges a batch of row-major `[n, dim]` vectors.
-    pub fn update(&mut self, batch: &[f32]) {
+    /// Checks statistics of `dim`-vectors read from a file: their lengths, finite means and
+    /// variances, no negative variance, a positive count. The reason names `name`'s field.
+    pub fn validate(&self, name: &str, dim: usize) -> Result<(), String> {
+        if self.mean.len() != dim || self.var.len() != dim {
+            return Err(format!(
+                "{name} has {} means and {} variances, expected {dim}",
+                self.mean.len(),
+                self.var.len()
+            ));
+        }
+        for (field, values) in [("mean", &self.mean), ("var", &self.var)] {
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Err(format!("{name}.{field} element {i} is {}", values[i]));
+            }
+        }
+        if let Some(i) = self.var.iter().position(|&v| v < 0.0) {
+            return Err(format!("{name}.var element {i} is negative"));
+        }
+        if !(self.count.is_finite() && self.count > 0.0) {
+            return Err(format!("{name}.count is {} (must be > 0)", self.count));
+        }
+        Ok(())
+    }
+
+    /// Merges a batch of row-major `[n, dim]` vectors (`f32` observations, `f64` returns).
+    pub fn update<T: Copy + Into<f64>>(&mut self, batch: &[T]) {
         let dim = self.mean.len();
         let n = batch.len() / dim;
         if n == 0 {
@@ -30,14 +54,14 @@ impl RunningMeanStd {
         let mut b_mean = vec![0.0f64; dim];
         for row in batch.chunks_exact(dim) {
             for (m, &x) in b_mean.iter_mut().zip(row) {
-                *m += x as f64;
+                *m += x.into();
             }
         }
         b_mean.iter_mut().for_each(|m| *m /= n as f64);
         let mut b_var = vec![0.0f64; dim];
         for row in batch.chunks_exact(dim) {
             for ((v, &x), m) in b_var.iter_mut().zip(row).zip(&b_mean) {
-                *v += (x as f64 - m).powi(2);
+                *v += (x.into() - m).powi(2);
             }
         }
         b_var.iter_mut().for_each(|v| *v /= n as f64);
@@ -66,6 +90,13 @@ impl ObsNormalizer {
             stats: RunningMeanStd::new(dim),
             clip,
         }
+    }
+
+    /// Checks statistics read from a file for observations of `dim` values (see
+    /// [`RunningMeanStd::validate`]) and a positive clip; the reason names `name`'s field.
+    pub fn validate(&self, name: &str, dim: usize) -> Result<(), String> {
+        self.stats.validate(&format!("{name}.stats"), dim)?;
+        positive(&format!("{name}.clip"), self.clip)
     }
 
     /// Normalises row-major observations in place.
@@ -116,12 +147,20 @@ impl RewardScaler {
         rewards: &[f32],
         done: &[bool],
     ) -> Vec<f32> {
-        let discounted: Vec<f32> = returns
+        // The statistics see each return rounded to f32 (as they always have), except where it
+        // is past f32's range: there the f64 value, so that huge rewards still give finite
+        // statistics and finite scaled rewards instead of poisoning the scaler for good.
+        let discounted: Vec<f64> = returns
             .iter_mut()
             .zip(rewards)
             .map(|(ret, &r)| {
                 *ret = *ret * self.gamma + r as f64;
-                *ret as f32
+                let rounded = *ret as f32;
+                if rounded.is_finite() {
+                    rounded as f64
+                } else {
+                    *ret
+                }
             })
             .collect();
         self.stats.update(&discounted);
@@ -135,6 +174,35 @@ impl RewardScaler {
             .iter()
             .map(|&r| (r as f64 / std).clamp(-self.clip, self.clip) as f32)
             .collect()
+    }
+}
+
+/// Checks that `value`, read from a file, is finite and positive; the reason names it.
+pub fn positive(name: &str, value: f64) -> Result<(), String> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{name} is {value} (must be finite and > 0)"))
+    }
+}
+
+/// Checks the observation statistics `norm` of a checkpoint (under `name`) against its config's
+/// `ppo.norm_obs` and `obs_dim`: present with valid statistics exactly when the config
+/// normalises. The agent and the play-only loader both check checkpoints with this, so that
+/// neither acts on raw observations a policy was trained to see normalised.
+pub fn validate_obs_norm(
+    norm: Option<&ObsNormalizer>,
+    norm_obs: bool,
+    name: &str,
+    obs_dim: usize,
+) -> Result<(), String> {
+    match (norm, norm_obs) {
+        (Some(norm), true) => norm.validate(name, obs_dim),
+        (None, false) => Ok(()),
+        (had, _) => Err(format!(
+            "{name} is {} but the config's ppo.norm_obs is {norm_obs}",
+            if had.is_some() { "present" } else { "missing" },
+        )),
     }
 }
 

@@ -180,15 +180,6 @@ impl RolloutBuffer {
         self.truncated_values.extend_from_slice(truncated_values);
     }
 
-    /// Drops the outcomes of the steps after the first `steps` (an `observe` taken back).
-    pub fn truncate_outcomes(&mut self, steps: usize) {
-        let rows = steps * self.n_envs;
-        self.rewards.truncate(rows);
-        self.terminated.truncate(rows);
-        self.truncated.truncate(rows);
-        self.truncated_values.truncate(rows);
-    }
-
     pub fn clear(&mut self) {
         let (n, o, k, l) = (self.n_envs, self.obs_dim, self.n_sub, self.n_logits);
         *self = RolloutBuffer::new(n, o, k, l);

@@ -148,9 +148,15 @@ pub fn update(
         p.gae_lambda,
     );
     if let Some(i) = adv.iter().chain(&returns).position(|x| !x.is_finite()) {
+        let what_to_change = if p.norm_reward {
+            "the scaled rewards or the critic's values are too large for f32 (lower \
+             ppo.reward_clip, or ppo.gamma)"
+        } else {
+            "its rewards are too large for f32 (scale them down, or set ppo.norm_reward = true)"
+        };
         return Err(Error::State(format!(
             "the update cannot proceed: the advantages or returns of this rollout are not finite \
-             (entry {i}); its rewards are too large for f32 (scale them, or set ppo.norm_reward)"
+             (entry {i}); {what_to_change}"
         )));
     }
     let k = buffer.n_sub;

@@ -143,9 +143,12 @@ impl Adam {
             return Err(norm);
         }
         let scale = (max_norm / (norm + 1e-6)).min(1.0) as f32;
-        self.step += 1;
-        let bc1 = 1.0 - self.beta1.powi(self.step as i32);
-        let bc2 = 1.0 - self.beta2.powi(self.step as i32);
+        // Saturating: a checkpoint may hold any count, and past 2^31 steps both corrections
+        // are 1 to f64 precision, so the exponent is held there rather than wrapped.
+        self.step = self.step.saturating_add(1);
+        let t = self.step.min(i32::MAX as u64) as i32;
+        let bc1 = 1.0 - self.beta1.powi(t);
+        let bc2 = 1.0 - self.beta2.powi(t);
         let rule = Rule {
             scale,
             b1: self.beta1 as f32,

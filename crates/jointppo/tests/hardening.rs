@@ -294,7 +294,7 @@ fn concurrent_saves_to_neighbouring_names_never_mix_and_leave_no_temporary_files
 }
 
 #[test]
-fn an_update_that_cannot_proceed_leaves_the_agent_as_it_was() {
+fn a_refused_update_drops_its_rollout_and_leaves_the_weights_as_they_were() {
     let dir = tmp("overflow");
     let (path, cfg) = trained(&dir, &["ppo.norm_reward=false"]);
     let mut agent = Agent::load(&path).unwrap();
@@ -311,34 +311,36 @@ fn an_update_that_cannot_proceed_leaves_the_agent_as_it_was() {
             .unwrap());
         obs = step.obs;
     }
-    agent.save(&dir.join("before.safetensors")).unwrap();
+    let before = agent.policy().parameter_arrays();
+    let (updates, steps) = (agent.stats().updates, agent.stats().global_step);
     let out = agent.act(&obs, &envs.masks()).unwrap();
     let step = envs.step(&out.actions);
     let err = agent
         .observe(&huge, &step.terminated, &step.truncated, &step.obs, None)
-        .unwrap_err();
-    assert!(err.to_string().contains("not finite"), "{err}");
-    // As before the call: awaiting the same observe, with the same weights, moments and counters.
-    assert!(agent.awaiting_observe());
-    agent.save(&dir.join("after.safetensors")).unwrap();
-    let before_act = Agent::load(&dir.join("before.safetensors")).unwrap();
-    assert!(!before_act.awaiting_observe());
-    let (before, after) = (
-        Agent::load(&dir.join("before.safetensors")).unwrap(),
-        Agent::load(&dir.join("after.safetensors")).unwrap(),
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("not finite") && err.contains("dropped"),
+        "{err}"
     );
-    assert_eq!(before.stats(), after.stats());
+    assert!(err.contains("set ppo.norm_reward = true"), "{err}");
+    // The weights and the update count as before; the steps counted; the rollout gone, so the
+    // agent goes on from `act`, and its save loads.
+    assert_eq!(agent.policy().parameter_arrays(), before);
+    assert_eq!(agent.stats().updates, updates);
+    assert_eq!(agent.stats().global_step, steps + 2);
+    assert!(!agent.awaiting_observe() && !agent.holds_rollout());
+    obs = step.obs;
+    let mut trained_again = 0;
+    for _ in 0..24 {
+        trained_again += common::step(&mut agent, &mut envs, &mut obs) as usize;
+    }
     assert_eq!(
-        before.policy().parameter_arrays(),
-        after.policy().parameter_arrays()
+        trained_again, 3,
+        "three full rollouts of normal rewards train"
     );
-    // And usable: it acts, and the same observe fails the same clean way (that rollout's
-    // returns stay beyond f32), never a panic or a poisoned agent.
-    agent.act_greedy(&obs, &envs.masks()).unwrap();
-    let again = agent
-        .observe(&huge, &step.terminated, &step.truncated, &step.obs, None)
-        .unwrap_err();
-    assert_eq!(again.to_string(), err.to_string());
+    agent.save(&dir.join("after.safetensors")).unwrap();
+    Agent::load(&dir.join("after.safetensors")).unwrap();
     std::fs::remove_dir_all(dir).unwrap();
 }
 

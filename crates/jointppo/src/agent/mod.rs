@@ -153,16 +153,12 @@ impl Agent {
         // it is trained on here, bootstrapping from these observations, as then. Only then is
         // there anything to put back if that fails.
         let legacy_update = self.buffer.complete_steps() >= self.cfg.num_steps;
-        let before = legacy_update.then(|| self.state.clone());
         if let Some(norm) = &mut self.state.obs_norm {
             norm.stats.update(obs);
         }
         let obs = self.normalised(obs);
-        if let Some(before) = before {
-            if let Err(e) = self.train(&obs) {
-                self.state = before;
-                return Err(e);
-            }
+        if legacy_update {
+            self.train_or_drop(&obs)?;
         }
         let out = self.policy.act(&obs, masks, Some(&mut self.state.rng))?;
         self.buffer.push_action(&obs, &out);
@@ -208,10 +204,6 @@ impl Agent {
                 "observe called without a preceding act".into(),
             ));
         }
-        // What an update that fails must leave as it was (the rollout is truncated back).
-        let completes_rollout =
-            self.training && self.buffer.complete_steps() + 1 >= self.cfg.num_steps;
-        let before = completes_rollout.then(|| (self.state.clone(), self.buffer.complete_steps()));
         let s = &mut self.state;
         for episode in s.episodes.step(rewards, terminated, truncated) {
             s.finished.push((episode.ret, episode.length));
@@ -243,19 +235,28 @@ impl Agent {
             return Ok(false);
         }
         let next_obs = self.normalised(next_obs);
-        if let Err(e) = self.train(&next_obs) {
-            if let Some((state, complete)) = before {
-                self.state = state;
-                self.buffer.truncate_outcomes(complete);
-            }
-            return Err(e);
-        }
+        self.train_or_drop(&next_obs)?;
         Ok(true)
     }
 
-    fn train(&mut self, next_obs: &[f32]) -> Result<()> {
+    /// The update on the full rollout, as a transaction: it either trains, or is refused and
+    /// leaves the weights, the optimiser and the random state as they were and drops the
+    /// rollout it could not train on, so the agent goes on acting with a new one (the steps
+    /// and episodes it held stay counted: they happened). `next_obs` are normalised.
+    fn train_or_drop(&mut self, next_obs: &[f32]) -> Result<()> {
         let last_values = self.policy.values(next_obs);
-        self.update_on_buffer(&last_values, self.cfg.num_updates())
+        let outcome = self.update_on_buffer(&last_values, self.cfg.num_updates());
+        if let Err(e) = outcome {
+            let steps = self.buffer.complete_steps() * self.cfg.num_envs;
+            self.buffer.clear();
+            return Err(Error::State(format!(
+                "the update was refused and its rollout of {steps} steps dropped; the weights and \
+                 optimiser are as before and the agent goes on with a new rollout (call act next). \
+                 Why: {}",
+                without_state_prefix(e)
+            )));
+        }
+        Ok(())
     }
 
     /// One PPO update on the full buffer, then the bookkeeping; `num_updates` of the whole run
@@ -295,7 +296,7 @@ impl Agent {
                 return Err(match failed {
                     Ok(Err(e)) => e,
                     Err(panic) => Error::State(format!(
-                        "the update failed inside (panic: {}); the agent is as it was before",
+                        "the update failed inside (panic: {})",
                         panic_message(panic.as_ref())
                     )),
                     Ok(Ok(_)) => unreachable!("handled above"),
@@ -310,7 +311,10 @@ impl Agent {
         s.stats.last_update = stats;
         if !s.finished.is_empty() {
             let n = s.finished.len() as f64;
-            s.stats.episodic_return_mean = (s.finished.iter().map(|f| f.0).sum::<f64>() / n) as f32;
+            // Held within f32's range: returns past it (rewards near f32::MAX) would otherwise
+            // give an infinite mean, which no checkpoint may hold.
+            let mean = s.finished.iter().map(|f| f.0).sum::<f64>() / n;
+            s.stats.episodic_return_mean = mean.clamp(f32::MIN as f64, f32::MAX as f64) as f32;
             s.stats.episodic_length_mean =
                 (s.finished.iter().map(|f| f.1 as f64).sum::<f64>() / n) as f32;
             s.finished.clear();
@@ -464,6 +468,14 @@ impl Agent {
 
     pub fn load(path: &Path) -> Result<Agent> {
         Ok(Self::load_with(path)?.0)
+    }
+}
+
+/// An error's message without the "invalid state: " that [`Error::State`] displays first.
+fn without_state_prefix(e: Error) -> String {
+    match e {
+        Error::State(reason) => reason,
+        e => e.to_string(),
     }
 }
 

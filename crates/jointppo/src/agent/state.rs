@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
 use crate::episodes::EpisodeTracker;
-use crate::normalize::{ObsNormalizer, RewardScaler, RunningMeanStd};
+use crate::normalize::{positive, validate_obs_norm, ObsNormalizer, RewardScaler};
 use crate::rng::Rng;
 use crate::stats::Stats;
 
@@ -38,48 +38,15 @@ impl AgentState {
             Some(i) => Err(format!("state.{name} element {i} is {}", values[i])),
             None => Ok(()),
         };
-        let stats_fit = |name: &str, s: &RunningMeanStd, dim: usize| {
-            if s.mean.len() != dim || s.var.len() != dim {
-                return Err(format!(
-                    "state.{name} has {} means and {} variances, expected {dim}",
-                    s.mean.len(),
-                    s.var.len()
-                ));
-            }
-            finite(&format!("{name}.mean"), &s.mean)?;
-            finite(&format!("{name}.var"), &s.var)?;
-            if let Some(i) = s.var.iter().position(|&v| v < 0.0) {
-                return Err(format!("state.{name}.var element {i} is negative"));
-            }
-            if !(s.count.is_finite() && s.count > 0.0) {
-                return Err(format!("state.{name}.count is {} (must be > 0)", s.count));
-            }
-            Ok(())
-        };
-        let positive = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("state.{name} is {v} (must be finite and > 0)"))
-            }
-        };
-        match (&self.obs_norm, cfg.ppo.norm_obs) {
-            (Some(norm), true) => {
-                stats_fit("obs_norm.stats", &norm.stats, obs_dim)?;
-                positive("obs_norm.clip", norm.clip)?;
-            }
-            (None, false) => {}
-            (had, _) => {
-                return Err(format!(
-                    "state.obs_norm is {} but the config's ppo.norm_obs is {}",
-                    if had.is_some() { "present" } else { "missing" },
-                    cfg.ppo.norm_obs
-                ))
-            }
-        }
+        validate_obs_norm(
+            self.obs_norm.as_ref(),
+            cfg.ppo.norm_obs,
+            "state.obs_norm",
+            obs_dim,
+        )?;
         match (&self.reward_scaler, cfg.ppo.norm_reward) {
             (Some(scaler), true) => {
-                stats_fit("reward_scaler.stats", &scaler.stats, 1)?;
+                scaler.stats.validate("state.reward_scaler.stats", 1)?;
                 if scaler.returns.len() != cfg.num_envs {
                     return Err(format!(
                         "state.reward_scaler.returns has {} entries, expected num_envs {}",
@@ -88,7 +55,7 @@ impl AgentState {
                     ));
                 }
                 finite("reward_scaler.returns", &scaler.returns)?;
-                positive("reward_scaler.clip", scaler.clip)?;
+                positive("state.reward_scaler.clip", scaler.clip)?;
                 if !(scaler.gamma > 0.0 && scaler.gamma <= 1.0) {
                     return Err(format!("state.reward_scaler.gamma is {}", scaler.gamma));
                 }
