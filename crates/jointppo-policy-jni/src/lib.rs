@@ -66,8 +66,29 @@ fn with_policy<T>(handle: jlong, f: impl FnOnce(&mut Policy) -> Result<T>) -> Re
     POLICIES.with(id, f)
 }
 
-/// Puts `policy` in the registry: its handle for Java.
+/// A policy's size as a Java `int`: a size no Java array can hold is refused, never clamped.
+fn java_size(name: &str, size: usize) -> Result<i32> {
+    i32::try_from(size).map_err(|_| {
+        Error::Policy(jointppo_policy::Error::arg(
+            name,
+            format!("is {size}, more than a Java array holds ({})", i32::MAX),
+        ))
+    })
+}
+
+/// The sizes `shape` reports: `{obs_dim, n_sub, mask_len}`.
+fn java_shape(p: &Policy) -> Result<[i32; 3]> {
+    Ok([
+        java_size("obs_dim", p.obs_dim())?,
+        java_size("n_sub", p.n_sub())?,
+        java_size("mask_len", p.mask_len())?,
+    ])
+}
+
+/// Puts `policy` in the registry: its handle for Java. Refused where Java cannot hold its
+/// sizes (see [`java_size`]).
 fn register(policy: Policy) -> Result<jlong> {
+    java_shape(&policy)?;
     let id = POLICIES.insert(policy)?;
     Ok(i64::try_from(id).map_err(|_| HandleError::Exhausted)?)
 }
@@ -130,11 +151,7 @@ pub extern "system" fn Java_jointppo_Policy_shape<'local>(
     handle: jlong,
 ) -> JIntArray<'local> {
     call(&mut env, |env| {
-        let dims = with_policy(handle, |p| Ok([p.obs_dim(), p.n_sub(), p.mask_len()]))?;
-        let dims: Vec<i32> = dims
-            .iter()
-            .map(|&d| i32::try_from(d).unwrap_or(i32::MAX))
-            .collect();
+        let dims = with_policy(handle, |p| java_shape(p))?;
         let out = env.new_int_array(dims.len())?;
         out.set_region(env, 0, &dims)?;
         Ok(out)

@@ -25,6 +25,28 @@ pub fn gaussian_log_prob_rows(mean: &[f32], log_std: &[f32], actions: &[f32]) ->
         .collect()
 }
 
+/// The largest `|log_std|` a policy may hold (checked where one is loaded): a standard deviation
+/// within `exp(±20)` keeps sampled noise, at any temperature a policy takes, far inside f32.
+pub const LOG_STD_BOUND: f32 = 20.0;
+
+/// Checks a Gaussian policy's log-std against [`LOG_STD_BOUND`]; the reason names the element.
+pub fn check_log_std(log_std: &[f32]) -> std::result::Result<(), String> {
+    match log_std.iter().position(|l| !(l.abs() <= LOG_STD_BOUND)) {
+        Some(i) => Err(format!(
+            "tensor `log_std` element {i} is {} (a log standard deviation must lie within \
+             ±{LOG_STD_BOUND})",
+            log_std[i]
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Checks that actions computed from observations are finite (observations too large for the
+/// network, or a mean past f32, give infinities): [`Error::NonFinite`] otherwise.
+pub fn check_actions_finite(actions: &[f32]) -> Result<()> {
+    crate::error::check_finite("actions computed from obs", actions)
+}
+
 /// Samples `mean + std * N(0, 1)` row-major, from `rng`.
 pub fn gaussian_sample(mean: &[f32], log_std: &[f32], rng: &mut Rng) -> Vec<f32> {
     let k = log_std.len();
@@ -53,7 +75,22 @@ pub fn categorical_sample(
     space: &DiscreteSpace,
     logits: &[f32],
     masks: &[bool],
+    rng: Option<&mut Rng>,
+) -> Result<DiscreteSample> {
+    categorical_sample_at(space, logits, masks, rng, 1.0)
+}
+
+/// [`categorical_sample`] from `softmax(logits / temperature)` (any positive `temperature`;
+/// greedy choices do not depend on it). A head with no legal entry takes no part (inactive,
+/// action 0). A masked-out entry is never chosen, whatever the logits: their weights are
+/// computed in f64 (where no f32 logit over a positive f32 temperature overflows), an
+/// infinite logit takes all the weight of its head, and a NaN logit is refused.
+pub fn categorical_sample_at(
+    space: &DiscreteSpace,
+    logits: &[f32],
+    masks: &[bool],
     mut rng: Option<&mut Rng>,
+    temperature: f32,
 ) -> Result<DiscreteSample> {
     let (n_logits, k) = (space.n_logits(), space.heads.len());
     let n_outputs = space.n_outputs();
@@ -101,22 +138,16 @@ pub fn categorical_sample(
             if !gate_open || !legal.iter().any(|&m| m) {
                 continue;
             }
-            let head_logits =
-                &row_logits[logits_of(space, h, start_h, out.actions[b * k])..][..space.heads[h]];
-            let max = head_logits
-                .iter()
-                .zip(legal)
-                .filter(|(_, &m)| m)
-                .map(|(&l, _)| l as f64)
-                .fold(f64::NEG_INFINITY, f64::max);
-            weights.clear();
-            weights.extend(head_logits.iter().zip(legal).map(|(&l, &m)| {
-                if m {
-                    (l as f64 - max).exp()
-                } else {
-                    0.0
-                }
-            }));
+            let from = logits_of(space, h, start_h, out.actions[b * k]);
+            let head_logits = &row_logits[from..][..space.heads[h]];
+            if let Some(i) = (0..legal.len()).find(|&i| legal[i] && head_logits[i].is_nan()) {
+                return Err(Error::NonFinite {
+                    name: "logits (the policy's outputs for these observations)".into(),
+                    index: b * n_outputs + from + i,
+                    value: f32::NAN,
+                });
+            }
+            legal_weights(head_logits, legal, temperature as f64, &mut weights);
             out.actions[b * k + h] = match rng.as_deref_mut() {
                 Some(rng) => rng.categorical(&weights),
                 None => argmax(&weights),
@@ -125,6 +156,27 @@ pub fn categorical_sample(
         }
     }
     Ok(out)
+}
+
+/// The unnormalised probabilities of one head, `exp(logit / t - max)` on its legal entries and
+/// 0 on the others, into `weights`: at least one legal entry has weight 1 (the largest, or
+/// every one of them where all legal logits are -inf). `logits` hold no NaN where legal.
+fn legal_weights(logits: &[f32], legal: &[bool], t: f64, weights: &mut Vec<f64>) {
+    let scaled = |l: f32| l as f64 / t;
+    let max = logits
+        .iter()
+        .zip(legal)
+        .filter(|(_, &m)| m)
+        .map(|(&l, _)| scaled(l))
+        .fold(f64::NEG_INFINITY, f64::max);
+    weights.clear();
+    weights.extend(logits.iter().zip(legal).map(|(&l, &m)| match (m, max) {
+        (false, _) => 0.0,
+        // All legal logits -inf: none is likelier than another.
+        (true, f64::NEG_INFINITY) => 1.0,
+        (true, f64::INFINITY) => f64::from(scaled(l) == f64::INFINITY),
+        (true, _) => (scaled(l) - max).exp(),
+    }));
 }
 
 /// Where head `h` (its logits at `start_h` of the heads' concatenation) reads its logits in a

@@ -13,6 +13,7 @@ pub mod container;
 pub mod distributions;
 pub mod error;
 pub mod gridnet;
+pub mod memory;
 pub mod network;
 pub mod normalize;
 pub mod plain_mlp;

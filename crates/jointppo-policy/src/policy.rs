@@ -16,11 +16,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::cnn::{PlainCnn, TrunkSizes, Weights, CONV1, CONV2, FEATURES};
 use crate::container::{self, Array, Checkpoint, NamedArray};
-use crate::distributions::{categorical_sample, gaussian_sample};
+use crate::distributions::{
+    categorical_sample_at, check_actions_finite, check_log_std, gaussian_sample,
+};
 use crate::error::{Error, Result};
 use crate::gridnet::{gridnet_shapes, PlainGridnet};
+use crate::memory;
 use crate::network::NetworkConfig;
-use crate::normalize::{normalised, ObsNormalizer};
+use crate::normalize::{normalised, validate_obs_norm, ObsNormalizer};
 use crate::plain_mlp::{Layer, PlainMlp};
 use crate::rng::Rng;
 use crate::space::{ActionSpace, DiscreteSpace};
@@ -33,6 +36,10 @@ pub const META_KEY: &str = "policy";
 pub const VERSION: u32 = 1;
 /// The seed a loaded policy's random stream starts from (see [`Policy::seed`]).
 pub const DEFAULT_SEED: u64 = 0;
+/// The sampling temperatures [`Policy::set_temperature`] takes: far enough from 0 and from
+/// f32's range that the noise `t * std` of a bounded log-std (see
+/// [`crate::distributions::LOG_STD_BOUND`]) stays finite and well inside f32.
+pub const TEMPERATURES: std::ops::RangeInclusive<f32> = 1e-4..=1e4;
 
 /// What a policy file says besides its tensors.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -86,27 +93,7 @@ impl PolicyMeta {
             .and_then(|()| self.network.validate_action("network", &self.action))
             .map_err(|e| e.to_string())?;
         if let Some(norm) = &self.obs_norm {
-            let s = &norm.stats;
-            if s.mean.len() != self.obs_dim || s.var.len() != self.obs_dim {
-                return Err(format!(
-                    "obs_norm has {} means and {} variances, expected obs_dim {}",
-                    s.mean.len(),
-                    s.var.len(),
-                    self.obs_dim
-                ));
-            }
-            if let Some(i) = s.mean.iter().position(|v| !v.is_finite()) {
-                return Err(format!("obs_norm mean element {i} is {}", s.mean[i]));
-            }
-            if let Some(i) = s.var.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
-                return Err(format!(
-                    "obs_norm variance element {i} is {} (must be finite and >= 0)",
-                    s.var[i]
-                ));
-            }
-            if !(norm.clip.is_finite() && norm.clip > 0.0) {
-                return Err(format!("obs_norm clip is {} (must be > 0)", norm.clip));
-            }
+            norm.validate("obs_norm", self.obs_dim)?;
         }
         Ok(())
     }
@@ -275,6 +262,7 @@ impl Policy {
             }
         };
         let log_std = take("log_std");
+        check_log_std(&log_std).map_err(|r| bad(origin, r))?;
         Ok(Policy {
             meta,
             arrays,
@@ -369,13 +357,16 @@ impl Policy {
 
     /// Sets the sampling temperature of [`Policy::act`] (1 after loading: the policy as trained).
     /// Discrete heads sample from `softmax(logits / t)`, Gaussian actions from
-    /// `mean + t * std * noise`; greedy actions do not change. `t` must be positive and finite.
+    /// `mean + t * std * noise`; greedy actions do not change. `t` must lie in
+    /// [`TEMPERATURES`], where both are computed exactly and stay finite.
     pub fn set_temperature(&mut self, t: f32) -> Result<()> {
-        if !(t.is_finite() && t > 0.0) {
+        if !TEMPERATURES.contains(&t) {
             return Err(Error::arg(
                 "temperature",
                 format!(
-                    "must be a positive finite number (1 samples the policy as trained), got {t}"
+                    "must be between {} and {} (1 samples the policy as trained), got {t:e}",
+                    TEMPERATURES.start(),
+                    TEMPERATURES.end()
                 ),
             ));
         }
@@ -431,18 +422,31 @@ impl Policy {
                 "this policy normalises observations with per-cell statistics of the map it was trained on",
             ));
         }
-        let cells = height
-            .checked_mul(width)
-            .filter(|&c| c > 0)
-            .ok_or_else(|| {
-                Error::arg(
-                    "map size",
-                    format!("{height}x{width} has no cells or too many"),
-                )
-            })?;
         let ActionSpace::Discrete(space) = &self.meta.action else {
             unreachable!("a gridnet's action space is discrete (checked on load)")
         };
+        let per_cell = PerCell {
+            planes: *planes,
+            outputs: self.meta.action.n_outputs() / space.heads[0],
+            mask: self.meta.action.mask_len() / space.heads[0],
+        };
+        let needed = per_cell.bytes_to_act(channels) * height as f64 * width as f64;
+        let limit = memory::physical_memory().map_or(8.0 * (1u64 << 30) as f64, |m| m / 2.0);
+        if needed > limit {
+            return Err(Error::arg(
+                "map size",
+                format!(
+                    "{height}x{width} is too large: acting on one observation of it takes about {} \
+                     of memory, more than half of this machine's ({})",
+                    memory::human(needed),
+                    memory::human(limit)
+                ),
+            ));
+        }
+        let cells = height
+            .checked_mul(width)
+            .filter(|&c| c > 0)
+            .ok_or_else(|| Error::arg("map size", format!("{height}x{width} has no cells")))?;
         let obs_shape = [*planes, height, width];
         let mut meta = self.meta.clone();
         meta.obs_dim = planes * cells;
@@ -490,43 +494,49 @@ impl Policy {
         self.meta
             .action
             .rows_of(self.meta.obs_dim, obs, masks, true)?;
-        let mut out = self.forward(obs);
+        let out = self.forward(obs);
         match &self.meta.action {
-            ActionSpace::Continuous { .. } => Ok(match rng {
-                Some(rng) => {
-                    // ln 1 = 0: at temperature 1 the standard deviations are exactly the policy's.
-                    let ln_t = self.temperature.ln();
-                    let log_std: Vec<f32> = self.log_std.iter().map(|l| l + ln_t).collect();
-                    gaussian_sample(&out, &log_std, rng)
-                }
-                None => out,
-            }),
+            ActionSpace::Continuous { .. } => {
+                let actions = match rng {
+                    Some(rng) => {
+                        // ln 1 = 0: at temperature 1 the standard deviations are exactly the
+                        // policy's.
+                        let ln_t = self.temperature.ln();
+                        let log_std: Vec<f32> = self.log_std.iter().map(|l| l + ln_t).collect();
+                        gaussian_sample(&out, &log_std, rng)
+                    }
+                    None => out,
+                };
+                check_actions_finite(&actions)?;
+                Ok(actions)
+            }
             ActionSpace::Discrete(space) => {
-                if rng.is_some() {
-                    let inv_t = 1.0 / self.temperature;
-                    out.iter_mut().for_each(|l| *l *= inv_t);
-                }
-                let sample = categorical_sample(space, &out, masks, rng)?;
-                // A head that always takes part but was not chosen had no legal entry.
-                let k = space.heads.len();
-                let gated = |h: usize| space.active_when.iter().any(|c| c.head == h);
-                if let Some(i) =
-                    (0..sample.active.len()).find(|&i| !sample.active[i] && !gated(i % k))
-                {
-                    let (row, head) = (i / k, i % k);
-                    let whose = if space.autoregressive && head > 0 {
-                        format!(" for the entity head 0 chose ({})", sample.actions[row * k])
-                    } else {
-                        String::new()
-                    };
-                    return Err(Error::arg(
-                        "masks",
-                        format!("row {row}: head {head} has no legal choice{whose} (its mask entries are all false)"),
-                    ));
-                }
+                let sample = categorical_sample_at(space, &out, masks, rng, self.temperature)?;
                 Ok(sample.actions.iter().map(|&a| a as f32).collect())
             }
         }
+    }
+}
+
+/// What each cell of a gridnet's map holds: observation planes, actor outputs, mask entries.
+struct PerCell {
+    planes: usize,
+    outputs: usize,
+    mask: usize,
+}
+
+impl PerCell {
+    /// Bytes acting on one observation takes per cell of the map, an estimate in f64 (so that
+    /// no map size overflows it): the observation, each block's input patches and output
+    /// (the encoder's at a quarter of the cells of the one before, the decoder's mirrored), the
+    /// outputs and the mask.
+    fn bytes_to_act(&self, channels: &[usize]) -> f64 {
+        let blocks: f64 = channels
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| 2.0 * 10.0 * c as f64 / 4f64.powi(i as i32))
+            .sum();
+        4.0 * (10.0 * self.planes as f64 + blocks + self.outputs as f64) + self.mask as f64
     }
 }
 
@@ -574,6 +584,22 @@ fn checkpoint_meta(ckpt: &Checkpoint) -> Result<PolicyMeta> {
         #[serde(default)]
         network: NetworkConfig,
         env: Option<serde_json::Value>,
+        #[serde(default)]
+        ppo: Ppo,
+    }
+    /// The config's `ppo.norm_obs`, with the core's default (true) where it is not written.
+    #[derive(Deserialize)]
+    struct Ppo {
+        #[serde(default = "yes")]
+        norm_obs: bool,
+    }
+    impl Default for Ppo {
+        fn default() -> Self {
+            Ppo { norm_obs: true }
+        }
+    }
+    fn yes() -> bool {
+        true
     }
     #[derive(Deserialize)]
     struct State {
@@ -593,6 +619,13 @@ fn checkpoint_meta(ckpt: &Checkpoint) -> Result<PolicyMeta> {
             format!("its config has no obs_dim or action{env}; write a policy file from it with `jointppo export`"),
         ));
     };
+    validate_obs_norm(
+        state.obs_norm.as_ref(),
+        cfg.ppo.norm_obs,
+        "state.obs_norm",
+        obs_dim,
+    )
+    .map_err(|r| bad(&ckpt.path, r))?;
     Ok(PolicyMeta::new(
         obs_dim,
         action,

@@ -4,9 +4,32 @@
 use serde::{Deserialize, Serialize};
 
 /// Deterministic random numbers for sampling actions, shuffling minibatches and environments.
+/// A saved state of all zeros (a stream that never leaves zero) is refused when read.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "SavedState")]
 pub struct Rng {
     s: [u64; 4],
+}
+
+/// An [`Rng`]'s state as a file holds it, checked before it becomes one.
+#[derive(Deserialize)]
+struct SavedState {
+    s: [u64; 4],
+}
+
+impl TryFrom<SavedState> for Rng {
+    type Error = String;
+
+    fn try_from(saved: SavedState) -> Result<Self, String> {
+        if saved.s == [0; 4] {
+            return Err(
+                "the random state is all zeros, a xoshiro256++ stream that never leaves \
+                        zero"
+                    .into(),
+            );
+        }
+        Ok(Rng { s: saved.s })
+    }
 }
 
 impl Rng {
@@ -68,11 +91,12 @@ impl Rng {
         }
     }
 
-    /// Index drawn from unnormalised non-negative `weights` (at least one positive).
+    /// Index drawn from unnormalised non-negative finite `weights` (at least one positive);
+    /// never an index of weight 0, also where rounding leaves a remainder at the end.
     pub fn categorical(&mut self, weights: &[f64]) -> usize {
         let total: f64 = weights.iter().sum();
         let mut u = self.uniform() * total;
-        let mut last = 0;
+        let mut last = weights.iter().position(|&w| w > 0.0).unwrap_or(0);
         for (i, &w) in weights.iter().enumerate() {
             if w > 0.0 {
                 if u < w {

@@ -1,6 +1,7 @@
 //! Configuration: one TOML document with every hyperparameter, named as CleanRL and the paper
 //! name them. Parsing reports the key path of a bad value; [`Config::validate`] checks ranges.
 
+use jointppo_policy::memory;
 use serde::{Deserialize, Serialize};
 
 use crate::envs::{EnvConfig, BUILTIN_IDS};
@@ -333,18 +334,18 @@ impl Config {
             )
         };
         let est = estimate(&self.network);
-        let physical = limits::physical_memory();
+        let physical = memory::physical_memory();
         if let Some(total) = physical {
             let asked = self.memory_limit_mb as f64 * 1024.0 * 1024.0;
             check(asked <= total, "memory_limit_mb", || {
                 format!(
                     "{} MiB is more than this machine's memory ({})",
                     self.memory_limit_mb,
-                    limits::human(total)
+                    memory::human(total)
                 )
             })?;
         }
-        let (limit, why) = limits::memory_limit(self.memory_limit_mb, physical);
+        let (limit, why) = memory::memory_limit(self.memory_limit_mb, physical);
         if est.total() <= limit {
             return Ok(());
         }
@@ -362,11 +363,11 @@ impl Config {
             key,
             format!(
                 "an agent of this config would need about {} (rollout {}, networks {}, minibatch {}), more than the memory limit of {} ({why}); most of it is {largest}",
-                limits::human(est.total()),
-                limits::human(est.rollout),
-                limits::human(est.networks),
-                limits::human(est.minibatch),
-                limits::human(limit),
+                memory::human(est.total()),
+                memory::human(est.rollout),
+                memory::human(est.networks),
+                memory::human(est.minibatch),
+                memory::human(limit),
             ),
         ))
     }

@@ -1,8 +1,8 @@
 //! What an agent of a config will take from the machine, estimated before anything is
 //! allocated, and the limits a config is checked against: memory (by default half of the
-//! machine's physical memory; `memory_limit_mb` sets another) and libtorch's thread count. A
-//! config past them is refused with the estimate, instead of the process dying in an allocator
-//! or in libgomp.
+//! machine's physical memory, `jointppo_policy::memory`; `memory_limit_mb` sets another) and
+//! libtorch's thread count. A config past them is refused with the estimate, instead of the
+//! process dying in an allocator or in libgomp.
 
 use crate::network::{NetworkConfig, GRIDNET_CRITIC_HIDDEN};
 use crate::space::ActionSpace;
@@ -114,50 +114,7 @@ fn network_size(network: &NetworkConfig, obs_dim: f64, outputs: f64) -> (f64, f6
     }
 }
 
-/// The machine's physical memory in bytes (`MemTotal` of /proc/meminfo), if it can be read.
-pub fn physical_memory() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024.0)
-}
-
-/// The memory limit of a config whose `memory_limit_mb` is `configured` (0 = the default:
-/// half of `physical` memory, or 8 GiB where it is unknown), in bytes, with how it was set.
-pub fn memory_limit(configured: u64, physical: Option<f64>) -> (f64, String) {
-    if configured > 0 {
-        return (configured as f64 * MIB, "memory_limit_mb".into());
-    }
-    match physical {
-        Some(total) => (
-            total / 2.0,
-            format!(
-                "half of this machine's {}; set memory_limit_mb to change it",
-                human(total)
-            ),
-        ),
-        None => (
-            8.0 * 1024.0 * MIB,
-            "the default where physical memory is unknown; set memory_limit_mb".into(),
-        ),
-    }
-}
-
 /// The most libtorch threads a config may ask for: four per core of this machine.
 pub fn max_torch_threads() -> usize {
     4 * std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
-const MIB: f64 = 1024.0 * 1024.0;
-
-/// Bytes as KiB, MiB, GiB or TiB.
-pub fn human(bytes: f64) -> String {
-    let mut value = bytes;
-    for unit in ["B", "KiB", "MiB", "GiB", "TiB"] {
-        if value < 1024.0 || unit == "TiB" {
-            return format!("{value:.1} {unit}");
-        }
-        value /= 1024.0;
-    }
-    unreachable!("the loop returns at TiB")
 }

@@ -1,6 +1,7 @@
 //! The policy: an [`ActorCritic`] network with its action distribution, for acting (sampled or
 //! greedy) and for evaluating stored actions during training.
 
+use jointppo_policy::distributions::{check_actions_finite, check_log_std};
 use tch::{nn, Device, Kind, Tensor};
 
 use crate::checkpoint::{Checkpoint, CopyInto, NamedArray};
@@ -8,7 +9,7 @@ use crate::distributions::{
     categorical_entropy, categorical_log_prob, categorical_log_prob_rows, categorical_sample,
     gaussian_entropy, gaussian_log_prob, gaussian_log_prob_rows, gaussian_sample,
 };
-use crate::error::Result;
+use crate::error::{check_finite, Error, Result};
 use crate::network::{ActorCritic, NetworkConfig};
 use crate::plain_mlp::{MlpLayout, PlainMlp};
 use crate::rng::Rng;
@@ -133,7 +134,10 @@ impl Policy {
             source.copy_into(&name, &t)?;
         }
         self.weights_changed();
-        Ok(())
+        check_log_std(&self.log_std).map_err(|reason| Error::Checkpoint {
+            path: source.path.clone(),
+            reason,
+        })
     }
 
     /// Acts on row-major observations (already normalised). Samples with `rng`, or acts
@@ -147,6 +151,7 @@ impl Policy {
                     Some(rng) => gaussian_sample(&out, log_std, rng),
                     None => out.clone(),
                 };
+                check_actions_finite(&actions)?;
                 Ok(ActOutput {
                     logp: gaussian_log_prob_rows(&out, log_std, &actions),
                     active: vec![true; actions.len()],
@@ -157,8 +162,11 @@ impl Policy {
             }
             ActionSpace::Discrete(space) => {
                 let sample = categorical_sample(space, &out, masks, rng)?;
+                let logp = categorical_log_prob_rows(space, &out, &sample);
+                // An infinite logit is chosen, but has no finite log-probability to train on.
+                check_finite("log-probabilities of the actions computed from obs", &logp)?;
                 Ok(ActOutput {
-                    logp: categorical_log_prob_rows(space, &out, &sample),
+                    logp,
                     actions: sample.actions.iter().map(|&a| a as f32).collect(),
                     active: sample.active,
                     head_masks: sample.head_masks,

@@ -1,7 +1,8 @@
 //! Generative tests with fixed seeds: hostile checkpoints (bytes of the file, values of the
 //! state JSON, elements of the tensors) and configs (every numeric key), each case either
-//! refused with an error or giving an agent that acts and trains. A panic anywhere fails the
-//! case and names it.
+//! refused with an error or giving an agent that acts and trains; hostile policy files,
+//! sampling temperatures of every float class and random masks, each either refused or giving
+//! only legal, finite actions. A panic anywhere fails the case and names it.
 
 mod common;
 
@@ -321,4 +322,169 @@ fn hostile_numbers_in_every_numeric_config_key_are_refused_or_train() {
     );
     assert_eq!(refused + trained + failed_cleanly, cases);
     assert!(refused > 0 && trained > 0);
+}
+
+/// Whether `actions` (one row) are legal under `mask` (one row) of `space`: a choice whose mask
+/// entry is false is only the 0 of a head that takes no part (no legal entry, or a gated head).
+fn legal_row(space: &jointppo::space::DiscreteSpace, mask: &[bool], actions: &[f32]) -> bool {
+    let offsets = space.offsets();
+    let entity = actions[0] as usize;
+    (0..space.heads.len()).all(|h| {
+        let start = match h {
+            0 => 0,
+            _ if space.autoregressive => space.entity_start(entity) + offsets[h] - space.heads[0],
+            _ => offsets[h],
+        };
+        let head = &mask[start..start + space.heads[h]];
+        let a = actions[h];
+        let gated = space.active_when.iter().any(|c| c.head == h);
+        a.fract() == 0.0
+            && (a as usize) < head.len()
+            && (head[a as usize] || (a == 0.0 && (gated || !head.iter().any(|&m| m))))
+    })
+}
+
+/// A float of a random class: zeros, denormals, normal numbers of every size, the extremes,
+/// infinities, NaN, or a random bit pattern.
+fn any_float(rng: &mut Rng) -> f32 {
+    let classes = [
+        0.0,
+        -0.0,
+        1.4e-45,
+        1e-40,
+        f32::MIN_POSITIVE,
+        1e-5,
+        1e-4,
+        0.3,
+        1.0,
+        3.0,
+        1e4,
+        1e5,
+        1e30,
+        f32::MAX,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NAN,
+        -1.0,
+    ];
+    match rng.below(classes.len() + 1) {
+        i if i < classes.len() => classes[i],
+        _ => f32::from_bits(rng.next_u64() as u32),
+    }
+}
+
+#[test]
+fn hostile_policy_files_temperatures_and_masks_never_give_an_illegal_or_infinite_action() {
+    use jointppo_policy::{policy, Policy};
+    let dir = std::env::temp_dir().join(format!("jointppo-fuzz-policy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let started = Instant::now();
+    let mut rng = Rng::new(77);
+    let (mut refused, mut acted, mut cases) = (0, 0, 0);
+    for name in ["code-lock", "smoke"] {
+        let agent = Agent::load(&good_checkpoint(&dir, name, &[])).unwrap();
+        let good = dir.join(format!("{name}.policy.safetensors"));
+        agent.export_policy(&good).unwrap();
+        let bytes = std::fs::read(&good).unwrap();
+        let parts = Parts::of(&checkpoint::from_bytes(&bytes, policy::FORMAT, &good).unwrap());
+        let bad = dir.join("bad.policy.safetensors");
+        for i in 0..1000 {
+            // The file: a bit flip, a truncation, or one hostile value (the policy JSON, a
+            // tensor element) under a checksum that matches.
+            let what = match rng.below(3) {
+                0 => {
+                    let mut b = bytes.clone();
+                    let at = rng.below(b.len());
+                    b[at] ^= 1 << rng.below(8);
+                    std::fs::write(&bad, &b).unwrap();
+                    format!("bit flip at {at}")
+                }
+                1 => {
+                    std::fs::write(&bad, &bytes[..rng.below(bytes.len())]).unwrap();
+                    "truncated".into()
+                }
+                _ => {
+                    let mut p = Parts {
+                        metadata: parts.metadata.clone(),
+                        f32s: parts.f32s.clone(),
+                        bools: Vec::new(),
+                    };
+                    let what = if rng.uniform() < 0.5 {
+                        let mut meta: serde_json::Value =
+                            serde_json::from_str(&p.metadata[policy::META_KEY]).unwrap();
+                        let mut leaves = Vec::new();
+                        numeric_leaves(&meta, String::new(), &mut leaves);
+                        let at = leaves[rng.below(leaves.len())].clone();
+                        let new = hostile_json(&mut rng);
+                        *meta.pointer_mut(&at).unwrap() = new.clone();
+                        p.metadata.insert(policy::META_KEY.into(), meta.to_string());
+                        format!("policy{at} = {new}")
+                    } else {
+                        let t = rng.below(p.f32s.len());
+                        let (name, _, data) = &mut p.f32s[t];
+                        let j = rng.below(data.len());
+                        data[j] = any_float(&mut rng);
+                        format!("{name}[{j}] = {}", data[j])
+                    };
+                    p.write_as(&bad, policy::FORMAT);
+                    what
+                }
+            };
+            let case = format!("{name} file {i}: {what}");
+            no_panic(&case, || {
+                let Ok(mut policy) = Policy::load(&bad) else {
+                    refused += 1;
+                    return;
+                };
+                // At a hostile temperature (refused, or taken and sampled at), on observations
+                // of any size and masks of any pattern.
+                let t = any_float(&mut rng);
+                let taken = policy.set_temperature(t).is_ok();
+                assert_eq!(
+                    taken,
+                    policy::TEMPERATURES.contains(&t),
+                    "{case}: temperature {t:e}"
+                );
+                let rows = 1 + rng.below(4);
+                let scale = [1.0, 1e3, 1e20, 3e38][rng.below(4)];
+                let obs: Vec<f32> = (0..rows * policy.obs_dim())
+                    .map(|_| (rng.uniform() as f32 * 2.0 - 1.0) * scale)
+                    .collect();
+                let m = policy.mask_len();
+                let masks: Vec<bool> = (0..rows * m).map(|_| rng.below(3) > 0).collect();
+                for greedy in [false, true] {
+                    let result = if greedy {
+                        policy.act_greedy(&obs, &masks)
+                    } else {
+                        policy.act(&obs, &masks)
+                    };
+                    let Ok(actions) = result else { continue };
+                    acted += 1;
+                    let k = policy.n_sub();
+                    match policy.action_space() {
+                        jointppo::ActionSpace::Discrete(space) => {
+                            for r in 0..rows {
+                                let row = &actions[r * k..(r + 1) * k];
+                                assert!(
+                                    legal_row(space, &masks[r * m..(r + 1) * m], row),
+                                    "{case}: t {t:e}, row {r}: {row:?}"
+                                );
+                            }
+                        }
+                        _ => assert!(actions.iter().all(|a| a.is_finite()), "{case}: {actions:?}"),
+                    }
+                }
+            });
+            cases += 1;
+        }
+    }
+    eprintln!(
+        "{cases} hostile policy files in {:.1} s: {refused} refused, {acted} acts checked",
+        started.elapsed().as_secs_f64()
+    );
+    assert!(
+        refused > cases / 4 && acted > cases / 4,
+        "{refused} refused, {acted} acted"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
 }

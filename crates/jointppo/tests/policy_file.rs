@@ -628,19 +628,19 @@ fn hostile_policy_files_are_refused_by_name() {
     );
     refused(
         &rewritten(&good, "obs-dim", |_, m| m["obs_dim"] = 7.into()),
-        "expected obs_dim 7",
+        "24 means and 24 variances, expected 7",
     );
     refused(
         &rewritten(&good, "variance", |_, m| {
             m["obs_norm"]["stats"]["var"][0] = (-1.0).into()
         }),
-        "variance element 0",
+        "obs_norm.stats.var element 0 is negative",
     );
     refused(
         &rewritten(&good, "norm-len", |_, m| {
             m["obs_norm"]["stats"]["mean"].as_array_mut().unwrap().pop();
         }),
-        "obs_norm has",
+        "obs_norm.stats has",
     );
     let dir = tmp("a-directory");
     std::fs::create_dir_all(&dir).unwrap();
@@ -665,9 +665,11 @@ fn hostile_policy_files_are_refused_by_name() {
     let mut nan = obs.clone();
     nan[d + 2] = f32::INFINITY;
     assert!(err(policy.act_greedy(&nan, &masks)).contains("finite"));
+    // A row with no legal choice: its heads take no part (0), as the agent's do.
     let mut none = masks.clone();
     none[m..].iter_mut().for_each(|b| *b = false);
-    assert!(err(policy.act_greedy(&obs, &none)).contains("row 1: head 0 has no legal choice"));
+    let k = policy.n_sub();
+    assert_eq!(policy.act_greedy(&obs, &none).unwrap()[k..], vec![0.0; k]);
     std::fs::remove_file(&good).unwrap();
 }
 
@@ -691,7 +693,7 @@ fn sampling_temperature_sharpens_the_policy_towards_greedy() {
     play.set_temperature(1.0).unwrap();
     play.seed(5);
     assert_eq!(play.act(&obs, &masks).unwrap(), as_loaded, "temperature 1");
-    play.set_temperature(1e-6).unwrap();
+    play.set_temperature(1e-4).unwrap();
     assert_eq!(
         play.act(&obs, &masks).unwrap(),
         play.act_greedy(&obs, &masks).unwrap(),

@@ -87,6 +87,11 @@ impl Parts {
     /// Writes them as a checkpoint at `out`, with a checksum that matches (so that what meets
     /// an edit is the loader's validation, not the integrity check).
     pub fn write(&self, out: &Path) {
+        self.write_as(out, checkpoint::FORMAT);
+    }
+
+    /// [`Parts::write`] as a file of `format` (a policy file's, say).
+    pub fn write_as(&self, out: &Path, format: &str) {
         let mut arrays = checkpoint::f32_arrays(&self.f32s);
         for (name, shape, data) in &self.bools {
             let array = Array::Bool {
@@ -95,6 +100,7 @@ impl Parts {
             };
             arrays.push((name.clone(), array));
         }
-        checkpoint::write(out, arrays, self.metadata.clone()).unwrap();
+        let bytes = checkpoint::to_bytes(out, format, arrays, self.metadata.clone()).unwrap();
+        std::fs::write(out, bytes).unwrap();
     }
 }
