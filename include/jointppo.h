@@ -352,8 +352,10 @@ int32_t jp_agent_new(const char *config_toml,
  * Loads an agent saved by `jp_agent_save` (its config, weights, optimiser, normalisers and
  * any partial rollout: training continues exactly) and writes its handle to `*agent_out`.
  *
- * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_IO`, `JP_ERR_CHECKPOINT`. `*agent_out` is written
- * only on success. Thread-safe, and sets libtorch's thread count as `jp_agent_new` does.
+ * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_IO`, `JP_ERR_CHECKPOINT` (also a file of format
+ * version 1, which has no checksum: `jointppo upgrade` rewrites one you trust). `*agent_out`
+ * is written only on success. Thread-safe, and sets libtorch's thread count as `jp_agent_new`
+ * does.
  *
  * # Safety
  * `path` must be a NUL-terminated string; `agent_out` must point to writable memory.
@@ -447,7 +449,9 @@ int32_t jp_agent_act_greedy(struct JpAgent *agent,
  * writes 1 to `*updated_out` (else 0; `updated_out` may be NULL).
  *
  * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT`,
- * `JP_ERR_NON_FINITE`, `JP_ERR_INVALID_STATE` (no `act` before it, in training mode).
+ * `JP_ERR_NON_FINITE`, `JP_ERR_INVALID_STATE` (no `act` before it, in training mode; or the
+ * update refused, e.g. for returns beyond f32: the weights and optimiser stay as they were,
+ * the rollout it could not train on is dropped and the agent goes on, `act` next).
  * Thread-safe; calls on one agent are serialised (a second caller waits for the first).
  *
  * # Safety
@@ -476,7 +480,8 @@ int32_t jp_agent_set_training(struct JpAgent *agent,
 /**
  * Saves the agent to `path` (a `.safetensors` file, loadable with `jp_agent_load`), at any
  * point between calls (a step awaiting its `observe` is saved with it).
- * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_IO`.
+ * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_IO` (also a `path` that is a
+ * directory or a device: nothing is written there).
  * Thread-safe; calls on one agent are serialised (a second caller waits for the first).
  *
  * # Safety
@@ -511,12 +516,15 @@ const char *jp_last_error(void);
 
 /**
  * Loads a policy file written by `jointppo export` (or the acting part of a checkpoint that
- * `jp_agent_save` or the CLI wrote: format version 2 or 1) and writes its handle to
- * `*policy_out`. Its random stream starts from seed 0 (see `jp_policy_seed`).
+ * `jp_agent_save` or the CLI wrote) and writes its handle to `*policy_out`. Its random stream
+ * starts from seed 0 (see `jp_policy_seed`). It checks what `jp_agent_load` checks of the
+ * parts both read: a file of format version 1 (no checksum) is refused until `jointppo
+ * upgrade` rewrites it; a log-std beyond ±20 and observation statistics that disagree with
+ * the config's `ppo.norm_obs` are refused.
  *
  * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_IO` (no such file, unreadable),
- * `JP_ERR_CHECKPOINT` (not a policy file or checkpoint, corrupted, unknown version, tensors
- * of the wrong shape or not finite; the message says which), `JP_ERR_INVALID_CONFIG`.
+ * `JP_ERR_CHECKPOINT` (not a policy file or checkpoint, corrupted, version 1 or unknown,
+ * tensors of the wrong shape or not finite; the message says which), `JP_ERR_INVALID_CONFIG`.
  * `*policy_out` is written only on success. Free the policy with `jp_policy_free`.
  * Thread-safe.
  *
@@ -535,7 +543,8 @@ int32_t jp_policy_load(const char *path,
  *
  * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (not a
  * gridnet, a policy that normalises observations per cell of its own map, `height` or `width`
- * 0, a map too large). `*policy_out` is written only on success. Thread-safe.
+ * 0, a map too large: acting on one observation of it would take more than half of the
+ * machine's memory). `*policy_out` is written only on success. Thread-safe.
  *
  * # Safety
  * `policy_out` must point to writable memory.
@@ -572,8 +581,9 @@ int32_t jp_policy_seed(struct JpPolicy *policy,
  * Sets the temperature `jp_policy_act` samples at (1 after loading: the policy as trained):
  * discrete heads draw from `softmax(logits / temperature)`, Gaussian actions take
  * `temperature` times the noise; `jp_policy_act_greedy` does not change. Errors:
- * `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (not positive
- * and finite; the temperature stays as it was). Thread-safe.
+ * `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (outside
+ * [1e-4, 1e4], where sampling is computed exactly; the temperature stays as it was).
+ * Thread-safe.
  */
 int32_t jp_policy_set_temperature(struct JpPolicy *policy,
                                   float temperature);
@@ -588,13 +598,15 @@ int32_t jp_policy_set_temperature(struct JpPolicy *policy,
  * - `masks`: `rows * mask_len` bytes, 1 = legal, 0 = masked out (NULL and 0 for continuous
  *   actions).
  * - `actions`: receives `rows * n_sub` floats (discrete choices as whole numbers, 0 for a head
- *   that takes no part); it must not overlap `obs` or `masks`.
+ *   that takes no part: one not chosen by the heads it depends on, or whose mask leaves it no
+ *   legal choice, as in `jp_agent_act`); it must not overlap `obs` or `masks`. A masked-out
+ *   choice is never returned.
  *
  * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_ZERO_SIZE` (`rows` is 0), `JP_ERR_SIZE_OVERFLOW`,
  * `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (a length that does not fit the policy,
- * a mask byte other than 0 or 1, a row whose mask leaves a head that always takes part no
- * legal choice), `JP_ERR_NON_FINITE`. Nothing is written on failure. Thread-safe; calls on
- * one policy are serialised.
+ * a mask byte other than 0 or 1), `JP_ERR_NON_FINITE` (NaN or an infinity in `obs`, or in the
+ * actions or logits the policy computes from them). Nothing is written on failure.
+ * Thread-safe; calls on one policy are serialised.
  *
  * # Safety
  * Each non-NULL pointer must point to as many elements as its length says.

@@ -164,8 +164,10 @@ pub unsafe extern "C" fn jp_agent_new(
 /// Loads an agent saved by `jp_agent_save` (its config, weights, optimiser, normalisers and
 /// any partial rollout: training continues exactly) and writes its handle to `*agent_out`.
 ///
-/// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_IO`, `JP_ERR_CHECKPOINT`. `*agent_out` is written
-/// only on success. Thread-safe, and sets libtorch's thread count as `jp_agent_new` does.
+/// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_IO`, `JP_ERR_CHECKPOINT` (also a file of format
+/// version 1, which has no checksum: `jointppo upgrade` rewrites one you trust). `*agent_out`
+/// is written only on success. Thread-safe, and sets libtorch's thread count as `jp_agent_new`
+/// does.
 ///
 /// # Safety
 /// `path` must be a NUL-terminated string; `agent_out` must point to writable memory.
@@ -425,7 +427,9 @@ pub unsafe extern "C" fn jp_agent_act_greedy(
 /// writes 1 to `*updated_out` (else 0; `updated_out` may be NULL).
 ///
 /// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT`,
-/// `JP_ERR_NON_FINITE`, `JP_ERR_INVALID_STATE` (no `act` before it, in training mode).
+/// `JP_ERR_NON_FINITE`, `JP_ERR_INVALID_STATE` (no `act` before it, in training mode; or the
+/// update refused, e.g. for returns beyond f32: the weights and optimiser stay as they were,
+/// the rollout it could not train on is dropped and the agent goes on, `act` next).
 /// Thread-safe; calls on one agent are serialised (a second caller waits for the first).
 ///
 /// # Safety
@@ -483,7 +487,8 @@ pub extern "C" fn jp_agent_set_training(agent: *mut Agent, training: i32) -> i32
 
 /// Saves the agent to `path` (a `.safetensors` file, loadable with `jp_agent_load`), at any
 /// point between calls (a step awaiting its `observe` is saved with it).
-/// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_IO`.
+/// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_IO` (also a `path` that is a
+/// directory or a device: nothing is written there).
 /// Thread-safe; calls on one agent are serialised (a second caller waits for the first).
 ///
 /// # Safety

@@ -1,6 +1,7 @@
 //! The `jointppo` command: train (serial, asynchronous in one process, or distributed as a
 //! trainer and samplers around Redis), resume, evaluate, replay MuJoCo rollouts, plot runs and
-//! run whole experiments; export a checkpoint's policy for the play-only library.
+//! run whole experiments; export a checkpoint's policy for the play-only library; upgrade an
+//! old file to the checksummed format.
 
 mod distributed;
 mod envs;
@@ -11,6 +12,7 @@ mod rollout;
 mod run_dir;
 mod tensorboard;
 mod train;
+mod upgrade;
 
 use std::path::PathBuf;
 
@@ -142,6 +144,9 @@ enum Command {
     /// Write the policy file of a checkpoint: what acting needs, for the play-only library
     /// (jointppo-policy; `jp_policy_*` in C, `jointppo.Policy` in Java), without libtorch.
     Export(export::Args),
+    /// Rewrite a format version 1 checkpoint or policy file (no checksum, so not loaded as it
+    /// is) as version 2 with its checksum; only for files you trust.
+    Upgrade(upgrade::Args),
     /// Play episodes with a checkpoint on its config's environment and print the mean return.
     Eval {
         #[arg(long)]
@@ -269,6 +274,7 @@ fn main() -> Result<()> {
         } => train::eval(&checkpoint, episodes, greedy, seed),
         Command::Rollout(args) => rollout::run(&args),
         Command::Export(args) => export::run(&args),
+        Command::Upgrade(args) => upgrade::run(&args),
         Command::Experiment {
             spec,
             out,

@@ -67,3 +67,57 @@ fn export_writes_a_policy_that_acts_as_the_checkpoint() {
     fails_with(export(&garbage, &other), "not a safetensors file");
     assert!(!other.exists());
 }
+
+/// `jointppo upgrade`: a format version 1 file (no checksum), which no loader takes as it is,
+/// rewritten as version 2 with its checksum, its tensors and metadata kept; a version 2 file
+/// has nothing to upgrade.
+#[test]
+fn upgrade_rewrites_a_version_1_file_with_its_checksum() {
+    use jointppo_policy::container;
+    let dir = tmp("upgrade");
+    std::fs::create_dir_all(&dir).unwrap();
+    let old = dir.join("old.safetensors");
+    let values: Vec<u8> = [1.5f32, -2.0]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, vec![2], &values);
+    let metadata = std::collections::HashMap::from([
+        (
+            container::FORMAT_KEY.to_string(),
+            container::FORMAT.to_string(),
+        ),
+        (container::VERSION_KEY.to_string(), "1".to_string()),
+        ("note".to_string(), "kept".to_string()),
+    ]);
+    let bytes = safetensors::serialize([("w", view.unwrap())], &Some(metadata)).unwrap();
+    std::fs::write(&old, bytes).unwrap();
+    let refused = container::read(&old).err().unwrap().to_string();
+    assert!(refused.contains("jointppo upgrade"), "{refused}");
+
+    let new = dir.join("new.safetensors");
+    let run = jointppo(&[
+        "upgrade",
+        old.to_str().unwrap(),
+        "--out",
+        new.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", text(&run));
+    assert!(text(&run).contains("format version 2"), "{}", text(&run));
+    let read = container::read(&new).unwrap();
+    assert_eq!(read.metadata["note"], "kept");
+    assert_eq!(read.metadata[container::VERSION_KEY], "2");
+    assert_eq!(
+        read.array("w").unwrap().to_f32(&new, "w").unwrap(),
+        [1.5, -2.0]
+    );
+
+    let again = jointppo(&["upgrade", new.to_str().unwrap()]);
+    assert!(!again.status.success());
+    assert!(
+        text(&again).contains("nothing to upgrade"),
+        "{}",
+        text(&again)
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}

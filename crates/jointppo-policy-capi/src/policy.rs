@@ -46,12 +46,15 @@ impl From<&jointppo_policy::Policy> for PolicyInfo {
 }
 
 /// Loads a policy file written by `jointppo export` (or the acting part of a checkpoint that
-/// `jp_agent_save` or the CLI wrote: format version 2 or 1) and writes its handle to
-/// `*policy_out`. Its random stream starts from seed 0 (see `jp_policy_seed`).
+/// `jp_agent_save` or the CLI wrote) and writes its handle to `*policy_out`. Its random stream
+/// starts from seed 0 (see `jp_policy_seed`). It checks what `jp_agent_load` checks of the
+/// parts both read: a file of format version 1 (no checksum) is refused until `jointppo
+/// upgrade` rewrites it; a log-std beyond ±20 and observation statistics that disagree with
+/// the config's `ppo.norm_obs` are refused.
 ///
 /// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_IO` (no such file, unreadable),
-/// `JP_ERR_CHECKPOINT` (not a policy file or checkpoint, corrupted, unknown version, tensors
-/// of the wrong shape or not finite; the message says which), `JP_ERR_INVALID_CONFIG`.
+/// `JP_ERR_CHECKPOINT` (not a policy file or checkpoint, corrupted, version 1 or unknown,
+/// tensors of the wrong shape or not finite; the message says which), `JP_ERR_INVALID_CONFIG`.
 /// `*policy_out` is written only on success. Free the policy with `jp_policy_free`.
 /// Thread-safe.
 ///
@@ -78,7 +81,8 @@ pub unsafe extern "C" fn jp_policy_load(path: *const c_char, policy_out: *mut *m
 ///
 /// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (not a
 /// gridnet, a policy that normalises observations per cell of its own map, `height` or `width`
-/// 0, a map too large). `*policy_out` is written only on success. Thread-safe.
+/// 0, a map too large: acting on one observation of it would take more than half of the
+/// machine's memory). `*policy_out` is written only on success. Thread-safe.
 ///
 /// # Safety
 /// `policy_out` must point to writable memory.
@@ -142,8 +146,9 @@ pub extern "C" fn jp_policy_seed(policy: *mut Policy, seed: u64) -> i32 {
 /// Sets the temperature `jp_policy_act` samples at (1 after loading: the policy as trained):
 /// discrete heads draw from `softmax(logits / temperature)`, Gaussian actions take
 /// `temperature` times the noise; `jp_policy_act_greedy` does not change. Errors:
-/// `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (not positive
-/// and finite; the temperature stays as it was). Thread-safe.
+/// `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (outside
+/// [1e-4, 1e4], where sampling is computed exactly; the temperature stays as it was).
+/// Thread-safe.
 #[no_mangle]
 pub extern "C" fn jp_policy_set_temperature(policy: *mut Policy, temperature: f32) -> i32 {
     guard("jp_policy_set_temperature", || {
@@ -203,13 +208,15 @@ unsafe fn act(
 /// - `masks`: `rows * mask_len` bytes, 1 = legal, 0 = masked out (NULL and 0 for continuous
 ///   actions).
 /// - `actions`: receives `rows * n_sub` floats (discrete choices as whole numbers, 0 for a head
-///   that takes no part); it must not overlap `obs` or `masks`.
+///   that takes no part: one not chosen by the heads it depends on, or whose mask leaves it no
+///   legal choice, as in `jp_agent_act`); it must not overlap `obs` or `masks`. A masked-out
+///   choice is never returned.
 ///
 /// Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_ZERO_SIZE` (`rows` is 0), `JP_ERR_SIZE_OVERFLOW`,
 /// `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (a length that does not fit the policy,
-/// a mask byte other than 0 or 1, a row whose mask leaves a head that always takes part no
-/// legal choice), `JP_ERR_NON_FINITE`. Nothing is written on failure. Thread-safe; calls on
-/// one policy are serialised.
+/// a mask byte other than 0 or 1), `JP_ERR_NON_FINITE` (NaN or an infinity in `obs`, or in the
+/// actions or logits the policy computes from them). Nothing is written on failure.
+/// Thread-safe; calls on one policy are serialised.
 ///
 /// # Safety
 /// Each non-NULL pointer must point to as many elements as its length says.

@@ -4,8 +4,9 @@
 //! entries (a checkpoint: the config and the agent's non-tensor state), and a checksum over
 //! all of it, checked on load. The core re-exports this as `jointppo::checkpoint`. A file is written to a temporary file of its own
 //! beside the target (created exclusively, so concurrent saves never share one), synced, then
-//! renamed over the target: a save that fails or is killed never leaves a torn file, and a
-//! failed one leaves no temporary file. Only regular files are read.
+//! renamed over the target: a save that fails or is killed never leaves a torn file, a failed
+//! one leaves no temporary file, and a killed one's is removed by the next save or load of the
+//! same target. Only regular files are read.
 
 use std::collections::HashMap;
 use std::fs::{File, OpenOptions};
@@ -26,8 +27,12 @@ pub const VERSION_KEY: &str = "format_version";
 pub const VERSION: &str = "2";
 /// The versions this build reads. Version 2 carries a checksum (see [`CHECKSUM_KEY`]), and its
 /// agent checkpoints may hold a step awaiting its `observe` (its action half only) and key
-/// `unclipped_by_kind` by loss kind; version 1 files (no checksum) load as they are.
+/// `unclipped_by_kind` by loss kind. Version 1 files have no checksum: anyone could relabel a
+/// version 2 file as 1 to slip an edit past it, so they are read only by [`upgrade`], which
+/// whoever trusts the file runs on purpose (`jointppo upgrade`).
 pub const READABLE_VERSIONS: [&str; 2] = ["1", "2"];
+/// The version without a checksum, which only [`upgrade`] reads.
+const UNCHECKED_VERSION: &str = "1";
 /// Metadata key of the checksum: FNV-1a (64 bit) over every tensor (name, dtype, shape, bytes,
 /// in name order) and every other metadata entry (in key order), as `fnv1a64:` and hex.
 pub const CHECKSUM_KEY: &str = "checksum";
@@ -212,10 +217,12 @@ pub fn replace_file(path: &Path, bytes: &[u8]) -> Result<()> {
         move |source| Error::Io { path, source }
     };
     if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
-        return Err(bad(
-            path,
-            "exists and is not a regular file; not overwriting it",
-        ));
+        return Err(Error::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(
+                "exists and is not a regular file (a directory or a device); not overwriting it",
+            ),
+        });
     }
     let dir = match path.parent().filter(|d| !d.as_os_str().is_empty()) {
         Some(dir) => {
@@ -224,6 +231,7 @@ pub fn replace_file(path: &Path, bytes: &[u8]) -> Result<()> {
         }
         None => Path::new("."),
     };
+    remove_stale_temps(path);
     let (tmp, mut file) = create_temp_beside(path).map_err(io(path))?;
     let written = file
         .write_all(bytes)
@@ -241,21 +249,55 @@ pub fn replace_file(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// A new temporary file in `target`'s directory, named after it and unique to this process and
-/// call, created exclusively (never an existing file, never one another save is writing).
-fn create_temp_beside(target: &Path) -> std::io::Result<(PathBuf, File)> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
+/// The name temporary files beside `target` start with (`.NAME.`, then the writer's process id).
+fn temp_prefix(target: &Path) -> String {
     let name = target
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "checkpoint".into());
+    format!(".{name}.")
+}
+
+/// Removes the temporary files that saves to `target` left beside it when they were killed
+/// mid-write (their process no longer runs), so no kill leaves one for ever; best effort, run by
+/// every save and load of `target`. Only where `/proc` tells which processes run.
+fn remove_stale_temps(target: &Path) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let prefix = temp_prefix(target);
+    let dir = target
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let writer = name
+            .strip_prefix(&prefix)
+            .and_then(|rest| rest.strip_suffix(".partial"))
+            .and_then(|rest| rest.split('-').next())
+            .and_then(|pid| pid.parse::<u32>().ok());
+        if writer.is_some_and(|pid| !Path::new(&format!("/proc/{pid}")).exists()) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// A new temporary file in `target`'s directory, named after it and unique to this process and
+/// call, created exclusively (never an existing file, never one another save is writing).
+fn create_temp_beside(target: &Path) -> std::io::Result<(PathBuf, File)> {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let prefix = temp_prefix(target);
     loop {
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let nanos = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.subsec_nanos());
         let tmp = target.with_file_name(format!(
-            ".{name}.{}-{n}-{nanos:08x}.partial",
+            "{prefix}{}-{n}-{nanos:08x}.partial",
             std::process::id()
         ));
         match OpenOptions::new().write(true).create_new(true).open(&tmp) {
@@ -280,6 +322,7 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
         source,
     };
     let meta = std::fs::metadata(path).map_err(io)?;
+    remove_stale_temps(path);
     if !meta.is_file() {
         return Err(bad(
             path,
@@ -361,7 +404,84 @@ fn header_metadata(bytes: &[u8], origin: &Path) -> Result<HashMap<String, String
 }
 
 /// Parses bytes made by [`to_bytes`] with `format`; `origin` names their source in errors.
+/// A version 1 file is refused, with the command that upgrades it (see [`READABLE_VERSIONS`]).
 pub fn from_bytes(bytes: &[u8], format: &str, origin: &Path) -> Result<Checkpoint> {
+    let ckpt = parse(bytes, format, origin)?;
+    if ckpt.metadata.get(VERSION_KEY).map(String::as_str) == Some(UNCHECKED_VERSION) {
+        return Err(bad(
+            origin,
+            format!(
+                "is format version 1, which carries no checksum, so it is not loaded as it is; \
+                 if you trust the file, rewrite it as version 2 with `jointppo upgrade {}`",
+                origin.display()
+            ),
+        ));
+    }
+    Ok(ckpt)
+}
+
+/// Rewrites the version 1 file `path` as version 2 with its checksum, to `out` (which may be
+/// `path`), keeping its format, tensors and metadata; returns the format. Only for files the
+/// caller trusts: a version 1 file's contents cannot be checked.
+pub fn upgrade(path: &Path, out: &Path) -> Result<String> {
+    let bytes = read_bytes(path)?;
+    let format = format_of(&bytes, path)?.ok_or_else(|| {
+        bad(
+            path,
+            "a safetensors file, but not a jointppo file (no `format` metadata)",
+        )
+    })?;
+    let ckpt = parse(&bytes, &format, path)?;
+    if ckpt.metadata.get(VERSION_KEY).map(String::as_str) != Some(UNCHECKED_VERSION) {
+        return Err(bad(
+            path,
+            format!("is format version {VERSION} already; nothing to upgrade"),
+        ));
+    }
+    let mut owned = Vec::new();
+    let mut names: Vec<&String> = ckpt.arrays.keys().collect();
+    names.sort();
+    for name in names {
+        let a = &ckpt.arrays[name];
+        let values = match a.dtype {
+            Dtype::F32 => Stored::F32(a.to_f32(path, name)?),
+            Dtype::U8 => Stored::Bool(a.to_bool(path, name)?),
+            other => {
+                return Err(bad(
+                    path,
+                    format!("tensor `{name}` is {other:?}; jointppo files hold F32 and U8"),
+                ))
+            }
+        };
+        owned.push((name.clone(), a.shape.clone(), values));
+    }
+    let arrays = owned
+        .iter()
+        .map(|(name, shape, values)| {
+            let shape = shape.clone();
+            let array = match values {
+                Stored::F32(data) => Array::F32 { shape, data },
+                Stored::Bool(data) => Array::Bool { shape, data },
+            };
+            (name.clone(), array)
+        })
+        .collect();
+    let mut metadata = ckpt.metadata;
+    for key in [FORMAT_KEY, VERSION_KEY, CHECKSUM_KEY] {
+        metadata.remove(key);
+    }
+    replace_file(out, &to_bytes(out, &format, arrays, metadata)?)?;
+    Ok(format)
+}
+
+/// An array's values as [`upgrade`] holds them while it writes them again.
+enum Stored {
+    F32(Vec<f32>),
+    Bool(Vec<bool>),
+}
+
+/// Parses bytes of any readable version; a version 2 file's checksum is checked.
+fn parse(bytes: &[u8], format: &str, origin: &Path) -> Result<Checkpoint> {
     let metadata = header_metadata(bytes, origin)?;
     match metadata.get(FORMAT_KEY) {
         Some(f) if f == format => {}
@@ -410,7 +530,10 @@ pub fn from_bytes(bytes: &[u8], format: &str, origin: &Path) -> Result<Checkpoin
             (name, stored)
         })
         .collect();
-    if metadata.get(VERSION_KEY).is_some_and(|v| v != "1") {
+    if metadata
+        .get(VERSION_KEY)
+        .is_some_and(|v| v != UNCHECKED_VERSION)
+    {
         let stored = arrays
             .iter()
             .map(|(n, a)| (n.as_str(), a.dtype, a.shape.as_slice(), a.bytes.as_slice()));
