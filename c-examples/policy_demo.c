@@ -10,10 +10,11 @@
  * observations and masks; checks that both files give the same greedy actions, that every
  * row alone acts as in the batch, that sampled actions are legal and a seed repeats them.
  * Then it walks the error paths (NULL pointers, wrong lengths, rows 0, a mask byte other than
- * 0 or 1, a mask row with no legal cell, NaN observations, a freed handle, missing and
+ * 0 or 1, NaN observations, temperatures outside [1e-4, 1e4], a freed handle, missing and
  * foreign files): each returns its code and a message and writes nothing. Exit status 0 when
  * all checks pass.
  */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -101,11 +102,14 @@ static void errors(JpPolicy *p, const JpPolicyInfo *info, const float *obs, cons
   bad_masks[1] = 2;
   EXPECT_ERR(jp_policy_act(p, ROWS, obs, n_obs, bad_masks, n_masks, actions, n_act),
              JP_ERR_INVALID_ARGUMENT, "0 or 1");
-  memset(bad_masks + info->mask_len, 0, info->mask_len); /* row 1: no unit can act */
-  bad_masks[1] = masks[1];
-  EXPECT_ERR(jp_policy_act(p, ROWS, obs, n_obs, bad_masks, n_masks, actions, n_act),
-             JP_ERR_INVALID_ARGUMENT, "no legal choice");
   for (size_t i = 0; i < n_act; i++) CHECK(actions[i] == -7.0f, "actions[%zu] written on failure", i);
+  /* Row 1: no unit can act. Its heads take no part (0), as in the agent. */
+  memset(bad_masks + info->mask_len, 0, info->mask_len);
+  bad_masks[1] = masks[1];
+  CHECK(jp_policy_act(p, ROWS, obs, n_obs, bad_masks, n_masks, actions, n_act) == JP_OK,
+        "a row with no legal choice: %s", jp_last_error());
+  for (size_t i = info->n_sub; i < 2 * info->n_sub; i++) CHECK(actions[i] == 0.0f, "row 1 takes no part");
+  for (size_t i = 0; i < n_act; i++) actions[i] = -7.0f;
   free(bad_obs);
   free(bad_masks);
 
@@ -200,11 +204,13 @@ int main(int argc, char **argv) {
   CHECK(jp_policy_act(p, ROWS, obs, n_obs, masks, n_masks, again, n_act) == JP_OK, "act again");
   CHECK(memcmp(other, again, n_act * sizeof(float)) == 0, "the same seed samples the same");
   // A vanishing temperature samples the greedy actions; a meaningless one is refused.
-  CHECK(jp_policy_set_temperature(p, 1e-6f) == JP_OK, "temperature: %s", jp_last_error());
+  CHECK(jp_policy_set_temperature(p, 1e-4f) == JP_OK, "temperature: %s", jp_last_error());
   CHECK(jp_policy_act(p, ROWS, obs, n_obs, masks, n_masks, again, n_act) == JP_OK, "act cold");
   CHECK(memcmp(greedy, again, n_act * sizeof(float)) == 0, "near 0 the samples are greedy");
   EXPECT_ERR(jp_policy_set_temperature(p, 0.0f), JP_ERR_INVALID_ARGUMENT, "temperature");
-  EXPECT_ERR(jp_policy_set_temperature(p, -2.0f), JP_ERR_INVALID_ARGUMENT, "positive finite");
+  EXPECT_ERR(jp_policy_set_temperature(p, -2.0f), JP_ERR_INVALID_ARGUMENT, "between");
+  EXPECT_ERR(jp_policy_set_temperature(p, 1.4e-45f), JP_ERR_INVALID_ARGUMENT, "between");
+  EXPECT_ERR(jp_policy_set_temperature(p, FLT_MAX), JP_ERR_INVALID_ARGUMENT, "between");
   CHECK(jp_policy_set_temperature(p, 1.0f) == JP_OK, "temperature 1");
   free(again);
 

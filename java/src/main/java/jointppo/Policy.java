@@ -14,11 +14,13 @@ import java.nio.file.Path;
  * <p>Arrays are row-major: observations {@code [rows * obsDim]}, masks {@code [rows * maskLen]}
  * (empty for continuous actions). The returned {@link Action} holds {@code [rows *
  * numSubActions]} actions; a policy has no critic and reports no log-probabilities, so its
- * {@code logp} and {@code values} are empty. Every method checks its arguments in the native
+ * {@code logp} and {@code values} are empty. A head whose mask leaves it no legal choice takes no
+ * part (action 0), as in {@link Agent}; a masked-out choice is never returned. Every method checks
+ * its arguments in the native
  * library and throws, as {@link Agent} does,
  * <ul>
- *   <li>{@link IllegalArgumentException} for a null or wrong-length array, a non-finite value,
- *       or a mask row that leaves a head no legal choice (the message names the argument);
+ *   <li>{@link IllegalArgumentException} for a null or wrong-length array, or a non-finite
+ *       value (also one the policy computes from huge observations; the message names it);
  *   <li>{@link IllegalStateException} once the policy is closed;
  *   <li>{@link JointPpoException} for anything else (a missing, corrupted or foreign file).
  * </ul>
@@ -60,8 +62,9 @@ public final class Policy implements AutoCloseable {
      * The same policy for a map of {@code height x width} cells, as a new policy (close it as
      * any other): a gridnet's weights do not depend on the map size, so a policy trained on one
      * microRTS map plays another. Throws {@link IllegalArgumentException} for any other network,
-     * a policy that normalises observations (its statistics are per cell of its own map), or a
-     * size below 1.
+     * a policy that normalises observations (its statistics are per cell of its own map), a
+     * size below 1, or a map too large (acting on it would take more than half of the machine's
+     * memory, or its sizes exceed what a Java array holds).
      */
     public Policy forMap(int height, int width) {
         return new Policy(forMap(handle, height, width));
@@ -94,7 +97,8 @@ public final class Policy implements AutoCloseable {
     /**
      * Sets how sharply {@link #act} samples: logits are divided by {@code t} (Gaussian noise
      * scaled by it) before sampling; 1, the default, samples the policy as trained, smaller
-     * values lean towards {@link #actGreedy}'s choices. {@code t} must be positive and finite.
+     * values lean towards {@link #actGreedy}'s choices. {@code t} must lie between 1e-4 and 1e4,
+     * where sampling is computed exactly (else {@link IllegalArgumentException}).
      */
     public void setTemperature(float t) {
         setTemperature(handle, t);

@@ -125,6 +125,39 @@ class AgentTest {
         }
     }
 
+    /**
+     * Rewards near Float.MAX_VALUE overflow the returns without reward scaling: the update is
+     * refused, its rollout dropped, and the agent goes on (act next) and trains again.
+     */
+    @Test
+    void aRefusedUpdateDropsItsRolloutAndTheAgentGoesOn() {
+        for (String normReward : new String[] {"false", "true"}) {
+            try (Agent a = Agent.create(CONFIG, "ppo.norm_reward=" + normReward)) {
+                float[] huge = {3e38f, 3e38f};
+                for (int i = 0; i < 3; i++) {
+                    a.act(obs(), allLegal());
+                    a.observe(huge, new boolean[2], new boolean[2], obs());
+                }
+                a.act(obs(), allLegal());
+                if (normReward.equals("false")) {
+                    var e = assertThrows(IllegalStateException.class,
+                            () -> a.observe(huge, new boolean[2], new boolean[2], obs()));
+                    assertTrue(e.getMessage().contains("rollout of 8 steps dropped"), e.getMessage());
+                    assertTrue(e.getMessage().contains("set ppo.norm_reward = true"), e.getMessage());
+                } else {
+                    assertTrue(a.observe(huge, new boolean[2], new boolean[2], obs()), "scaled rewards train");
+                }
+                long updates = a.stats().updates();
+                // 100 normal steps (50 of two environments): 12 more updates.
+                for (int i = 0; i < 50; i++) {
+                    a.act(obs(), allLegal());
+                    a.observe(new float[] {1f, 0f}, new boolean[2], new boolean[2], obs());
+                }
+                assertEquals(updates + 12, a.stats().updates(), "norm_reward " + normReward);
+            }
+        }
+    }
+
     @Test
     void trainsAfterEveryRolloutAndCountsSteps() {
         for (int i = 0; i < 9; i++) {

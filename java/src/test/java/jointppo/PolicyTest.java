@@ -108,9 +108,10 @@ class PolicyTest {
         nan[5] = Float.NaN;
         e = assertThrows(IllegalArgumentException.class, () -> policy.actGreedy(nan, m));
         assertTrue(e.getMessage().contains("finite"), e.getMessage());
-        e = assertThrows(IllegalArgumentException.class, () -> policy.act(o, new boolean[ml]));
-        assertTrue(e.getMessage().contains("no legal choice"), e.getMessage());
-        for (float t : new float[] {0f, -1f, Float.NaN, Float.POSITIVE_INFINITY}) {
+        // No legal choice anywhere: every head takes no part (0), as in the agent.
+        assertArrayEquals(new float[policy.numSubActions()], policy.act(o, new boolean[ml]).actions());
+        for (float t : new float[] {0f, -1f, Float.NaN, Float.POSITIVE_INFINITY, Float.MIN_VALUE, 1e-40f,
+                1e-5f, 1e5f, Float.MAX_VALUE}) {
             e = assertThrows(IllegalArgumentException.class, () -> policy.setTemperature(t));
             assertTrue(e.getMessage().contains("temperature"), e.getMessage());
         }

@@ -83,6 +83,11 @@ class GridnetTest {
             assertTrue(e.getMessage().contains("0x8 has no cells"), e.getMessage());
             e = assertThrows(IllegalArgumentException.class, () -> policy.forMap(8, -1));
             assertTrue(e.getMessage().contains("width") && e.getMessage().contains("-1"), e.getMessage());
+            // Past the machine (and past what a Java int holds): refused, never clamped.
+            for (int side : new int[] {46341, 65536, Integer.MAX_VALUE}) {
+                e = assertThrows(IllegalArgumentException.class, () -> policy.forMap(side, side));
+                assertTrue(e.getMessage().contains("too large"), e.getMessage());
+            }
         }
     }
 
