@@ -5,10 +5,10 @@
 //! only after training on it (or counting it as dropped) and checkpointing, so a trainer that
 //! dies mid-batch reads its pending entries again when it restarts. Parameters are a versioned
 //! value (`PREFIX:params` with `PREFIX:params:version`, written together) plus a notification
-//! on the `PREFIX:params` channel; `PREFIX:run` names the run. Every command has a connection
-//! and a response timeout and is retried a bounded number of times across reconnections; then
-//! the caller gets a clear error (unreachable, timed out, authentication failed) naming the
-//! store, instead of a hang.
+//! on the `PREFIX:params` channel; `PREFIX:run` names the run. Every attempt of a command
+//! (connecting if need be, sending, every reply) has one deadline, and a command is retried a
+//! bounded number of times across reconnections; then the caller gets a clear error
+//! (unreachable, timed out, authentication failed) naming the store, instead of a hang.
 //!
 //! With a key ([`StoreOptions::key`]), segments carry an HMAC-SHA256 of their bytes (stream
 //! field `mac`) and the parameters one at `PREFIX:params:mac`: the trainer drops unsigned or
@@ -17,10 +17,10 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::sleep;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use hmac::{Hmac, Mac};
-use redis::{Connection, Value};
+use redis::{Connection, ConnectionLike, RedisConnectionInfo, RedisResult, Value};
 use sha2::Sha256;
 
 use super::segment::{Segment, SEGMENT_FORMAT};
@@ -31,11 +31,17 @@ const GROUP: &str = "trainers";
 /// Attempts per command (with reconnection and back-off between them) before giving up.
 const ATTEMPTS: u32 = 6;
 
+/// The back-off before attempt `attempt` (from 1): 0.5 s doubling to 8 s, 15.5 s in all.
+fn backoff(attempt: u32) -> Duration {
+    Duration::from_millis(250 << attempt.min(5))
+}
+
 /// How a store is reached and what it trusts.
 #[derive(Clone, Debug)]
 pub struct StoreOptions {
-    /// The connection timeout, and how long a command waits for its reply (blocking reads:
-    /// their block time plus this).
+    /// How long one attempt of a command may take, connecting included (blocking reads: their
+    /// block time plus this). A command gives up after [`ATTEMPTS`] attempts: within
+    /// `ATTEMPTS` times this plus 15.5 s of back-off.
     pub timeout: Duration,
     /// The shared secret segments and parameters are signed with (HMAC-SHA256).
     pub key: Option<Vec<u8>>,
@@ -53,7 +59,10 @@ impl Default for StoreOptions {
 pub struct RedisStore {
     /// The URL without its password, for messages.
     url: String,
+    /// Connects without the URL's login and database, which [`RedisStore::open`] selects
+    /// within the attempt's deadline.
     client: redis::Client,
+    login: RedisConnectionInfo,
     conn: Mutex<Option<Connection>>,
     prefix: String,
     consumer: String,
@@ -110,6 +119,65 @@ fn verify(key: &[u8], data: &[u8], mac: &[u8]) -> bool {
     check.verify_slice(&tag).is_ok()
 }
 
+/// A connection whose every reply must come before one deadline, the attempt's. redis-rs
+/// gives each read its own timeout, so a pipeline of k commands (or a login of k commands) to a
+/// frozen server would wait k timeouts.
+struct Within<'a> {
+    conn: &'a mut Connection,
+    deadline: Instant,
+}
+
+impl Within<'_> {
+    /// Sets the socket's timeouts to what is left before the deadline.
+    fn arm(&self) -> RedisResult<()> {
+        let left = self.deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Err(std::io::Error::from(std::io::ErrorKind::TimedOut).into());
+        }
+        self.conn.set_read_timeout(Some(left))?;
+        self.conn.set_write_timeout(Some(left))
+    }
+}
+
+impl ConnectionLike for Within<'_> {
+    fn req_packed_command(&mut self, cmd: &[u8]) -> RedisResult<Value> {
+        Ok(self.req_packed_commands(cmd, 0, 1)?.remove(0))
+    }
+
+    /// Reads the replies one by one, giving up at the first failure (the caller drops the
+    /// connection then).
+    fn req_packed_commands(
+        &mut self,
+        cmd: &[u8],
+        offset: usize,
+        count: usize,
+    ) -> RedisResult<Vec<Value>> {
+        self.arm()?;
+        self.conn.send_packed_command(cmd)?;
+        let mut replies = Vec::with_capacity(count);
+        for i in 0..offset + count {
+            self.arm()?;
+            let reply = self.conn.recv_response()?;
+            if i >= offset {
+                replies.push(reply);
+            }
+        }
+        Ok(replies)
+    }
+
+    fn get_db(&self) -> i64 {
+        self.conn.get_db()
+    }
+
+    fn check_connection(&mut self) -> bool {
+        redis::cmd("PING").query::<String>(self).is_ok()
+    }
+
+    fn is_open(&self) -> bool {
+        self.conn.is_open()
+    }
+}
+
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
 }
@@ -141,9 +209,18 @@ impl RedisStore {
         if options.key.as_ref().is_some_and(|k| k.is_empty()) {
             return Err(Error::arg("key", "is empty"));
         }
+        let info = client.get_connection_info().clone();
+        let login = info.redis_settings().clone();
+        // Without the library name redis-rs would send on connecting (two more replies to wait
+        // for); the login is ours.
+        let bare = info.set_redis_settings(RedisConnectionInfo::default().set_skip_set_lib_name());
         let store = RedisStore {
             url: redacted(url),
-            client,
+            client: redis::Client::open(bare).map_err(|e| Error::Store {
+                store: redacted(url),
+                reason: e.to_string(),
+            })?,
+            login,
             conn: Mutex::new(None),
             prefix: prefix.to_string(),
             consumer: consumer.to_string(),
@@ -181,11 +258,14 @@ impl RedisStore {
     }
 
     /// Runs `f` on a connection, reconnecting and retrying on failure, at most [`ATTEMPTS`]
-    /// times over about 15 seconds plus the timeouts. A refused password is not retried.
-    fn run<T>(
+    /// times; each attempt (connecting, sending, every reply) ends by one deadline, the store
+    /// timeout plus `extra` (a blocking read's block time) from its start, so a command gives
+    /// up within `ATTEMPTS` times that plus the back-off. A refused password is not retried.
+    fn run_for<T>(
         &self,
         what: &str,
-        f: impl Fn(&mut Connection) -> redis::RedisResult<T>,
+        extra: Duration,
+        f: impl Fn(&mut Within) -> RedisResult<T>,
     ) -> Result<T> {
         let mut guard = lock(&self.conn);
         let timeout = self.options.timeout;
@@ -193,18 +273,11 @@ impl RedisStore {
         let mut timed_out = false;
         for attempt in 0..ATTEMPTS {
             if attempt > 0 {
-                sleep(Duration::from_millis(250 << attempt.min(5)));
+                sleep(backoff(attempt));
             }
+            let deadline = Instant::now() + timeout + extra;
             if guard.is_none() {
-                let connected = self
-                    .client
-                    .get_connection_with_timeout(timeout)
-                    .and_then(|c| {
-                        c.set_read_timeout(Some(timeout))?;
-                        c.set_write_timeout(Some(timeout))?;
-                        Ok(c)
-                    });
-                match connected {
+                match self.open(deadline) {
                     Ok(c) => {
                         // Entries delivered on a lost connection are pending: read them again.
                         self.pending_read.store(false, Ordering::SeqCst);
@@ -220,7 +293,7 @@ impl RedisStore {
                 }
             }
             let conn = guard.as_mut().expect("connected above");
-            match f(conn) {
+            match f(&mut Within { conn, deadline }) {
                 Ok(v) => return Ok(v),
                 Err(e) if refused(&e) => return Err(self.refusal(what, &e)),
                 Err(e) if e.is_io_error() || e.is_connection_dropped() || e.is_timeout() => {
@@ -241,6 +314,34 @@ impl RedisStore {
         }))
     }
 
+    /// [`RedisStore::run_for`] of a command that does not block.
+    fn run<T>(&self, what: &str, f: impl Fn(&mut Within) -> RedisResult<T>) -> Result<T> {
+        self.run_for(what, Duration::ZERO, f)
+    }
+
+    /// A new connection, logged in and on the URL's database by `deadline`.
+    fn open(&self, deadline: Instant) -> RedisResult<Connection> {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let mut conn = self
+            .client
+            .get_connection_with_timeout(left.max(Duration::from_millis(1)))?;
+        let mut within = Within {
+            conn: &mut conn,
+            deadline,
+        };
+        if let Some(password) = self.login.password() {
+            let mut auth = redis::cmd("AUTH");
+            auth.arg(self.login.username()).arg(password);
+            auth.query::<()>(&mut within)?;
+        }
+        if self.login.db() != 0 {
+            redis::cmd("SELECT")
+                .arg(self.login.db())
+                .query::<()>(&mut within)?;
+        }
+        Ok(conn)
+    }
+
     fn refusal(&self, what: &str, e: &redis::RedisError) -> Error {
         self.error(format!(
             "authentication failed ({what}): {e}; give the password in the URL as redis://:PASSWORD@HOST:PORT/DB or redis://USER:PASSWORD@HOST:PORT/DB"
@@ -249,11 +350,8 @@ impl RedisStore {
 
     fn read_group(&self, id: &str, max: usize, block: Option<Duration>) -> Result<Vec<Entry>> {
         let stream = key(&self.prefix, "experience");
-        let timeout = self.options.timeout;
-        let reply: Value = self.run("read experience", |c| {
-            if let Some(b) = block {
-                c.set_read_timeout(Some(b + timeout))?;
-            }
+        let extra = block.unwrap_or_default();
+        let reply: Value = self.run_for("read experience", extra, |c| {
             let mut cmd = redis::cmd("XREADGROUP");
             cmd.arg("GROUP")
                 .arg(GROUP)
@@ -263,11 +361,7 @@ impl RedisStore {
             if let Some(b) = block {
                 cmd.arg("BLOCK").arg(b.as_millis().max(1) as u64);
             }
-            let reply = cmd.arg("STREAMS").arg(&stream).arg(id).query(c);
-            if block.is_some() {
-                c.set_read_timeout(Some(timeout))?;
-            }
-            reply
+            cmd.arg("STREAMS").arg(&stream).arg(id).query(c)
         })?;
         Ok(parse_entries(&reply, self.options.key.as_deref()))
     }
@@ -298,7 +392,7 @@ fn parse_entries(reply: &Value, key: Option<&[u8]>) -> Vec<Entry> {
                 continue;
             };
             out.push(Entry {
-                segment: decode_entry(&id, pair.get(1), key),
+                segment: decode_entry(pair.get(1), key),
                 id,
             });
         }
@@ -306,12 +400,13 @@ fn parse_entries(reply: &Value, key: Option<&[u8]>) -> Vec<Entry> {
     out
 }
 
+/// The segment of an entry's `fields`, or why it cannot be used (the trainer's note names the
+/// entry).
 fn decode_entry(
-    id: &str,
     fields: Option<&Value>,
     key: Option<&[u8]>,
 ) -> std::result::Result<Segment, (DropReason, String)> {
-    let malformed = |why: String| (DropReason::Malformed, format!("stream entry {id}: {why}"));
+    let malformed = |why: String| (DropReason::Malformed, why);
     let Some(Value::Array(fields)) = fields else {
         return Err(malformed("has no fields (deleted?)".into()));
     };
@@ -326,7 +421,7 @@ fn decode_entry(
         Some(f) => {
             return Err((
                 DropReason::Foreign,
-                format!("stream entry {id}: format `{f}`, expected `{SEGMENT_FORMAT}`"),
+                format!("format `{f}`, expected `{SEGMENT_FORMAT}`"),
             ))
         }
         None => return Err(malformed("has no `format` field".into())),
@@ -338,7 +433,7 @@ fn decode_entry(
         let unauthenticated = |why: &str| {
             Err((
                 DropReason::Unauthenticated,
-                format!("stream entry {id}: {why} (the trainer has a key: --key-file)"),
+                format!("{why} (the trainer has a key: --key-file)"),
             ))
         };
         match field("mac") {
@@ -347,7 +442,7 @@ fn decode_entry(
             Some(_) => return unauthenticated("wrongly signed"),
         }
     }
-    Segment::from_bytes(bytes, &format!("stream entry {id}")).map_err(|e| malformed(e.to_string()))
+    Segment::from_bytes(bytes, "segment").map_err(|e| malformed(e.to_string()))
 }
 
 impl ExperienceStore for RedisStore {
