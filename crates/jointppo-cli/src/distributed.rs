@@ -11,11 +11,11 @@ use jointppo::asynchronous::in_process::train_in_process;
 use jointppo::asynchronous::redis_store::{RedisStore, StoreOptions};
 use jointppo::asynchronous::sampler::{EnvBatch, Sampler};
 use jointppo::asynchronous::store::ExperienceStore;
-use jointppo::asynchronous::trainer::{AsyncUpdate, Trainer};
+use jointppo::asynchronous::trainer::{AsyncUpdate, Trainer, RUN_KEY};
 use jointppo::{Agent, Config};
 use serde_json::json;
 
-use crate::run_dir::{draw_curve, new_run_dir, open_metrics, CHECKPOINT, FINAL, METRICS};
+use crate::run_dir::{self, draw_curve, new_run_dir, Metrics, CHECKPOINT, FINAL, METRICS};
 use crate::tensorboard::EventWriter;
 use crate::train::{load_config, metrics_line, progress_bar};
 
@@ -41,7 +41,7 @@ fn async_metrics_line(agent: &Agent, update: &AsyncUpdate, elapsed: f64) -> serd
 
 /// Writes each update's metrics line and notes, and moves the progress bar.
 struct UpdateLog {
-    metrics: std::fs::File,
+    metrics: Metrics,
     events: EventWriter,
     bar: indicatif::ProgressBar,
     started: Instant,
@@ -55,21 +55,24 @@ impl UpdateLog {
             quiet,
         );
         Ok(UpdateLog {
-            metrics: open_metrics(out)?,
+            metrics: Metrics::open(out)?,
             events,
             bar,
             started: Instant::now(),
         })
     }
 
-    fn record(&mut self, agent: &Agent, update: &AsyncUpdate) -> Result<()> {
+    /// The trainer's `on_update` (`Trainer::step`): called before the update is checkpointed.
+    fn record(&mut self, trainer: &Trainer, update: &AsyncUpdate) -> jointppo::Result<()> {
+        self.write(trainer.agent(), update)
+            .map_err(|e| jointppo::Error::State(format!("writing metrics: {e:#}")))
+    }
+
+    fn write(&mut self, agent: &Agent, update: &AsyncUpdate) -> Result<()> {
         let line = async_metrics_line(agent, update, self.started.elapsed().as_secs_f64());
-        writeln!(self.metrics, "{line}")?;
-        self.metrics.flush()?;
+        self.metrics.append(&line)?;
         self.events.write(&line)?;
-        for note in &update.notes {
-            self.bar.suspend(|| eprintln!("warning: {note}"));
-        }
+        self.warn(&update.notes);
         self.bar.set_position(agent.stats().global_step);
         self.bar.set_message(format!(
             "return {:.3} lag {:.1}",
@@ -77,6 +80,12 @@ impl UpdateLog {
             update.lag_mean
         ));
         Ok(())
+    }
+
+    fn warn(&self, notes: &[String]) {
+        for note in notes {
+            self.bar.suspend(|| eprintln!("warning: {note}"));
+        }
     }
 }
 
@@ -125,10 +134,7 @@ pub fn train_async(
         cli_envs(&cfg, cfg.seed.wrapping_add(1 + i as u64))
             .map_err(|e| jointppo::Error::State(format!("{e:#}")))
     };
-    let trainer = train_in_process(cfg.clone(), &make, &mut |t, u| {
-        log.record(t.agent(), u)
-            .map_err(|e| jointppo::Error::State(format!("writing metrics: {e:#}")))
-    })?;
+    let trainer = train_in_process(cfg.clone(), &make, &mut |t, u| log.record(t, u))?;
     log.bar.finish_and_clear();
     finish_run(&trainer, out)
 }
@@ -200,10 +206,14 @@ pub fn trainer(
     start: Start,
     quiet: bool,
 ) -> Result<()> {
-    let redis: Arc<dyn ExperienceStore> = Arc::new(store.connect("trainer")?);
     let checkpoint = out.join(CHECKPOINT);
-    let mut trainer = if start.resume {
-        Trainer::resume(&checkpoint, redis.clone())
+    // A checkpoint is checked against its directory before the store is touched.
+    let resumed = (start.resume)
+        .then(|| run_dir::resume_checkpoint(out, RUN_KEY))
+        .transpose()?;
+    let redis: Arc<dyn ExperienceStore> = Arc::new(store.connect("trainer")?);
+    let mut trainer = if let Some((agent, meta)) = resumed {
+        Trainer::resume(agent, &meta, &checkpoint, redis.clone())
             .with_context(|| format!("resuming the trainer from {}", checkpoint.display()))?
     } else {
         let cfg = load_config(
@@ -212,12 +222,13 @@ pub fn trainer(
         )?;
         // Refuse a store holding another run before the run directory is created.
         Trainer::check_store(redis.as_ref(), start.fresh)?;
-        new_run_dir(out, &cfg)?;
+        let run = new_run_dir(out, &cfg)?;
         Trainer::fresh(
             Agent::new(cfg)?,
             redis.clone(),
             Some(checkpoint),
             start.fresh,
+            run,
         )?
     };
     let events = if start.resume {
@@ -227,11 +238,10 @@ pub fn trainer(
     };
     let mut log = UpdateLog::new(out, trainer.agent(), events, quiet)?;
     while !trainer.finished() {
-        let update = trainer.step()?;
-        log.record(trainer.agent(), &update)?;
+        trainer.step(&mut |t, u| log.record(t, u))?;
     }
+    log.warn(&trainer.finish(Duration::from_secs(30))?);
     log.bar.finish_and_clear();
-    trainer.finish(Duration::from_secs(30))?;
     finish_run(&trainer, out)
 }
 

@@ -3,15 +3,19 @@
 //! run's id and the learning curve.
 //!
 //! The run id (`run_id.txt`, also in every checkpoint's metadata) ties checkpoints to their
-//! directory: a resume refuses a checkpoint of another run. metrics.jsonl is only appended to
-//! while a run goes; a resume rewrites it (to a temporary file, then renamed) without the lines
-//! after its checkpoint, and without a line torn by a kill.
+//! directory: a resume refuses a checkpoint of another run, and one whose config.toml was
+//! edited (a resume goes on with the checkpoint's config). metrics.jsonl is only appended to,
+//! one whole line per write, while a run goes; a resume rewrites it (to a temporary file, then
+//! renamed) without the lines after its checkpoint, and without a line torn by a kill.
 
-use std::fs::OpenOptions;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::fs::{File, OpenOptions};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use jointppo::Config;
+use jointppo::{Agent, Config};
+use serde_json::Value;
 
 pub const CHECKPOINT: &str = "checkpoint.safetensors";
 pub const FINAL: &str = "final.safetensors";
@@ -61,16 +65,30 @@ pub fn run_id(dir: &Path) -> Result<Option<String>> {
     }
 }
 
-/// Checks that the checkpoint `path` (with its `metadata`) belongs to the run in `dir`.
-pub fn check_run_id(
-    dir: &Path,
-    path: &Path,
-    metadata: &std::collections::HashMap<String, String>,
-) -> Result<()> {
+/// Loads the checkpoint of the run in `dir` to resume it, refusing one of another run (its run
+/// id, under the metadata key `run_key`, is not the directory's) and a directory whose
+/// config.toml was edited, then cuts metrics.jsonl back to the checkpoint.
+pub fn resume_checkpoint(dir: &Path, run_key: &str) -> Result<(Agent, HashMap<String, String>)> {
+    let path = dir.join(CHECKPOINT);
+    if !path.exists() && dir.join(METRICS).exists() {
+        bail!(
+            "{} has no checkpoint: its run ended before the first one, so there is nothing to resume; start it again with the same --out",
+            dir.display()
+        );
+    }
+    let (agent, meta) = Agent::load_with(&path)?;
+    check_run_id(dir, &path, meta.get(run_key))?;
+    check_config(dir, &path, agent.config())?;
+    truncate_metrics(dir, agent.stats().updates)?;
+    Ok((agent, meta))
+}
+
+/// Checks that the checkpoint `path`, of the run `id`, belongs to the run in `dir`.
+fn check_run_id(dir: &Path, path: &Path, id: Option<&String>) -> Result<()> {
     let Some(dir_id) = run_id(dir)? else {
         return Ok(());
     };
-    match metadata.get(RUN_ID_KEY) {
+    match id {
         Some(id) if *id == dir_id => Ok(()),
         other => bail!(
             "{} belongs to another run ({}) than {} ({dir_id}); resume a run from its own directory",
@@ -79,6 +97,74 @@ pub fn check_run_id(
             dir.display()
         ),
     }
+}
+
+/// Refuses a config.toml in `dir` that is not the config `cfg` of the checkpoint `path`: a
+/// resume goes on with the checkpoint's config, so an edit would be silently ignored.
+fn check_config(dir: &Path, path: &Path, cfg: &Config) -> Result<()> {
+    let file = dir.join(CONFIG);
+    let text = match std::fs::read_to_string(&file) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", file.display())),
+    };
+    let why = format!(
+        "a resume goes on with the config of {} (--resume takes no --config or --set): restore {} to it, or start a new run with the edited config",
+        path.display(),
+        file.display()
+    );
+    let edited = Config::parse_with_overrides(&text, &[])
+        .with_context(|| format!("{} is not a config; {why}", file.display()))?;
+    let (ours, theirs) = (
+        leaves(&serde_json::to_value(cfg)?),
+        leaves(&serde_json::to_value(&edited)?),
+    );
+    let keys: BTreeSet<&String> = ours.keys().chain(theirs.keys()).collect();
+    let show = |v: Option<&Value>| v.map_or("unset".to_string(), Value::to_string);
+    let differ: Vec<String> = keys
+        .into_iter()
+        .filter(|k| ours.get(*k) != theirs.get(*k))
+        .map(|k| {
+            format!(
+                "{k} ({} in the checkpoint, {} in config.toml)",
+                show(ours.get(k)),
+                show(theirs.get(k))
+            )
+        })
+        .collect();
+    if differ.is_empty() {
+        return Ok(());
+    }
+    bail!(
+        "{} was edited: {}; {why}",
+        file.display(),
+        differ.join(", ")
+    )
+}
+
+/// The values of a JSON document by dotted key (`ppo.learning_rate`), nulls left out.
+fn leaves(value: &Value) -> BTreeMap<String, Value> {
+    fn walk(key: String, value: &Value, out: &mut BTreeMap<String, Value>) {
+        match value {
+            Value::Object(fields) if !fields.is_empty() => {
+                for (k, v) in fields {
+                    let key = if key.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{key}.{k}")
+                    };
+                    walk(key, v, out);
+                }
+            }
+            Value::Null => {}
+            other => {
+                out.insert(key, other.clone());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(String::new(), value, &mut out);
+    out
 }
 
 /// The config as TOML, with the keys left unset (`None`) left out: TOML has no null.
@@ -99,18 +185,37 @@ fn toml_of(cfg: &Config) -> Result<String> {
     Ok(format!("# The resolved config of this run.\n{text}"))
 }
 
-/// Appends to a run's metrics.jsonl.
-pub fn open_metrics(out: &Path) -> Result<std::fs::File> {
-    OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(out.join(METRICS))
-        .with_context(|| format!("cannot open {}", out.join(METRICS).display()))
+/// A run's metrics.jsonl, appended to.
+pub struct Metrics {
+    file: File,
+    path: PathBuf,
+}
+
+impl Metrics {
+    pub fn open(out: &Path) -> Result<Self> {
+        let path = out.join(METRICS);
+        let file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        Ok(Metrics { file, path })
+    }
+
+    /// Appends `line` with its newline in one write, so a kill leaves no part of a line but a
+    /// prefix of the last one (which a resume drops).
+    pub fn append(&mut self, line: &Value) -> Result<()> {
+        let text = format!("{line}\n");
+        self.file
+            .write_all(text.as_bytes())
+            .and_then(|()| self.file.flush())
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
 }
 
 /// Drops metric lines written after the checkpoint being resumed (and any line a kill tore),
 /// so each update appears once; the file is replaced whole, never left half written.
-pub fn truncate_metrics(dir: &Path, updates: u64) -> Result<()> {
+fn truncate_metrics(dir: &Path, updates: u64) -> Result<()> {
     let path = dir.join(METRICS);
     let text = match std::fs::read_to_string(&path) {
         Ok(text) => text,
@@ -120,7 +225,7 @@ pub fn truncate_metrics(dir: &Path, updates: u64) -> Result<()> {
     let kept: String = text
         .lines()
         .filter(|l| {
-            serde_json::from_str::<serde_json::Value>(l)
+            serde_json::from_str::<Value>(l)
                 .ok()
                 .and_then(|v| v["update"].as_u64())
                 .is_some_and(|u| u <= updates)

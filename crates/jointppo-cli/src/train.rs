@@ -5,7 +5,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use jointppo::envs::EnvBatch;
 use jointppo::evaluate::episode_returns;
@@ -13,7 +13,7 @@ use jointppo::stats::MetricsLine;
 use jointppo::{Agent, Config};
 
 use crate::envs::{self, env_config, Envs};
-use crate::run_dir::{self, new_run_dir, open_metrics, CHECKPOINT, FINAL, METRICS};
+use crate::run_dir::{self, new_run_dir, Metrics, CHECKPOINT, FINAL, METRICS};
 use crate::tensorboard::EventWriter;
 
 pub struct Options {
@@ -86,14 +86,7 @@ pub fn start(
 
 pub fn resume(dir: &Path, options: &Options) -> Result<()> {
     let path = dir.join(CHECKPOINT);
-    if !path.exists() && dir.join(METRICS).exists() {
-        bail!(
-            "{} has no checkpoint: its run ended before the first one, so there is nothing to resume; start it again with the same --out",
-            dir.display()
-        );
-    }
-    let (agent, meta) = Agent::load_with(&path)?;
-    run_dir::check_run_id(dir, &path, &meta)?;
+    let (agent, meta) = run_dir::resume_checkpoint(dir, run_dir::RUN_ID_KEY)?;
     let mut envs = envs::make(agent.config(), agent.config().num_envs, agent.config().seed)?;
     let env_state: serde_json::Value = meta
         .get("env_state")
@@ -108,7 +101,6 @@ pub fn resume(dir: &Path, options: &Options) -> Result<()> {
         .get("elapsed_s")
         .and_then(|s| s.parse().ok())
         .unwrap_or(0.0);
-    run_dir::truncate_metrics(dir, agent.stats().updates)?;
     run(
         Run {
             agent,
@@ -161,7 +153,7 @@ pub fn progress_bar(total: u64, position: u64, quiet: bool) -> ProgressBar {
 fn run(mut run: Run, options: &Options) -> Result<()> {
     let total = run.agent.config().total_timesteps;
     let bar = progress_bar(total, run.agent.stats().global_step, options.quiet);
-    let mut metrics = open_metrics(&run.out)?;
+    let mut metrics = Metrics::open(&run.out)?;
     let started = Instant::now();
     let steps_at_start = run.agent.stats().global_step;
     let elapsed = |started: &Instant, earlier: f64| earlier + started.elapsed().as_secs_f64();
@@ -190,9 +182,7 @@ fn run(mut run: Run, options: &Options) -> Result<()> {
         let sps = (run.agent.stats().global_step - steps_at_start) as f64
             / started.elapsed().as_secs_f64().max(1e-9);
         let line = metrics_line(&run.agent, sps, t);
-        writeln!(metrics, "{line}")
-            .and_then(|()| metrics.flush())
-            .with_context(|| format!("cannot write {}", run.out.join(METRICS).display()))?;
+        metrics.append(&line)?;
         run.events.write(&line)?;
         bar.set_message(format!(
             "return {:.3}",

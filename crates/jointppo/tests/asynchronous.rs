@@ -104,7 +104,7 @@ fn foreign_and_malformed_segments_are_dropped_and_counted() {
         good.seq += 1;
         store.push(&good).unwrap();
     }
-    let update = trainer.step().unwrap();
+    let update = trainer.step(&mut |_, _| Ok(())).unwrap();
     let acc = trainer.accounting();
     assert_eq!(acc.dropped.get("foreign"), Some(&1), "{acc:?}");
     assert_eq!(acc.dropped.get("malformed"), Some(&2), "{acc:?}");
@@ -162,7 +162,7 @@ fn replays_future_versions_other_runs_and_occupied_stores_are_refused() {
     for _ in 0..16 {
         store.push(&sampler.collect().unwrap()).unwrap();
     }
-    trainer.step().unwrap();
+    trainer.step(&mut |_, _| Ok(())).unwrap();
     let acc = trainer.accounting();
     assert_eq!(acc.dropped.get("duplicate"), Some(&2), "{acc:?}");
     assert_eq!(acc.dropped.get("from_the_future"), Some(&1), "{acc:?}");
@@ -180,7 +180,14 @@ fn a_sampler_follows_a_new_run_that_publishes_the_version_it_holds() {
     assert_eq!(sampler.version(), Some(0));
     let old_run = old.run_id().to_string();
     drop(old);
-    let new = Trainer::fresh(Agent::new(cfg).unwrap(), store.clone(), None, true).unwrap();
+    let new = Trainer::fresh(
+        Agent::new(cfg).unwrap(),
+        store.clone(),
+        None,
+        true,
+        "new-run".into(),
+    )
+    .unwrap();
     assert_ne!(new.run_id(), old_run);
     let pushing = {
         let store = store.clone();

@@ -54,8 +54,7 @@ pub fn train_in_process(
             .collect();
         let mut trained = (|| {
             while !trainer.finished() {
-                let update = trainer.step()?;
-                on_update(&trainer, &update)?;
+                trainer.step(on_update)?;
             }
             Ok(())
         })();
@@ -72,7 +71,9 @@ pub fn train_in_process(
             }
         }
         trained?;
-        trainer.finish(Duration::from_secs(1))
+        // What is left when the run ends is counted (`run_ended`); its notes go unreported,
+        // `on_update` sees updates only.
+        trainer.finish(Duration::from_secs(1)).map(drop)
     })?;
     Ok(trainer)
 }

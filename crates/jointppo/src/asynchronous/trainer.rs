@@ -1,9 +1,10 @@
 //! The asynchronous trainer: pulls segments until a batch is full, drops (and counts, with the
 //! reason) every entry it cannot train on (malformed, foreign, another run's, duplicate,
-//! stale, from the future, unauthenticated), trains on the rest, checkpoints, publishes the new
-//! parameters, and only then acknowledges what it pulled, so a restart neither loses nor
-//! double-counts anything. No stream entry ends the trainer. While it waits for experience it
-//! checks the published parameters and republishes them when they are missing or corrupted.
+//! stale, from the future, unauthenticated), trains on the rest, has the update recorded,
+//! checkpoints, publishes the new parameters, and only then acknowledges what it pulled, so a
+//! restart neither loses nor double-counts anything, and every checkpointed update was recorded.
+//! No stream entry ends the trainer. While it waits for experience it checks the published
+//! parameters and republishes them when they are missing or corrupted.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -51,13 +52,14 @@ pub struct AsyncUpdate {
     pub samples_per_s_by_sampler: BTreeMap<String, f32>,
     /// Environment steps trained on per second of the trainer's wall time.
     pub samples_per_s: f64,
-    /// Why entries were dropped in this update (one line each).
+    /// Why entries were dropped in this update (one line each, naming the entry).
     pub notes: Vec<String>,
 }
 
 const ACCOUNTING_KEY: &str = "async_accounting";
 const UNACKED_KEY: &str = "async_unacked";
-const RUN_KEY: &str = "async_run";
+/// The checkpoint metadata key holding the run id.
+pub const RUN_KEY: &str = "async_run";
 const LAST_SEQ_KEY: &str = "async_last_seq";
 /// How often the trainer checks the published parameters while it waits for experience.
 const PARAMS_CHECK: Duration = Duration::from_secs(2);
@@ -83,10 +85,18 @@ pub struct Trainer {
     params_checked: Instant,
 }
 
-/// The run a trainer's checkpoint belongs to (none before run ids).
-fn run_of(meta: &HashMap<String, String>) -> Option<String> {
-    meta.get(RUN_KEY).cloned()
+/// What one batch was built from.
+#[derive(Default)]
+struct Batch {
+    segments: Vec<Segment>,
+    /// The stream id of each segment.
+    segment_ids: Vec<String>,
+    /// Every entry pulled for it, dropped ones included (acknowledged once it is done with).
+    pulled: Vec<String>,
 }
+
+/// Called with each update before it is checkpointed (see [`Trainer::step`]).
+pub type OnUpdate<'a> = dyn FnMut(&Trainer, &AsyncUpdate) -> Result<()> + 'a;
 
 impl Trainer {
     /// A trainer of `agent` starting a new run on `store`, which must hold no run (see
@@ -97,22 +107,23 @@ impl Trainer {
         store: Arc<dyn ExperienceStore>,
         checkpoint: Option<PathBuf>,
     ) -> Result<Self> {
-        Self::fresh(agent, store, checkpoint, false)
+        let run = format!("{:016x}", crate::rng::random_u64());
+        Self::fresh(agent, store, checkpoint, false, run)
     }
 
-    /// Like [`Trainer::new`]; with `clear`, whatever the store holds of another run is deleted
-    /// first, else such a store is refused.
+    /// Like [`Trainer::new`], for the run `run` (the id its run directory holds); with `clear`,
+    /// whatever the store holds of another run is deleted first, else such a store is refused.
     pub fn fresh(
         agent: Agent,
         store: Arc<dyn ExperienceStore>,
         checkpoint: Option<PathBuf>,
         clear: bool,
+        run: String,
     ) -> Result<Self> {
         Self::check_store(store.as_ref(), clear)?;
         if store.holds_state()? {
             store.clear()?;
         }
-        let run = format!("{:016x}", crate::rng::random_u64());
         store.set_run_id(&run)?;
         Self::start(
             agent,
@@ -169,11 +180,15 @@ impl Trainer {
         Ok(trainer)
     }
 
-    /// Continues from a checkpoint written by a trainer: acknowledges what that trainer had
-    /// counted but not yet acknowledged, then goes on with the store's pending entries. A store
-    /// that holds another run is refused.
-    pub fn resume(path: &Path, store: Arc<dyn ExperienceStore>) -> Result<Self> {
-        let (agent, meta) = Agent::load_with(path)?;
+    /// Continues from the checkpoint at `path` written by a trainer (loaded: `agent` and its
+    /// `meta`data): acknowledges what that trainer had counted but not yet acknowledged, then
+    /// goes on with the store's pending entries. A store that holds another run is refused.
+    pub fn resume(
+        agent: Agent,
+        meta: &HashMap<String, String>,
+        path: &Path,
+        store: Arc<dyn ExperienceStore>,
+    ) -> Result<Self> {
         fn parse<T: serde::de::DeserializeOwned + Default>(
             meta: &HashMap<String, String>,
             key: &str,
@@ -187,11 +202,11 @@ impl Trainer {
                 None => Ok(T::default()),
             }
         }
-        let accounting: Accounting = parse(&meta, ACCOUNTING_KEY, path)?;
-        let unacked: Vec<String> = parse(&meta, UNACKED_KEY, path)?;
-        let last_seq: BTreeMap<String, u64> = parse(&meta, LAST_SEQ_KEY, path)?;
+        let accounting: Accounting = parse(meta, ACCOUNTING_KEY, path)?;
+        let unacked: Vec<String> = parse(meta, UNACKED_KEY, path)?;
+        let last_seq: BTreeMap<String, u64> = parse(meta, LAST_SEQ_KEY, path)?;
         let in_store = store.run_id()?;
-        let run = match (run_of(&meta), in_store) {
+        let run = match (meta.get(RUN_KEY).cloned(), in_store) {
             (Some(ours), Some(theirs)) if ours != theirs => {
                 return Err(Error::State(format!(
                     "{} holds run {theirs}, but {} is of run {ours}: resume with the store of that run, or start a new run (--fresh deletes the store's run)",
@@ -286,46 +301,40 @@ impl Trainer {
         self.publish()
     }
 
-    fn drop_entry(&mut self, reason: DropReason, why: String, notes: &mut Vec<String>) {
+    /// Counts the entry `id` as dropped for `reason`, with a note saying so and `why`.
+    fn drop_entry(&mut self, id: &str, reason: DropReason, why: &str, notes: &mut Vec<String>) {
         *self
             .accounting
             .dropped
             .entry(reason.name().to_string())
             .or_default() += 1;
-        notes.push(format!("dropped ({}): {why}", reason.name()));
+        notes.push(format!("dropped ({}) entry {id}: {why}", reason.name()));
     }
 
-    /// Sorts a pulled entry into the batch or the dropped counts; false for an entry already
-    /// pulled (delivered again after a reconnection), which is not counted again.
-    fn admit(&mut self, entry: Entry, batch: &mut Vec<Segment>, notes: &mut Vec<String>) -> bool {
+    /// Sorts a pulled entry into the batch or the dropped counts; an entry already pulled
+    /// (delivered again after a reconnection) is not counted again.
+    fn admit(&mut self, entry: Entry, batch: &mut Batch, notes: &mut Vec<String>) {
         if !self.pulled.insert(entry.id.clone()) {
-            return false;
+            return;
         }
         self.accounting.received += 1;
-        let segment = match entry.segment {
-            Ok(s) => s,
-            Err((reason, why)) => {
-                self.drop_entry(reason, why, notes);
-                return true;
-            }
-        };
-        match self.check(&entry.id, &segment) {
-            Err((reason, why)) => self.drop_entry(reason, why, notes),
-            Ok(stream) => {
+        let checked = entry
+            .segment
+            .and_then(|segment| Ok((self.check(&segment)?, segment)));
+        match checked {
+            Err((reason, why)) => self.drop_entry(&entry.id, reason, &why, notes),
+            Ok((stream, segment)) => {
                 self.last_seq.insert(stream, segment.seq);
-                batch.push(segment);
+                batch.segments.push(segment);
+                batch.segment_ids.push(entry.id.clone());
             }
         }
-        true
+        batch.pulled.push(entry.id);
     }
 
     /// Whether `segment` may be trained on: its sampler stream's key, or why not.
-    fn check(
-        &self,
-        id: &str,
-        segment: &Segment,
-    ) -> std::result::Result<String, (DropReason, String)> {
-        let origin = format!("entry {id} from sampler `{}`", segment.sampler);
+    fn check(&self, segment: &Segment) -> std::result::Result<String, (DropReason, String)> {
+        let origin = format!("from sampler `{}`", segment.sampler);
         if segment.run != self.run {
             return Err((
                 DropReason::Foreign,
@@ -376,68 +385,69 @@ impl Trainer {
         Ok(stream)
     }
 
-    /// Pulls one batch, trains on it, checkpoints, publishes and acknowledges. An update that
-    /// fails on a batch drops the batch (`untrainable`) and builds another.
-    pub fn step(&mut self) -> Result<AsyncUpdate> {
+    /// Pulls one batch, trains on it, hands the update to `on_update` (which records it),
+    /// checkpoints, publishes and acknowledges: a checkpointed update has been recorded, and
+    /// one recorded but not checkpointed (the trainer killed in between) is redone on resume.
+    /// An update that fails on a batch drops the batch (`untrainable`) and builds another.
+    pub fn step(&mut self, on_update: &mut OnUpdate) -> Result<AsyncUpdate> {
         let received_before = self.accounting.received;
         let mut notes = Vec::new();
         loop {
-            let (batch, ids) = self.pull_batch(&mut notes)?;
+            let batch = self.pull_batch(&mut notes)?;
             let lags: Vec<u64> = batch
+                .segments
                 .iter()
                 .map(|s| self.version().saturating_sub(s.version))
                 .collect();
             let mut by_sampler = BTreeMap::new();
-            for s in &batch {
+            for s in &batch.segments {
                 by_sampler.insert(s.sampler.clone(), s.samples_per_s);
             }
-            if let Err(e) = train_on_segments(&mut self.agent, &batch) {
-                for _ in &batch {
-                    self.drop_entry(
-                        DropReason::Untrainable,
-                        format!("the update on its batch failed: {e}"),
-                        &mut notes,
-                    );
+            if let Err(e) = train_on_segments(&mut self.agent, &batch.segments) {
+                let why = format!("the update on its batch failed: {e}");
+                for id in &batch.segment_ids {
+                    self.drop_entry(id, DropReason::Untrainable, &why, &mut notes);
                 }
-                self.save_and_ack(&ids)?;
+                self.save_and_ack(&batch.pulled)?;
                 continue;
             }
-            self.accounting.trained += batch.len() as u64;
-            if let Some(path) = &self.checkpoint {
-                self.save(path, &ids)?;
-            }
-            self.publish()?;
-            self.store.ack(&ids)?;
-            self.pulled.clear();
-            return Ok(AsyncUpdate {
+            self.accounting.trained += batch.segments.len() as u64;
+            let update = AsyncUpdate {
                 version: self.version(),
                 lag_min: lags.iter().copied().min().unwrap_or(0),
                 lag_mean: lags.iter().sum::<u64>() as f64 / lags.len().max(1) as f64,
                 lag_max: lags.iter().copied().max().unwrap_or(0),
-                segments: batch.len(),
+                segments: batch.segments.len(),
                 received: self.accounting.received - received_before,
                 accounting: self.accounting.clone(),
                 samples_per_s_by_sampler: by_sampler,
                 samples_per_s: (self.agent.stats().global_step - self.steps_at_start) as f64
                     / self.started.elapsed().as_secs_f64().max(1e-9),
                 notes,
-            });
+            };
+            on_update(self, &update)?;
+            if let Some(path) = &self.checkpoint {
+                self.save(path, &batch.pulled)?;
+            }
+            self.publish()?;
+            self.store.ack(&batch.pulled)?;
+            self.pulled.clear();
+            return Ok(update);
         }
     }
 
-    /// Pulls entries until the admitted segments fill a batch: the batch and the ids of every
-    /// entry pulled for it (to acknowledge once it is done with).
-    fn pull_batch(&mut self, notes: &mut Vec<String>) -> Result<(Vec<Segment>, Vec<String>)> {
+    /// Pulls entries until the admitted segments fill a batch.
+    fn pull_batch(&mut self, notes: &mut Vec<String>) -> Result<Batch> {
         let cfg = self.agent.config();
         let target = cfg.async_batch_size();
         let idle = Duration::from_secs_f64(cfg.asynchronous.idle_timeout_s);
         let per_segment = self.shape.n_envs.saturating_mul(self.shape.steps).max(1);
-        let (mut batch, mut ids) = (Vec::new(), Vec::new());
+        let mut batch = Batch::default();
         let mut last_arrival = Instant::now();
         loop {
-            let have: usize = batch.iter().map(Segment::samples).sum();
+            let have: usize = batch.segments.iter().map(Segment::samples).sum();
             if have >= target {
-                return Ok((batch, ids));
+                return Ok(batch);
             }
             self.check_published(notes)?;
             // No more entries than the batch still needs, so batches keep their configured size.
@@ -459,10 +469,7 @@ impl Trainer {
             }
             last_arrival = Instant::now();
             for entry in entries {
-                let id = entry.id.clone();
-                if self.admit(entry, &mut batch, notes) {
-                    ids.push(id);
-                }
+                self.admit(entry, &mut batch, notes);
             }
         }
     }
@@ -499,8 +506,8 @@ impl Trainer {
     }
 
     /// Ends the run: asks the samplers to stop, waits (at most `grace`) for them to leave, and
-    /// counts what is still in the store as dropped (`run_ended`).
-    pub fn finish(&mut self, grace: Duration) -> Result<()> {
+    /// counts what is still in the store as dropped (`run_ended`); returns those drops' notes.
+    pub fn finish(&mut self, grace: Duration) -> Result<Vec<String>> {
         self.store.request_stop()?;
         let deadline = Instant::now() + grace;
         let mut notes = Vec::new();
@@ -517,8 +524,9 @@ impl Trainer {
                 }
                 self.accounting.received += 1;
                 self.drop_entry(
+                    &entry.id,
                     DropReason::RunEnded,
-                    format!("entry {}", entry.id),
+                    "still in the store when the run reached its total steps",
                     &mut notes,
                 );
                 ids.push(entry.id);
@@ -528,6 +536,6 @@ impl Trainer {
         if let Some(path) = &self.checkpoint {
             self.save(path, &[])?;
         }
-        Ok(())
+        Ok(notes)
     }
 }
