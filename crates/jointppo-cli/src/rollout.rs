@@ -50,6 +50,12 @@ pub fn run(args: &Args) -> Result<()> {
     for (i, action) in actions.iter().enumerate() {
         let step = env
             .try_step(action)
+            .map_err(anyhow::Error::from)
+            .and_then(|step| {
+                finite("the reward", &[step.reward])?;
+                finite("an observation", &step.obs)?;
+                Ok(step)
+            })
             .with_context(|| format!("action {i} of {}", args.actions.display()))?;
         obs.push(step.obs);
         reward.push(step.reward);
@@ -61,6 +67,15 @@ pub fn run(args: &Args) -> Result<()> {
     });
     std::fs::write(&args.output, format!("{trajectory}\n"))
         .with_context(|| format!("cannot write {}", args.output.display()))
+}
+
+/// Refuses a value that is not finite, which JSON would write as null: the result of an
+/// action too large for the environment (its control cost or its physics).
+fn finite(what: &str, values: &[f64]) -> Result<()> {
+    match values.iter().find(|x| !x.is_finite()) {
+        Some(x) => bail!("{what} is {x}: the action is too large for the environment"),
+        None => Ok(()),
+    }
 }
 
 fn options(args: &Args) -> Result<Options> {

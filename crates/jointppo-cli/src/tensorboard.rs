@@ -20,7 +20,7 @@
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
@@ -34,6 +34,8 @@ const PREFIX: &str = "events.out.tfevents.";
 /// Appends one event per metrics line to the run's event file.
 pub struct EventWriter {
     file: BufWriter<File>,
+    /// For messages: a full disk must say which file it stopped.
+    path: PathBuf,
 }
 
 impl EventWriter {
@@ -50,10 +52,16 @@ impl EventWriter {
             now as u64,
             std::process::id()
         ));
+        Self::open(path, now)
+    }
+
+    /// An event file at `path`, begun with its file_version event.
+    fn open(path: PathBuf, now: f64) -> Result<Self> {
         let file =
             File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
         let mut writer = EventWriter {
             file: BufWriter::new(file),
+            path,
         };
         // TensorBoard takes the first event's file_version to pick the file format.
         let mut event = Vec::new();
@@ -122,12 +130,14 @@ impl EventWriter {
     /// so a live TensorBoard sees it.
     fn record(&mut self, data: &[u8]) -> Result<()> {
         let len = (data.len() as u64).to_le_bytes();
-        self.file.write_all(&len)?;
-        self.file.write_all(&masked_crc(&len).to_le_bytes())?;
-        self.file.write_all(data)?;
-        self.file.write_all(&masked_crc(data).to_le_bytes())?;
-        self.file.flush()?;
-        Ok(())
+        let mut write = || -> std::io::Result<()> {
+            self.file.write_all(&len)?;
+            self.file.write_all(&masked_crc(&len).to_le_bytes())?;
+            self.file.write_all(data)?;
+            self.file.write_all(&masked_crc(data).to_le_bytes())?;
+            self.file.flush()
+        };
+        write().with_context(|| format!("cannot write {}", self.path.display()))
     }
 }
 
@@ -262,6 +272,18 @@ mod tests {
         got.sort_by(|a, b| a.0.cmp(&b.0));
         want.sort_by(|a, b| a.0.cmp(&b.0));
         assert_eq!(got, want);
+    }
+
+    #[test]
+    fn a_failed_write_names_the_file() {
+        let err = EventWriter::open("/dev/full".into(), unix_time())
+            .err()
+            .expect("a write to /dev/full fails");
+        let message = format!("{err:#}");
+        assert!(
+            message.contains("cannot write /dev/full") && message.contains("No space left"),
+            "{message}"
+        );
     }
 
     #[test]

@@ -182,6 +182,16 @@ fn non_finite_actions_are_refused() {
     assert_clear_error(&out, &["finite numbers"]);
 }
 
+/// An action finite in f64 but too large for the environment gives a reward JSON cannot hold:
+/// refused, naming the action and the value, instead of a trajectory with a null in it.
+#[test]
+fn actions_too_large_for_the_environment_are_refused() {
+    let dir = tmp("overflow");
+    let out = rollout(&dir, "Hopper-v4", "[[0,0,0],[0,1e308,0]]", &[]);
+    assert_clear_error(&out, &["action 1 of", "the reward is -inf"]);
+    assert!(!dir.join("traj.json").exists());
+}
+
 #[test]
 fn missing_models_say_where_they_were_looked_for() {
     let out = rollout(
