@@ -1,10 +1,12 @@
 //! Faults of a distributed run against a real `redis-server`, one test per fault: forged stream
 //! entries with overflowing or short shapes (the trainer survives, they are dropped), replays,
 //! reconnections and future versions (nothing trained twice), a frozen server (every command
-//! times out), corrupted parameters (the trainer republishes them), another run's state on the
-//! prefix (refused, or cleared with --fresh, its segments foreign; a new run's parameters new to
-//! the store whatever their version), and who may write
-//! (passwords, ACL users, a shared key signing segments and parameters).
+//! times out, within the documented bound), corrupted parameters (the trainer republishes them),
+//! another run's state on the prefix (refused, or cleared with --fresh, its segments foreign; a
+//! new run's parameters new to the store whatever their version), who may write (passwords, ACL
+//! users, a shared key signing segments and parameters), the trainer ending between checkpoint
+//! and publish (every checkpointed update has its metrics line), another run's checkpoint or an
+//! edited config.toml in a run directory (refused), and a warning for every drop.
 
 mod redis_server;
 
@@ -109,22 +111,29 @@ fn replays_reconnections_and_future_versions_are_not_trained_twice() {
 }
 
 /// Item 12: a frozen server (SIGSTOP) ends the sampler and the trainer with a timeout naming the
-/// store, instead of a wait forever.
+/// store, instead of a wait forever; the sampler within the documented bound: six attempts of at
+/// most --store-timeout each (0.5 s more for a blocking read), connecting and every reply
+/// included, and 15.5 s of back-off. (Each reconnection once waited two timeouts more, for the
+/// client name redis-rs sends, and a pipeline one per command: about 60 s here.) The trainer may
+/// be amid an update when the server freezes, so its limit is looser.
 #[test]
-fn a_frozen_redis_times_out_every_command() {
+fn a_frozen_redis_times_out_every_command_within_the_bound() {
     let dir = tmp("frozen");
     let redis = Redis::start(&dir.join("redis"));
     let out = dir.join("run");
-    let fast = ["--store-timeout", "1"];
+    let timeout = 4.0;
+    let fast = ["--store-timeout", "4"];
     let trainer = trainer(&redis, &out, &fast);
     let s1 = start_sampler(&redis, "s1", &fast);
     wait_for_updates(&out, 2);
     assert!(redis.signal("STOP"));
     let started = Instant::now();
-    let sampler = exits_within(s1, Duration::from_secs(60), "a sampler on a frozen Redis");
+    let bound = Duration::from_secs_f64(6.0 * (timeout + 0.5) + 15.5);
+    let limit = bound.mul_f64(1.25);
+    let sampler = exits_within(s1, limit, "a sampler on a frozen Redis");
     let trainer = exits_within(
         trainer,
-        Duration::from_secs(60),
+        (2 * bound).saturating_sub(started.elapsed()),
         "a trainer on a frozen Redis",
     );
     assert!(redis.signal("CONT"));
@@ -361,5 +370,140 @@ fn a_run_over_tls() {
     finish(trainer, "trainer over TLS");
     finish(s1, "sampler over TLS");
     assert_nothing_lost(&redis, &out);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Item 7: every checkpointed update has its metrics line, written whole. A trainer ended right
+/// after a checkpoint (its publish refused by the store) has logged that update; a resume cuts
+/// metrics.jsonl back to its checkpoint, without a line of a later update or one torn by a kill.
+#[test]
+fn a_checkpointed_update_always_has_its_metrics_line() {
+    let dir = tmp("metrics");
+    let redis = Redis::start(&dir.join("redis"));
+    let mut conn = redis.client();
+    let acl = |conn: &mut redis::Connection, rules: &[&str]| {
+        let _: () = redis::cmd("ACL")
+            .arg("SETUSER")
+            .arg("trainer")
+            .arg(rules)
+            .query(conn)
+            .unwrap();
+    };
+    acl(&mut conn, &["on", ">pw", "~*", "&*", "+@all"]);
+    let url = format!("redis://trainer:pw@127.0.0.1:{}/0", redis.port);
+    let out = dir.join("run");
+    let trainer = trainer_on(&url, &out, &[]);
+    let s1 = start_sampler(&redis, "s1", &[]);
+    wait_for_updates(&out, 2);
+    // The publish after the next checkpoint fails: the trainer ends there.
+    acl(&mut conn, &["-mset"]);
+    let ended = exits_within(trainer, Duration::from_secs(300), "a trainer refused MSET");
+    assert!(!ended.status.success(), "{}", stderr(&ended));
+    assert!(
+        stderr(&ended).contains("publish parameters"),
+        "{}",
+        stderr(&ended)
+    );
+    let checkpointed = checkpointed_updates(&out);
+    assert_eq!(logged_updates(&out), (1..=checkpointed).collect::<Vec<_>>());
+    // As if killed after the next update's line (before its checkpoint), then amid the line after.
+    let metrics = out.join("metrics.jsonl");
+    let mut text = std::fs::read_to_string(&metrics).unwrap();
+    let next = text.lines().last().unwrap().replace(
+        &format!("\"update\":{checkpointed}"),
+        &format!("\"update\":{}", checkpointed + 1),
+    );
+    text.push_str(&format!("{next}\n{}", &next[..next.len() / 2]));
+    std::fs::write(&metrics, text).unwrap();
+    acl(&mut conn, &["+mset"]);
+    finish(trainer_on(&url, &out, &["--resume"]), "resumed trainer");
+    finish(s1, "sampler s1");
+    let updates = logged_updates(&out);
+    assert_eq!(
+        updates,
+        (1..=checkpointed_updates(&out)).collect::<Vec<_>>()
+    );
+    assert_nothing_lost(&redis, &out);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Item 8: a distributed run's directory holds its run id, the one at PREFIX:run and in its
+/// checkpoint, so a resume refuses another run's checkpoint there before touching the store;
+/// and (item 10d) a config.toml edited since the checkpoint, naming the key.
+#[test]
+fn a_resumed_trainer_refuses_another_runs_checkpoint_and_an_edited_config() {
+    let dir = tmp("rundir");
+    let redis = Redis::start(&dir.join("redis"));
+    let (ours, theirs) = (dir.join("ours"), dir.join("theirs"));
+    for (out, prefix) in [(&ours, "ours"), (&theirs, "theirs")] {
+        let mut t = trainer(&redis, out, &["--prefix", prefix]);
+        let mut s = start_sampler(&redis, prefix, &["--prefix", prefix]);
+        wait_for_checkpoint(out);
+        for child in [&mut t, &mut s] {
+            child.kill().unwrap();
+            let _ = child.wait();
+        }
+        let id = std::fs::read_to_string(out.join("run_id.txt")).unwrap();
+        let stored = Redis::command(redis.port, &format!("GET {prefix}:run")).unwrap();
+        assert!(stored.contains(id.trim()), "{prefix}: {stored} vs {id}");
+    }
+    let checkpoint = ours.join("checkpoint.safetensors");
+    let kept = dir.join("ours.safetensors");
+    std::fs::rename(&checkpoint, &kept).unwrap();
+    std::fs::copy(theirs.join("checkpoint.safetensors"), &checkpoint).unwrap();
+    let resume = |out: &Path| {
+        let child = trainer(&redis, out, &["--resume", "--prefix", "empty"]);
+        exits_within(child, Duration::from_secs(60), "a refused resume")
+    };
+    let refused = resume(&ours);
+    assert!(
+        !refused.status.success() && stderr(&refused).contains("belongs to another run"),
+        "{}",
+        stderr(&refused)
+    );
+    let stored = Redis::command(redis.port, "EXISTS empty:run").unwrap();
+    assert!(stored.contains(":0"), "the store was touched: {stored}");
+    std::fs::rename(&kept, &checkpoint).unwrap();
+    let config = ours.join("config.toml");
+    let text = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(
+        &config,
+        text.replace("total_timesteps = 12288", "total_timesteps = 24576"),
+    )
+    .unwrap();
+    let refused = resume(&ours);
+    assert!(
+        !refused.status.success()
+            && stderr(&refused)
+                .contains("total_timesteps (12288 in the checkpoint, 24576 in config.toml)"),
+        "{}",
+        stderr(&refused)
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Item 10b: every drop is one warning line naming its entry and reason, those of the entries
+/// left when the run ends (`run_ended`) too: a sampler far ahead of the trainer leaves many.
+#[test]
+fn every_drop_is_a_warning_naming_its_entry() {
+    let dir = tmp("warnings");
+    let redis = Redis::start(&dir.join("redis"));
+    let out = dir.join("run");
+    let trainer = trainer(&redis, &out, &["--set", "total_timesteps=2048"]);
+    let s1 = start_sampler(&redis, "s1", &["--set", "async.queue_capacity=64"]);
+    wait_for_updates(&out, 1);
+    Redis::command(
+        redis.port,
+        "XADD jointppo:experience * format jointppo-segment data x",
+    )
+    .unwrap();
+    let t = finish(trainer, "trainer");
+    finish(s1, "sampler s1");
+    let acc = assert_nothing_lost(&redis, &out);
+    assert!(
+        dropped(&acc, "run_ended") > 0 && dropped(&acc, "malformed") > 0,
+        "{acc}"
+    );
+    assert_every_drop_warned(&t, &acc);
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -1,6 +1,6 @@
-//! A run directory under faults: a checkpoint of another run, a metrics line torn by a kill, a
-//! run that failed before its first checkpoint, a budget shorter than one rollout; and the
-//! resolved config.toml, which must be the run's config as TOML.
+//! A run directory under faults: a checkpoint of another run, a metrics line torn by a kill, an
+//! edited config.toml, a run that failed before its first checkpoint, a budget shorter than one
+//! rollout; and the resolved config.toml, which must be the run's config as TOML.
 
 mod common;
 
@@ -57,6 +57,35 @@ fn a_metrics_line_torn_by_a_kill_is_dropped_on_resume() {
         })
         .collect();
     assert_eq!(updates, (1..=12).collect::<Vec<_>>());
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// A resume goes on with the checkpoint's config: an edit of config.toml is refused, naming
+/// the key, rather than silently ignored.
+#[test]
+fn a_resume_refuses_an_edited_config_toml() {
+    let dir = tmp("edited");
+    assert!(train(&dir, &["--stop-after-updates", "2"]).status.success());
+    let path = dir.join("config.toml");
+    let config = std::fs::read_to_string(&path).unwrap();
+    assert!(config.contains("total_timesteps = 3072"), "{config}");
+    std::fs::write(
+        &path,
+        config.replace("total_timesteps = 3072", "total_timesteps = 6144"),
+    )
+    .unwrap();
+    let out = resume(&dir);
+    assert!(!out.status.success(), "{}", text(&out));
+    for expected in [
+        "config.toml was edited",
+        "total_timesteps (3072 in the checkpoint, 6144 in config.toml)",
+        "restore",
+    ] {
+        assert!(text(&out).contains(expected), "{}", text(&out));
+    }
+    std::fs::write(&path, config).unwrap();
+    let out = resume(&dir);
+    assert!(out.status.success(), "{}", text(&out));
     std::fs::remove_dir_all(dir).unwrap();
 }
 

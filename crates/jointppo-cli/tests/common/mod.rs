@@ -5,8 +5,11 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// Runs the binary under test; `JOINTPPO_BIN` runs the tests against another build (e.g. one
+/// without a fix, to see its test fail).
 pub fn jointppo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_jointppo"))
+    let path = std::env::var("JOINTPPO_BIN").unwrap_or(env!("CARGO_BIN_EXE_jointppo").into());
+    Command::new(path)
         .args(args)
         .output()
         .expect("the binary runs")

@@ -305,12 +305,17 @@ pub fn tmp(name: &str) -> PathBuf {
 
 /// A trainer starting a run in `out` (or resuming it, with `--resume` in `extra`).
 pub fn trainer(redis: &Redis, out: &Path, extra: &[&str]) -> Child {
+    trainer_on(&redis.url(), out, extra)
+}
+
+/// [`trainer`] on the store at `url`.
+pub fn trainer_on(url: &str, out: &Path, extra: &[&str]) -> Child {
     let mut c = bin();
     c.args([
         "trainer",
         "--quiet",
         "--store",
-        &redis.url(),
+        url,
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -390,6 +395,50 @@ pub fn exits_within(mut child: Child, limit: Duration, what: &str) -> Output {
         sleep(Duration::from_millis(100));
     }
     child.wait_with_output().unwrap()
+}
+
+/// Waits until the trainer writing to `out` has saved its first checkpoint.
+pub fn wait_for_checkpoint(out: &Path) {
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while !out.join("checkpoint.safetensors").exists() {
+        assert!(Instant::now() < deadline, "the trainer saved no checkpoint");
+        sleep(Duration::from_millis(50));
+    }
+}
+
+/// The updates of metrics.jsonl, every line whole.
+pub fn logged_updates(out: &Path) -> Vec<u64> {
+    std::fs::read_to_string(out.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let line: serde_json::Value = serde_json::from_str(l).expect("whole JSON lines only");
+            line["update"].as_u64().unwrap()
+        })
+        .collect()
+}
+
+/// The updates the trainer's checkpoint in `out` holds.
+pub fn checkpointed_updates(out: &Path) -> u64 {
+    jointppo::Agent::load(&out.join("checkpoint.safetensors"))
+        .unwrap()
+        .stats()
+        .updates
+}
+
+/// Every drop the accounting counts was one warning line on the trainer's stderr, naming its
+/// entry.
+pub fn assert_every_drop_warned(trainer: &Output, acc: &serde_json::Value) {
+    let stderr = String::from_utf8_lossy(&trainer.stderr);
+    for (reason, count) in acc["dropped"].as_object().unwrap() {
+        let warned = stderr
+            .lines()
+            .filter(|l| {
+                l.starts_with(&format!("warning: dropped ({reason})")) && l.contains(" entry ")
+            })
+            .count();
+        assert_eq!(Some(warned as u64), count.as_u64(), "{reason}: {stderr}");
+    }
 }
 
 /// The trainer's final accounting, from its checkpoint.
