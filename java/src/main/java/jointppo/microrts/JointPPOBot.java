@@ -96,9 +96,9 @@ public class JointPPOBot extends AI {
 
     /** Plays {@code model} sampling at {@code temperature}, breaking stalls as {@code stall} says. */
     public JointPPOBot(UnitTypeTable utt, Path model, float temperature, StallBreak stall) {
-        if (!(temperature >= 0 && Float.isFinite(temperature))) {
-            throw new IllegalArgumentException("temperature must be 0 (the most likely actions) or positive, got "
-                    + temperature);
+        if (!(temperature == 0 || (temperature >= 1e-4f && temperature <= 1e4f))) {
+            throw new IllegalArgumentException(
+                    "temperature must be 0 (the most likely actions) or between 1e-4 and 1e4, got " + temperature);
         }
         this.utt = utt;
         this.checkpoint = model;

@@ -31,8 +31,8 @@ public record StallBreak(int cycles, float temperature) {
         if (cycles < 0) {
             throw new IllegalArgumentException("a stall lasts 0 (never break) or more cycles, got " + cycles);
         }
-        if (!(temperature > 0 && Float.isFinite(temperature))) {
-            throw new IllegalArgumentException("a stall's temperature must be positive and finite, got " + temperature);
+        if (!(temperature >= 1e-4f && temperature <= 1e4f)) {
+            throw new IllegalArgumentException("a stall's temperature must be between 1e-4 and 1e4, got " + temperature);
         }
     }
 

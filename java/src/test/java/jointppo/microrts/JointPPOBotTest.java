@@ -115,7 +115,7 @@ class JointPPOBotTest {
         UnitTypeTable utt = new UnitTypeTable();
         Path ckpt = untrainedCheckpoint(dir);
         JointPPOBot sampling = new JointPPOBot(utt, ckpt, 1f);
-        JointPPOBot cold = new JointPPOBot(utt, ckpt, 1e-6f);
+        JointPPOBot cold = new JointPPOBot(utt, ckpt, 1e-4f);
         JointPPOBot greedy = new JointPPOBot(utt, ckpt, 0f);
         try {
             sampling.seed(7);
@@ -126,15 +126,18 @@ class JointPPOBotTest {
             assertNotEquals(first, unitsAfter(sampling, utt, 200), "another seed plays another game");
             assertEquals(unitsAfter(greedy, utt, 200), unitsAfter(cold, utt, 200),
                     "a vanishing temperature plays the most likely actions");
-            assertEquals(1e-6f, cold.getParameters().get(1).defaultValue);
+            assertEquals(1e-4f, cold.getParameters().get(1).defaultValue);
         } finally {
             sampling.close();
             cold.close();
             greedy.close();
         }
-        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
-                () -> new JointPPOBot(utt, ckpt, -0.5f));
-        assertTrue(e.getMessage().contains("temperature"), e.getMessage());
+        for (float t : new float[] {-0.5f, 1e-6f, Float.MIN_VALUE, 2e4f, Float.MAX_VALUE}) {
+            IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                    () -> new JointPPOBot(utt, ckpt, t));
+            assertTrue(e.getMessage().contains("between 1e-4 and 1e4"), e.getMessage());
+        }
+        IllegalArgumentException e;
         String before = System.getProperty(JointPPOBot.TEMPERATURE_PROPERTY);
         try {
             System.setProperty(JointPPOBot.TEMPERATURE_PROPERTY, "warm");

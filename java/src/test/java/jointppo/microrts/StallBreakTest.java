@@ -63,6 +63,6 @@ class StallBreakTest {
         assertTrue(negative.getMessage().contains("0 (never break) or more cycles"), negative.getMessage());
         IllegalArgumentException cold = assertThrows(IllegalArgumentException.class,
                 () -> StallBreak.parse("300:0", "--stall"));
-        assertTrue(cold.getMessage().contains("positive and finite"), cold.getMessage());
+        assertTrue(cold.getMessage().contains("between 1e-4 and 1e4"), cold.getMessage());
     }
 }
