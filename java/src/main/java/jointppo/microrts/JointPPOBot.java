@@ -8,8 +8,11 @@ import java.nio.file.Path;
 import java.nio.file.StandardCopyOption;
 import java.util.ArrayList;
 import java.util.Arrays;
+import java.util.HashMap;
 import java.util.LinkedHashSet;
 import java.util.List;
+import java.util.Map;
+import java.util.Optional;
 import java.util.Set;
 
 import ai.core.AI;
@@ -33,8 +36,9 @@ import util.Pair;
  * training (the first unit sees the game state; each later one sees the state one cycle after
  * the actions chosen so far, the opponent idle, as {@code JNIClient.simulateStep} shows it).
  * It plays either seat: player 1 sees the board turned as in training ({@link Seat}). A
- * gridnet model ({@code Train --network gridnet}) plays any map size; other models only the
- * size they were trained on.
+ * gridnet model ({@code Train --network gridnet}) plays any map size; on a map size another
+ * model was not trained on, the bot plays the size-free fallback gridnet it ships
+ * ({@link #FALLBACK_MODEL}) and says so in its log, once per game.
  *
  * <p>Built reflectively by tournaments with {@code (UnitTypeTable)}: the model then comes from
  * the system property {@code jointppo.bot.checkpoint}, else the model inside the bot jar
@@ -48,6 +52,12 @@ public class JointPPOBot extends AI {
     public static final String CHECKPOINT_PROPERTY = "jointppo.bot.checkpoint";
     public static final String DEFAULT_MODEL_RESOURCE = "/jointppo/microrts/default-model.safetensors";
     public static final String DEFAULT_MODEL = "models/microrts-10x10-coacai.safetensors";
+    /**
+     * The size-free model (a gridnet) a bot plays a map with when its own model cannot play that
+     * map's size: inside the bot jar, else this checkout's.
+     */
+    public static final String FALLBACK_MODEL_RESOURCE = "/jointppo/microrts/fallback-model.safetensors";
+    public static final String FALLBACK_MODEL = "models/microrts-gridnet-10x10.safetensors";
     public static final String TEMPERATURE_PROPERTY = "jointppo.bot.temperature";
     public static final String STALL_PROPERTY = "jointppo.bot.stall";
     /**
@@ -60,8 +70,8 @@ public class JointPPOBot extends AI {
      */
     public static final float DEFAULT_TEMPERATURE = 0.2f;
 
-    /** The jar's model, copied out once per JVM (the runtime loads files). */
-    private static Path extractedModel;
+    /** The jar's models, copied out once per JVM (the runtime loads files), by resource. */
+    private static final Map<String, Path> EXTRACTED = new HashMap<>();
 
     private final UnitTypeTable utt;
     private final Path checkpoint;
@@ -70,8 +80,14 @@ public class JointPPOBot extends AI {
     private final StallBreak stall;
     private final StallBreak.Watch stallWatch;
     private final Policy policy;
-    /** A gridnet {@link #policy} for the map size being played, where that is not its own. */
+    /** A gridnet for the map size being played, where that is not {@link #policy}'s own. */
     private Policy resized;
+    /** The model {@link #resized} is of: {@link #checkpoint}, or the fallback model. */
+    private Path resizedFrom;
+    /** The size-free fallback ({@link #FALLBACK_MODEL}), loaded the first time it is needed. */
+    private Policy fallback;
+    /** The model choice last written to the log, so that each game says it once. */
+    private String announced;
     private final int maxAttackRadius;
 
     public JointPPOBot(UnitTypeTable utt) {
@@ -138,30 +154,39 @@ public class JointPPOBot extends AI {
     }
 
     /** The model a bot built by name plays: the property, else the jar's model, else the checkout's. */
-    static synchronized Path defaultModel() {
+    static Path defaultModel() {
         String property = System.getProperty(CHECKPOINT_PROPERTY);
         if (property != null && !property.isBlank()) {
             return Path.of(property);
         }
-        if (extractedModel == null) {
-            try (InputStream in = JointPPOBot.class.getResourceAsStream(DEFAULT_MODEL_RESOURCE)) {
+        return shipped(DEFAULT_MODEL_RESOURCE, DEFAULT_MODEL)
+                .orElseThrow(() -> new IllegalStateException("no model for JointPPOBot: set -D" + CHECKPOINT_PROPERTY
+                        + "=FILE (a policy file from `jointppo export`, or a checkpoint), or use the bot jar"
+                        + " (scripts/package bot), which holds one"));
+    }
+
+    /** A model the bot ships: the jar's {@code resource} (copied out once), else the checkout's {@code file}. */
+    static synchronized Optional<Path> shipped(String resource, String file) {
+        if (!EXTRACTED.containsKey(resource)) {
+            try (InputStream in = JointPPOBot.class.getResourceAsStream(resource)) {
                 if (in != null) {
-                    Path file = Files.createTempFile("jointppo-bot-model-", ".safetensors");
-                    file.toFile().deleteOnExit();
-                    Files.copy(in, file, StandardCopyOption.REPLACE_EXISTING);
-                    extractedModel = file;
+                    // Under the resource's own name, which the log then shows.
+                    Path dir = Files.createTempDirectory("jointppo-bot-");
+                    dir.toFile().deleteOnExit();
+                    Path copy = dir.resolve(Path.of(resource).getFileName().toString());
+                    copy.toFile().deleteOnExit();
+                    Files.copy(in, copy, StandardCopyOption.REPLACE_EXISTING);
+                    EXTRACTED.put(resource, copy);
                 }
             } catch (IOException e) {
                 throw new UncheckedIOException("cannot copy the bot jar's model out: " + e.getMessage(), e);
             }
         }
-        if (extractedModel != null) {
-            return extractedModel;
+        Path extracted = EXTRACTED.get(resource);
+        if (extracted != null) {
+            return Optional.of(extracted);
         }
-        return BuildTree.root().map(root -> root.resolve(DEFAULT_MODEL)).filter(Files::isRegularFile)
-                .orElseThrow(() -> new IllegalStateException("no model for JointPPOBot: set -D" + CHECKPOINT_PROPERTY
-                        + "=FILE (a policy file from `jointppo export`, or a checkpoint), or use the bot jar"
-                        + " (scripts/package bot), which holds one"));
+        return BuildTree.root().map(root -> root.resolve(file)).filter(Files::isRegularFile);
     }
 
     @Override
@@ -213,34 +238,62 @@ public class JointPPOBot extends AI {
 
     /**
      * Readies the bot for {@code height x width} maps before its first game (a gridnet's weights
-     * for that size), refusing there, with the reason, a model that cannot play them; without
-     * it the first {@code getAction} on such a map does both.
+     * for that size, its own or the fallback's), refusing there, with the reason, a size no model
+     * it has can play; without it the first {@code getAction} on such a map does both.
      */
     public void prepareFor(int height, int width) {
         policyFor(height, width);
     }
 
     /**
-     * The policy for an {@code h x w} map: the loaded one on its own map size, else (a gridnet)
-     * the same weights for this size, kept for the next call.
+     * The policy for an {@code h x w} map: the loaded one on its own map size; else (a gridnet)
+     * the same weights for this size; else the size-free fallback model ({@link #FALLBACK_MODEL})
+     * for this size. Kept for the next call; the choice is logged once per game.
      */
     private Policy policyFor(int h, int w) {
         if (policy.obsDim() == ObservationEncoder.size(h, w)) {
+            announce(w + "x" + h + " with " + checkpoint.getFileName() + " (its own map size)");
             return policy;
         }
         if (resized == null || resized.obsDim() != ObservationEncoder.size(h, w)) {
+            Policy next;
             try {
-                Policy next = policy.forMap(h, w);
-                if (resized != null) {
-                    resized.close();
-                }
-                resized = next;
-            } catch (IllegalArgumentException e) {
-                throw new IllegalArgumentException("checkpoint " + checkpoint + " was trained on another map size and cannot play "
-                        + w + "x" + h + ": " + e.getMessage(), e);
+                next = policy.forMap(h, w);
+                resizedFrom = checkpoint;
+            } catch (IllegalArgumentException notSizeFree) {
+                Policy base = fallback(h, w, notSizeFree);
+                next = base.forMap(h, w);
+                resizedFrom = Path.of(FALLBACK_MODEL);
             }
+            if (resized != null) {
+                resized.close();
+            }
+            resized = next;
         }
+        announce(w + "x" + h + " with " + resizedFrom.getFileName()
+                + (resizedFrom == checkpoint ? " (a gridnet, moved to this size)" : " (the size-free fallback: "
+                        + checkpoint.getFileName() + " plays only its own map size)"));
         return resized;
+    }
+
+    /** The fallback model, loaded once; refused with why where the bot ships none. */
+    private Policy fallback(int h, int w, IllegalArgumentException why) {
+        if (fallback == null) {
+            Path file = shipped(FALLBACK_MODEL_RESOURCE, FALLBACK_MODEL)
+                    .orElseThrow(() -> new IllegalArgumentException("checkpoint " + checkpoint
+                            + " was trained on another map size and cannot play " + w + "x" + h + " (" + why.getMessage()
+                            + "), and no size-free fallback model is here (the bot jar holds one)", why));
+            fallback = Policy.load(file);
+        }
+        return fallback;
+    }
+
+    /** Writes which model plays the game to the log, once per game. */
+    private void announce(String choice) {
+        if (!choice.equals(announced)) {
+            announced = choice;
+            System.err.println("JointPPOBot: playing " + choice);
+        }
     }
 
     /**
@@ -289,6 +342,7 @@ public class JointPPOBot extends AI {
     public void reset() {
         // Nothing else carries over between games: each cycle is decided from the state alone.
         stallWatch.reset();
+        announced = null;
     }
 
     @Override
@@ -307,8 +361,10 @@ public class JointPPOBot extends AI {
     /** Frees the native policy now; otherwise that waits until the bot is garbage (microRTS never closes bots). */
     public void close() {
         policy.close();
-        if (resized != null) {
-            resized.close();
+        for (Policy p : new Policy[] {resized, fallback}) {
+            if (p != null) {
+                p.close();
+            }
         }
     }
 

@@ -12,6 +12,8 @@ import java.nio.file.Path;
 import org.junit.jupiter.api.Test;
 import org.junit.jupiter.api.io.TempDir;
 
+import rts.units.UnitTypeTable;
+
 /** The evaluation main through its arguments: a short evaluation, and the inputs it refuses before any game. */
 class EvaluateTest {
     private static final String MODEL = TestAgents.committedModel().toString();
@@ -43,12 +45,14 @@ class EvaluateTest {
     }
 
     @Test
-    void aMapTheModelCannotPlayIsRefusedBeforeTheFirstGame() {
-        // Refused as bad input up front; before, the first game stopped on the bot's failure.
-        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
-                () -> Evaluate.run(new String[] {"--checkpoint", MODEL, "--map", "16x16", "--games", "1"}));
-        assertTrue(e.getMessage().contains("trained on another map size") && e.getMessage().contains("16x16"),
-                e.getMessage());
+    void aMapTheModelCannotPlayIsPlayedByTheFallbackFromTheStart() {
+        // The 10x10 model readies for 16x16 through the size-free fallback, before any game.
+        JointPPOBot bot = new JointPPOBot(new UnitTypeTable(), Path.of(MODEL), false);
+        try {
+            bot.prepareFor(16, 16);
+        } finally {
+            bot.close();
+        }
     }
 
     @Test

@@ -5,6 +5,8 @@ import static org.junit.jupiter.api.Assertions.assertNotEquals;
 import static org.junit.jupiter.api.Assertions.assertThrows;
 import static org.junit.jupiter.api.Assertions.assertTrue;
 
+import java.io.ByteArrayOutputStream;
+import java.io.PrintStream;
 import java.nio.file.Path;
 import java.util.Comparator;
 import java.util.Set;
@@ -108,17 +110,27 @@ class GridnetTest {
                 Train.OPTIONS, Set.of()), out));
         assertTrue(refused.getMessage().contains("only a gridnet's run moves to another map size")
                 && refused.getMessage().contains("obs_shape"), refused.getMessage());
+        // The bot plays that map all the same, with the size-free fallback gridnet it ships.
         UnitTypeTable utt = new UnitTypeTable();
         JointPPOBot bot = new JointPPOBot(utt, ckpt, false);
+        PrintStream err = System.err;
+        ByteArrayOutputStream log = new ByteArrayOutputStream();
         try {
             GameState gs = new GameState(PhysicalGameState.load(
                     MicrortsHome.locate().resolve(GameMap.BASES_WORKERS_16X16.path()).toString(), utt), utt);
-            IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> bot.getAction(0, gs));
-            assertTrue(e.getMessage().contains("trained on another map size") && e.getMessage().contains("16x16"),
-                    e.getMessage());
+            System.setErr(new PrintStream(log, true));
+            for (int cycle = 0; cycle < 3; cycle++) {
+                gs.issueSafe(bot.getAction(0, gs));
+                gs.cycle();
+            }
         } finally {
+            System.setErr(err);
             bot.close();
         }
+        String said = log.toString();
+        assertTrue(said.contains("16x16 with " + Path.of(JointPPOBot.FALLBACK_MODEL).getFileName()
+                + " (the size-free fallback"), said);
+        assertEquals(1, said.split("JointPPOBot: playing", -1).length - 1, "said once per game: " + said);
     }
 
     /** The player's units: type, position, hit points. */
