@@ -38,6 +38,9 @@ public final class Opponent {
         KNOWN.put("heavyrush", "ai.abstraction.HeavyRush");
         KNOWN.put("rangedrush", "ai.abstraction.RangedRush");
         KNOWN.put("workerrushplusplus", "ai.abstraction.WorkerRushPlusPlus");
+        // The competition's partially observing rushes (they play the full game state all the same).
+        KNOWN.put("poworkerrush", "ai.abstraction.partialobservability.POWorkerRush");
+        KNOWN.put("polightrush", "ai.abstraction.partialobservability.POLightRush");
         KNOWN.put("workerdefense", "ai.abstraction.WorkerDefense");
         KNOWN.put("lightdefense", "ai.abstraction.LightDefense");
         KNOWN.put("heavydefense", "ai.abstraction.HeavyDefense");
