@@ -23,7 +23,7 @@ import rts.units.UnitTypeTable;
 public final class Evaluate {
     static final String USAGE = """
             usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--side 0|1|both]
-                            [--map 10x10] [--max-cycles 5000] [--temperature %s | --greedy] [--seed 0]
+                            [--map 10x10] [--max-cycles N] [--temperature %s | --greedy] [--seed 0]
                             [--stall 300:3 | --stall off] [--census CYCLES]
               --games is per seat; --temperature T samples from softmax(logits / T) (the
               default is every JointPPOBot's; 1: as in training; --greedy, or 0: the most
@@ -35,7 +35,11 @@ public final class Evaluate {
               every game each player's units and resources; --opponent takes any bot Opponent
               knows, by short name or class name, or a model file (FILE.safetensors, played by a
               JointPPOBot at the default temperature);
-              --map 8x8|10x10|12x12|16x16: a gridnet model plays any of them, others only their own"""
+              --map 8x8|10x10|12x12|16x16, a competition map's name (basesWorkers8x8A,
+              NoWhereToRun9x8, DoubleGame24x24, ...) or any map file (a size the model was not
+              trained on is played by the bot's size-free fallback gridnet); --max-cycles
+              defaults to the competition's limit for the map's size (3000 up to 8x8, 4000 up
+              to 16x16, 5000 to 24x24, 6000 to 32x32, 8000 beyond)"""
             .formatted(JointPPOBot.DEFAULT_TEMPERATURE);
 
     private Evaluate() {}
@@ -53,7 +57,7 @@ public final class Evaluate {
         GameMap map = GameMap.parse(cl.get("map", "10x10"));
         List<Seat> seats = Seat.parse(cl.get("side", "0"), "--side");
         int games = cl.getInt("games", 50);
-        int maxCycles = cl.getInt("max-cycles", 5000);
+        int maxCycles = cl.getInt("max-cycles", map.competitionCycles());
         int census = cl.getInt("census", 0);
         if (games < 1 || maxCycles < 1 || census < 0) {
             throw new IllegalArgumentException("--games and --max-cycles must be at least 1, --census at least 0");
