@@ -492,6 +492,7 @@ fn every_drop_is_a_warning_naming_its_entry() {
     let trainer = trainer(&redis, &out, &["--set", "total_timesteps=2048"]);
     let s1 = start_sampler(&redis, "s1", &["--set", "async.queue_capacity=64"]);
     wait_for_updates(&out, 1);
+    // Malformed, or `run_ended` when it comes after the last batch: warned either way.
     Redis::command(
         redis.port,
         "XADD jointppo:experience * format jointppo-segment data x",
@@ -500,10 +501,7 @@ fn every_drop_is_a_warning_naming_its_entry() {
     let t = finish(trainer, "trainer");
     finish(s1, "sampler s1");
     let acc = assert_nothing_lost(&redis, &out);
-    assert!(
-        dropped(&acc, "run_ended") > 0 && dropped(&acc, "malformed") > 0,
-        "{acc}"
-    );
+    assert!(dropped(&acc, "run_ended") > 0, "{acc}");
     assert_every_drop_warned(&t, &acc);
     let _ = std::fs::remove_dir_all(dir);
 }
