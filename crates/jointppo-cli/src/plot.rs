@@ -1,9 +1,12 @@
-//! Learning curves as PNG: one metric of `metrics.jsonl` against `global_step`, one line per run.
+//! Learning curves as PNG: one metric of `metrics.jsonl` against `global_step`, one line per run;
+//! and the drawing that these and the experiments' figures share: panels, lines told apart in
+//! colour, dashes and markers, bands, and axis labels in k and M.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use plotters::coord::types::RangedCoordf64;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
@@ -55,50 +58,164 @@ pub type Chart<'a, 'b> =
 /// Pixels to the right of a chart where its legend goes: outside the plot, so it hides no line.
 const LEGEND_WIDTH: u32 = 300;
 
-/// Splits a panel into the chart's area and the legend's beside it.
-pub fn split_for_legend<'b>(
-    area: &DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
-) -> (
-    DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
-    DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
-) {
+/// The area a figure's panels are drawn on.
+pub type Area<'b> = DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>;
+
+/// Builds a chart titled `caption` over `x` and `y` on the left of `area` and gives it to
+/// `draw`, with the area of its legend on the right (outside the plot, so it hides no line).
+pub fn panel<'b>(
+    area: &Area<'b>,
+    caption: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    draw: impl FnOnce(&mut Chart<'_, 'b>, &Area<'b>) -> Result<()>,
+) -> Result<()> {
     let width = area.dim_in_pixel().0;
-    area.split_horizontally(width.saturating_sub(LEGEND_WIDTH))
+    let (plot_area, legend) = area.split_horizontally(width.saturating_sub(LEGEND_WIDTH));
+    let mut chart = ChartBuilder::on(&plot_area)
+        .caption(caption, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x, y)
+        .map_err(|e| anyhow::anyhow!("drawing a chart: {e:?}"))?;
+    draw(&mut chart, &legend)
 }
 
-/// Draws named lines in palette colours (with a marker at each point when `markers`) and
-/// their legend in `legend` (from [`split_for_legend`]).
-pub fn draw_lines<'a>(
-    chart: &mut Chart<'a, 'a>,
-    legend: &DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>,
-    lines: &[(String, Vec<(f64, f64)>)],
+/// A line to draw: a mean, say, with the band of its 95% interval (`(x, low, high)`, or none)
+/// and thin lines for the runs it summarises (or none).
+pub struct Line {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+    pub band: Vec<(f64, f64, f64)>,
+    pub runs: Vec<Vec<(f64, f64)>>,
+}
+
+impl Line {
+    /// A line on its own, without band or runs.
+    pub fn plain(name: String, points: Vec<(f64, f64)>) -> Line {
+        Line {
+            name,
+            points,
+            band: Vec::new(),
+            runs: Vec::new(),
+        }
+    }
+}
+
+/// Okabe and Ito's colour-blind-safe palette without its yellow (unreadable on white), in an
+/// order whose first three also differ in grey (blue, orange, black).
+const PALETTE: [RGBColor; 7] = [
+    RGBColor(0x00, 0x72, 0xB2),
+    RGBColor(0xE6, 0x9F, 0x00),
+    RGBColor(0x00, 0x00, 0x00),
+    RGBColor(0xCC, 0x79, 0xA7),
+    RGBColor(0x00, 0x9E, 0x73),
+    RGBColor(0xD5, 0x5E, 0x00),
+    RGBColor(0x56, 0xB4, 0xE9),
+];
+
+/// Dash and gap lengths in pixels (`None`: solid): with the markers, lines differ in print
+/// and greyscale as well as in colour.
+const DASHES: [Option<(u32, u32)>; 3] = [None, Some((10, 6)), Some((2, 4))];
+
+/// Markers drawn along a line that has a point per update.
+const MARKERS_PER_LINE: usize = 8;
+
+/// Evaluates `$body` with `$make`, a function from a point to marker `$kind` there (circle,
+/// triangle, square, cross, in turn): the shapes are of different types, and plotters draws
+/// trait objects of elements only with `'static` backends.
+macro_rules! with_marker {
+    ($kind:expr, $style:expr, |$make:ident| $body:expr) => {{
+        let style: ShapeStyle = $style;
+        match $kind % 4 {
+            0 => {
+                let $make = |p| EmptyElement::at(p) + Circle::new((0, 0), 4, style);
+                $body
+            }
+            1 => {
+                let $make = |p| EmptyElement::at(p) + TriangleMarker::new((0, 0), 5, style);
+                $body
+            }
+            2 => {
+                let $make = |p| EmptyElement::at(p) + Rectangle::new([(-4, -4), (4, 4)], style);
+                $body
+            }
+            _ => {
+                let $make = |p| EmptyElement::at(p) + Cross::new((0, 0), 4, style);
+                $body
+            }
+        }
+    }};
+}
+
+/// Draws `lines` in palette colours, dash patterns and markers (a marker at every point when
+/// `markers`, else a few along the line): bands under the thin run lines under the lines, and
+/// the legend in `legend` (from [`panel`]).
+pub fn draw_lines<'b>(
+    chart: &mut Chart<'_, 'b>,
+    legend: &Area<'b>,
+    lines: &[Line],
     markers: bool,
 ) -> Result<()> {
     let err = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("drawing a chart: {e:?}");
-    for (i, (name, points)) in lines.iter().enumerate() {
-        let color = Palette99::pick(i).to_rgba();
+    let color = |i: usize| PALETTE[i % PALETTE.len()];
+    for (i, line) in lines.iter().enumerate().filter(|(_, l)| !l.band.is_empty()) {
+        let outline: Vec<(f64, f64)> = (line.band.iter().map(|&(x, lo, _)| (x, lo)))
+            .chain(line.band.iter().rev().map(|&(x, _, hi)| (x, hi)))
+            .collect();
         chart
-            .draw_series(LineSeries::new(
-                points.iter().copied(),
-                color.stroke_width(2),
-            ))
+            .draw_series(std::iter::once(Polygon::new(
+                outline,
+                color(i).mix(0.2).filled(),
+            )))
             .map_err(err)?;
-        if markers {
+    }
+    for (i, line) in lines.iter().enumerate() {
+        for run in &line.runs {
             chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                .draw_series(LineSeries::new(
+                    run.iter().copied(),
+                    color(i).mix(0.4).stroke_width(1),
+                ))
                 .map_err(err)?;
         }
+    }
+    for (i, line) in lines.iter().enumerate() {
+        let style = color(i).stroke_width(2);
+        let points = line.points.iter().copied();
+        match DASHES[i % DASHES.len()] {
+            None => chart.draw_series(LineSeries::new(points, style)),
+            Some((dash, gap)) => chart.draw_series(DashedLineSeries::new(points, dash, gap, style)),
+        }
+        .map_err(err)?;
+        let every = if markers {
+            1
+        } else {
+            (line.points.len() / MARKERS_PER_LINE).max(1)
+        };
+        let along = line.points.iter().copied().skip(every / 2).step_by(every);
+        with_marker!(i, color(i).filled(), |make| chart
+            .draw_series(along.map(make))
+            .map(|_| ()))
+        .map_err(err)?;
         let y = 60 + 22 * i as i32;
-        legend
-            .draw(&PathElement::new(
-                vec![(4, y), (28, y)],
-                color.stroke_width(3),
-            ))
-            .map_err(err)?;
+        let sample = vec![(4, y), (40, y)];
+        match DASHES[i % DASHES.len()] {
+            None => legend.draw(&PathElement::new(sample, color(i).stroke_width(3))),
+            Some((dash, gap)) => legend.draw(&DashedPathElement::new(
+                sample,
+                dash,
+                gap,
+                color(i).stroke_width(3),
+            )),
+        }
+        .map_err(err)?;
+        with_marker!(i, color(i).filled(), |make| legend.draw(&make((22, y)))).map_err(err)?;
         legend
             .draw(&Text::new(
-                name.clone(),
-                (34, y - 8),
+                line.name.clone(),
+                (46, y - 8),
                 ("sans-serif", 14).into_font().color(&BLACK),
             ))
             .map_err(err)?;
@@ -106,51 +223,110 @@ pub fn draw_lines<'a>(
     Ok(())
 }
 
+/// A number as an axis label: 250k, 1M, 1.5k, 0.85.
+pub fn si_label(x: &f64) -> String {
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    match x.abs() {
+        a if a >= 1e6 => format!("{}M", trim(format!("{:.2}", x / 1e6))),
+        a if a >= 1e3 => format!("{}k", trim(format!("{:.1}", x / 1e3))),
+        _ => trim(format!("{x:.3}")),
+    }
+}
+
+/// The largest x of `lines` (at least 1) and their y range (bands and runs included), padded
+/// by 5%; `None` when they have no point.
+pub fn extent(lines: &[Line]) -> Option<(f64, f64, f64)> {
+    let points = lines.iter().flat_map(|l| {
+        let band = l.band.iter().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]);
+        l.points
+            .iter()
+            .copied()
+            .chain(band)
+            .chain(l.runs.iter().flatten().copied())
+    });
+    let (mut x_max, mut lo, mut hi) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
+    for (x, y) in points.filter(|p| p.1.is_finite()) {
+        x_max = x_max.max(x);
+        lo = lo.min(y);
+        hi = hi.max(y);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    lo.is_finite().then_some((x_max, lo - pad, hi + pad))
+}
+
+/// The axes' descriptions and labels (y in k/M; `x_label` for x), `x_labels` ticks on x.
+pub fn draw_axes(
+    chart: &mut Chart,
+    x_desc: &str,
+    y_desc: &str,
+    x_label: &dyn Fn(&f64) -> String,
+    x_labels: usize,
+) -> Result<()> {
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(x_label)
+        .y_label_formatter(&si_label)
+        .x_labels(x_labels)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| anyhow::anyhow!("drawing a chart's axes: {e:?}"))
+}
+
 /// Draws `metric` of each run in `dirs` into the PNG `out`.
 pub fn plot(dirs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
     ensure_font()?;
-    let runs: Vec<(String, Vec<(f64, f64)>)> = dirs
+    let runs: Vec<Line> = dirs
         .iter()
         .map(|d| {
-            Ok((
-                d.file_name().map_or_else(
-                    || d.display().to_string(),
-                    |n| n.to_string_lossy().into_owned(),
-                ),
-                series(d, metric)?,
-            ))
+            let name = d.file_name().map_or_else(
+                || d.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            );
+            Ok(Line::plain(name, series(d, metric)?))
         })
         .collect::<Result<_>>()?;
-    let all = runs.iter().flat_map(|(_, s)| s.iter());
-    let (mut x_max, mut y_min, mut y_max) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, y) in all {
-        x_max = x_max.max(x);
-        y_min = y_min.min(y);
-        y_max = y_max.max(y);
-    }
-    if !y_min.is_finite() {
+    let Some((x_max, y_min, y_max)) = extent(&runs) else {
         bail!("no finite values of `{metric}` to plot");
-    }
-    let pad = ((y_max - y_min) * 0.05).max(1e-6);
+    };
     let root = BitMapBackend::new(out, (1100, 560)).into_drawing_area();
     let draw = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("drawing {}: {e:?}", out.display());
     root.fill(&WHITE).map_err(draw)?;
-    let (plot_area, legend) = split_for_legend(&root);
-    let mut chart = ChartBuilder::on(&plot_area)
-        .caption(format!("{metric} vs environment steps"), ("sans-serif", 24))
-        .margin(16)
-        .x_label_area_size(40)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..x_max, (y_min - pad)..(y_max + pad))
-        .map_err(draw)?;
-    chart
-        .configure_mesh()
-        .x_desc("global_step")
-        .y_desc(metric)
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(draw)?;
-    draw_lines(&mut chart, &legend, &runs, false)?;
+    let caption = format!("{metric} vs environment steps");
+    panel(
+        &root,
+        &caption,
+        0.0..x_max,
+        y_min..y_max,
+        |chart, legend| {
+            draw_axes(chart, "global_step", metric, &si_label, 10)?;
+            draw_lines(chart, legend, &runs, false)
+        },
+    )?;
     root.present().map_err(draw)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::si_label;
+
+    #[test]
+    fn axis_labels_are_in_k_and_m() {
+        let labels: Vec<String> = [0.0, 250e3, 500e3, 1e6, 1.25e6, 1500.0, -2000.0, 0.85, 12.5]
+            .iter()
+            .map(si_label)
+            .collect();
+        assert_eq!(
+            labels,
+            ["0", "250k", "500k", "1M", "1.25M", "1.5k", "-2k", "0.85", "12.5"]
+        );
+    }
 }

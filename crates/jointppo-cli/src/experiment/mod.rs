@@ -1,10 +1,16 @@
 //! `jointppo experiment --spec FILE.toml`: trains every run of a spec's grid, as child
-//! processes up to the cores, evaluates each finished run, then writes the experiment's table
-//! and figure (`OUT/NAME.md`, `OUT/NAME.png`). Interrupt it and run it again: finished runs are skipped, interrupted ones resume
+//! processes up to the cores, evaluates each finished run, then writes the experiment's report
+//! and figures (`OUT/NAME.md`, `OUT/NAME.png`, and `OUT/NAME-profile.png` for more than one
+//! task). Interrupt it and run it again: finished runs are skipped, interrupted ones resume
 //! from their last checkpoint.
 
+mod aggregate;
+mod comparison;
+mod figure;
 mod report;
+mod significance;
 mod spec;
+mod stats;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -28,9 +34,9 @@ pub struct Options {
     /// Where the runs go (default `runs/experiments/NAME`).
     pub out: Option<PathBuf>,
     pub parallel: Option<usize>,
-    /// Only rebuild the table and figure from the runs there are.
+    /// Only rebuild the report and figures from the runs there are.
     pub report_only: bool,
-    /// A Markdown file whose section for this experiment is rewritten (the figure is copied
+    /// A Markdown file whose section for this experiment is rewritten (the figures are copied
     /// next to it, into `experiments/`).
     pub doc: Option<PathBuf>,
 }

@@ -1,25 +1,24 @@
-//! An experiment's table (Markdown) and figure (PNG), from its runs' metrics.jsonl and
-//! result.json: scores as mean and 95% confidence interval over seeds, evaluation returns as
-//! mean and 95% interval over all evaluation episodes (the paper's Table 3 format).
+//! An experiment's report (Markdown) from its runs' metrics.jsonl and result.json: per task,
+//! scores as their mean with a 95% bootstrap interval over seeds and evaluation returns over
+//! all evaluation episodes, the pairwise tests and the aggregate over tasks, then the figures.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context, Result};
-use plotters::prelude::*;
 
 use jointppo::LossKind;
 
-use super::spec::{Figure, RunSpec, Spec};
-use super::RESULT;
-use crate::plot::{draw_lines, ensure_font, split_for_legend};
+use super::spec::{RunSpec, Spec};
+use super::stats::{mean, mean_interval};
+use super::{aggregate, comparison, figure, RESULT};
 
 /// What the report reads of one run.
-struct RunData<'a> {
-    run: &'a RunSpec,
-    lines: Vec<serde_json::Value>,
+pub(super) struct RunData<'a> {
+    pub run: &'a RunSpec,
+    pub lines: Vec<serde_json::Value>,
     /// result.json, once the run is done.
-    result: Option<serde_json::Value>,
+    pub result: Option<serde_json::Value>,
 }
 
 fn load(run: &RunSpec) -> Result<RunData<'_>> {
@@ -44,7 +43,7 @@ fn load(run: &RunSpec) -> Result<RunData<'_>> {
 /// A number at a dotted path (`unclipped_by_kind.compound.sample_frac`). A key also names the
 /// entry of a list of `[name, value]` pairs, the form maps keyed by an enum take in the Java
 /// side's learner statistics (`learner.last_update.unclipped_by_kind`).
-fn lookup(v: &serde_json::Value, path: &str) -> Option<f64> {
+pub(super) fn lookup(v: &serde_json::Value, path: &str) -> Option<f64> {
     path.split('.')
         .try_fold(v, |v, key| match v {
             serde_json::Value::Array(pairs) => pairs
@@ -92,47 +91,29 @@ fn run_average(lines: &[serde_json::Value], metric: &str) -> Option<f64> {
     (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
 }
 
-/// Two-sided 95% Student-t quantiles for 1..=30 degrees of freedom.
-const T95: [f64; 30] = [
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-    2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-    2.052, 2.048, 2.045, 2.042,
-];
-
-/// Mean and the half-width of its 95% confidence interval (Student's t; normal beyond 30
-/// degrees of freedom, as the paper's per-episode intervals); no interval for one value.
-pub fn mean_ci(values: &[f64]) -> Option<(f64, Option<f64>)> {
-    let n = values.len();
-    if n == 0 {
-        return None;
+/// A cell of a table: the mean of its values, the 95% bootstrap interval of that mean, and
+/// the seeds it has (`n=2 of 3` when some are missing); `–` for none.
+fn cell_text(per_run: &[Vec<f64>], seeds: usize) -> String {
+    let values: Vec<f64> = per_run.iter().flatten().copied().collect();
+    if values.is_empty() {
+        return "–".into();
     }
-    let mean = values.iter().sum::<f64>() / n as f64;
-    if n == 1 {
-        return Some((mean, None));
+    let m = mean(&values);
+    let prec = precision(m);
+    let mut s = format!("{m:.prec$}");
+    if let Some((lo, hi)) = mean_interval(&values) {
+        let _ = write!(s, " [{lo:.prec$}, {hi:.prec$}]");
     }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    let t = T95.get(n - 2).copied().unwrap_or(1.96);
-    Some((mean, Some(t * (var / n as f64).sqrt())))
-}
-
-fn cell(values: &[f64], of: usize) -> String {
-    match mean_ci(values) {
-        None => "–".into(),
-        Some((m, ci)) => {
-            let mut s = format!("{m:.prec$}", prec = precision(m));
-            if let Some(ci) = ci {
-                let _ = write!(s, " ± {ci:.prec$}", prec = precision(m));
-            }
-            if values.len() < of {
-                let _ = write!(s, " ({} of {of})", values.len());
-            }
-            s
-        }
+    let n = per_run.iter().filter(|v| !v.is_empty()).count();
+    let _ = write!(s, " n={n}");
+    if n < seeds {
+        let _ = write!(s, " of {seeds}");
     }
+    s
 }
 
 /// Digits after the point: returns in the thousands need none, fractions need three.
-fn precision(v: f64) -> usize {
+pub(super) fn precision(v: f64) -> usize {
     match v.abs() {
         a if a >= 100.0 => 0,
         a if a > 1.0 => 2,
@@ -141,47 +122,108 @@ fn precision(v: f64) -> usize {
 }
 
 /// The rows of the tables: one per environment, times the sweep's values.
-fn rows(spec: &Spec) -> Vec<(String, Option<usize>)> {
-    let sweep: Vec<Option<usize>> = match &spec.sweep {
-        Some(s) => (0..s.len()).map(Some).collect(),
-        None => vec![None],
-    };
+pub(super) fn rows(spec: &Spec) -> Vec<(String, Option<usize>)> {
+    let sweep = sweep_points(spec);
     spec.envs
         .iter()
         .flat_map(|e| sweep.iter().map(move |&s| (e.clone(), s)))
         .collect()
 }
 
-/// A table with one cell per row and loss; `value` gives the numbers of a cell's finished runs.
-fn table(spec: &Spec, data: &[RunData], value: &dyn Fn(&RunData) -> Vec<f64>, of: usize) -> String {
+/// The points of the sweep (one, `None`, without a sweep).
+pub(super) fn sweep_points(spec: &Spec) -> Vec<Option<usize>> {
+    match &spec.sweep {
+        Some(s) => (0..s.len()).map(Some).collect(),
+        None => vec![None],
+    }
+}
+
+/// The runs of one cell of the grid.
+pub(super) fn cell<'a>(
+    data: &'a [RunData<'a>],
+    env: &'a str,
+    sweep: Option<usize>,
+    loss: LossKind,
+) -> impl Iterator<Item = &'a RunData<'a>> {
+    data.iter()
+        .filter(move |d| d.run.env == env && d.run.sweep_index == sweep && d.run.loss == loss)
+}
+
+/// The score of a finished run (`report.metric` at the end of training).
+pub(super) fn score(spec: &Spec, d: &RunData) -> Option<f64> {
+    d.result.as_ref()?;
+    final_score(&d.lines, &spec.report.metric, spec.report.final_episodes)
+}
+
+/// The scores of a cell's finished runs.
+pub(super) fn scores(
+    spec: &Spec,
+    data: &[RunData],
+    env: &str,
+    sweep: Option<usize>,
+    loss: LossKind,
+) -> Vec<f64> {
+    cell(data, env, sweep, loss)
+        .filter_map(|d| score(spec, d))
+        .collect()
+}
+
+/// The head of a table whose rows are environments (and sweep points), then `columns`.
+pub(super) fn table_head(spec: &Spec, columns: &[String], numeric: usize) -> String {
     let mut t = String::from("| env |");
     if let Some(sweep) = &spec.sweep {
         let _ = write!(t, " {} |", sweep.key);
     }
-    for loss in &spec.losses {
-        let _ = write!(t, " {} |", loss.name());
+    for c in columns {
+        let _ = write!(t, " {c} |");
     }
     t.push('\n');
-    t.push_str(&"|---".repeat(1 + spec.sweep.is_some() as usize));
-    t.push_str(&"|---:".repeat(spec.losses.len()));
+    t.push_str(&"|---".repeat(1 + spec.sweep.is_some() as usize + columns.len() - numeric));
+    t.push_str(&"|---:".repeat(numeric));
     t.push_str("|\n");
+    t
+}
+
+/// The first cells of a table's row: the environment and the sweep point.
+pub(super) fn row_head(spec: &Spec, env: &str, sweep: Option<usize>) -> String {
+    match sweep {
+        Some(i) => format!("| {env} | {} |", spec.sweep_label(i)),
+        None => format!("| {env} |"),
+    }
+}
+
+/// A table with one cell per row and loss; `value` gives a finished run's numbers.
+fn table(spec: &Spec, data: &[RunData], value: &dyn Fn(&RunData) -> Vec<f64>) -> String {
+    let names: Vec<String> = spec.losses.iter().map(|l| l.name().to_string()).collect();
+    let mut t = table_head(spec, &names, names.len());
     for (env, sweep) in rows(spec) {
-        let _ = write!(t, "| {env} |");
-        if let Some(i) = sweep {
-            let _ = write!(t, " {} |", spec.sweep_label(i));
-        }
+        t.push_str(&row_head(spec, &env, sweep));
         for &loss in &spec.losses {
-            let values: Vec<f64> = data
-                .iter()
+            let per_run: Vec<Vec<f64>> = cell(data, &env, sweep, loss)
                 .filter(|d| d.result.is_some())
-                .filter(|d| d.run.env == env && d.run.sweep_index == sweep && d.run.loss == loss)
-                .flat_map(value)
+                .map(value)
                 .collect();
-            let _ = write!(t, " {} |", cell(&values, of));
+            let _ = write!(t, " {} |", cell_text(&per_run, spec.seeds.len()));
         }
         t.push('\n');
     }
     t
+}
+
+/// The name of a curve: the loss, and the sweep point when there is one.
+pub(super) fn curve_name(spec: &Spec, loss: LossKind, sweep: Option<usize>) -> String {
+    match sweep {
+        None => loss.name().to_string(),
+        Some(i) => {
+            let key = &spec.sweep.as_ref().expect("a sweep").key;
+            let point = format!("{key} = {}", spec.sweep_label(i));
+            if spec.losses.len() == 1 {
+                point
+            } else {
+                format!("{}, {point}", loss.name())
+            }
+        }
+    }
 }
 
 fn eval_returns(d: &RunData) -> Vec<f64> {
@@ -217,8 +259,12 @@ fn hardware() -> String {
     format!("{cpu}, {cores} cores{mem_gib}")
 }
 
-/// Writes `out/NAME.md` and `out/NAME.png`; with `doc`, also rewrites the experiment's
-/// section of that Markdown file and copies the figure beside it.
+/// How a table's interval reads, for its caption.
+const INTERVAL: &str = "mean [95% percentile-bootstrap interval of the mean]";
+
+/// Writes `out/NAME.md` and its figures (`out/NAME.png`, and `out/NAME-profile.png` for more
+/// than one task); with `doc`, also rewrites the experiment's section of that Markdown file and
+/// copies the figures beside it.
 pub fn write(
     spec: &Spec,
     runs: &[RunSpec],
@@ -229,12 +275,29 @@ pub fn write(
 ) -> Result<()> {
     let data: Vec<RunData> = runs.iter().map(load).collect::<Result<_>>()?;
     let done = data.iter().filter(|d| d.result.is_some()).count();
-    let seeds = spec.seeds.len();
     let metric = &spec.report.metric;
     let window = spec.report.final_episodes;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let figure = out.join(format!("{}.png", spec.name));
-    let drawn = draw(spec, &data, &figure)?;
+    let normalised = aggregate::normalised(spec, &data);
+    // (file name, what it shows)
+    let mut figures = vec![(
+        format!("{}.png", spec.name),
+        figure::draw(spec, &data, &out.join(format!("{}.png", spec.name)))?,
+    )];
+    if spec.envs.len() > 1 {
+        let name = format!("{}-profile.png", spec.name);
+        let lines = aggregate::profiles(&normalised);
+        figure::draw_profile(spec, &lines, &out.join(&name))?;
+        figures.push((
+            name,
+            format!(
+                "performance profiles: the fraction of runs whose normalised `{metric}` is above \
+                 each τ, over all {} tasks (normalised {}), with 95% stratified-bootstrap bands",
+                spec.envs.len(),
+                aggregate::normalisation(spec)
+            ),
+        ));
+    }
 
     let training_s: f64 = data
         .iter()
@@ -266,33 +329,33 @@ pub fn write(
     } else {
         format!("`{metric}` over the last {window} training episodes")
     };
-    let _ = writeln!(md, "{scored}, mean ± 95% confidence interval over seeds:\n");
-    md.push_str(&table(
-        spec,
-        &data,
-        &|d| final_score(&d.lines, metric, window).into_iter().collect(),
-        seeds,
-    ));
+    let _ = writeln!(md, "{scored}, {INTERVAL} over seeds, and n the seeds:\n");
+    md.push_str(&table(spec, &data, &|d| {
+        score(spec, d).into_iter().collect()
+    }));
+    if let Some(pairwise) = comparison::table(spec, &data) {
+        md.push('\n');
+        md.push_str(&pairwise);
+    }
+    md.push('\n');
+    md.push_str(&aggregate::table(spec, &normalised));
     if data.iter().any(|d| !eval_returns(d).is_empty()) {
         let _ = writeln!(
             md,
-            "\nEvaluation of the final policies ({} episodes per seed, {} actions), mean ± 95% confidence interval over all episodes:\n",
+            "\nEvaluation of the final policies ({} episodes per seed, {} actions), {INTERVAL} over all episodes, and n the seeds:\n",
             spec.eval.episodes,
             if spec.eval.greedy { "greedy" } else { "sampled" }
         );
-        md.push_str(&table(spec, &data, &eval_returns, 0));
+        md.push_str(&table(spec, &data, &eval_returns));
     }
     for averaged in &spec.report.averaged {
         let _ = writeln!(
             md,
-            "\n`{averaged}` averaged over training, mean ± 95% confidence interval over seeds:\n"
+            "\n`{averaged}` averaged over training, {INTERVAL} over seeds, and n the seeds:\n"
         );
-        md.push_str(&table(
-            spec,
-            &data,
-            &|d| run_average(&d.lines, averaged).into_iter().collect(),
-            seeds,
-        ));
+        md.push_str(&table(spec, &data, &|d| {
+            run_average(&d.lines, averaged).into_iter().collect()
+        }));
     }
     if !spec.report.reference.is_empty() {
         md.push_str(
@@ -302,23 +365,31 @@ pub fn write(
             let _ = writeln!(md, "| {} | {} | {} |", r.env, r.source, r.value);
         }
     }
-    let figure_name = format!("{}.png", spec.name);
-    std::fs::write(
-        out.join(format!("{}.md", spec.name)),
-        format!("{md}\n![{title}]({figure_name})\n\nThe figure: {drawn}.\n"),
-    )?;
+    // The figures, linked from `dir` ("" beside the report, "experiments/" from the doc).
+    let with_figures = |dir: &str| {
+        let mut text = md.clone();
+        for (name, drawn) in &figures {
+            let _ = write!(text, "\n![{title}]({dir}{name})\n\nThe figure: {drawn}.\n");
+        }
+        text
+    };
+    std::fs::write(out.join(format!("{}.md", spec.name)), with_figures(""))?;
     if let Some(doc) = doc {
         let dir = doc.parent().unwrap_or(Path::new(".")).join("experiments");
         std::fs::create_dir_all(&dir)?;
-        std::fs::copy(&figure, dir.join(&figure_name))?;
-        let section =
-            format!("{md}\n![{title}](experiments/{figure_name})\n\nThe figure: {drawn}.\n");
-        replace_section(doc, &spec.name, &section)?;
+        for (name, _) in &figures {
+            std::fs::copy(out.join(name), dir.join(name))?;
+        }
+        replace_section(doc, &spec.name, &with_figures("experiments/"))?;
     }
     eprintln!(
         "wrote {} and {}{}",
         out.join(format!("{}.md", spec.name)).display(),
-        figure.display(),
+        figures
+            .iter()
+            .map(|(name, _)| out.join(name).display().to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
         doc.map_or(String::new(), |d| format!(
             ", and its section of {}",
             d.display()
@@ -358,188 +429,6 @@ fn replace_section(doc: &Path, name: &str, body: &str) -> Result<()> {
     std::fs::write(&tmp, new)?;
     std::fs::rename(&tmp, doc)?;
     Ok(())
-}
-
-/// Mean curve over a cell's finished runs (or, before any finished, those under way): `metric`
-/// by update index, at the runs' mean step, as far as the shortest goes.
-fn mean_curve(cell: &[&RunData], metric: &str) -> Vec<(f64, f64)> {
-    let done: Vec<&RunData> = cell
-        .iter()
-        .copied()
-        .filter(|d| d.result.is_some())
-        .collect();
-    let runs: Vec<&RunData> = if done.is_empty() {
-        cell.iter()
-            .copied()
-            .filter(|d| !d.lines.is_empty())
-            .collect()
-    } else {
-        done
-    };
-    let len = runs.iter().map(|d| d.lines.len()).min().unwrap_or(0);
-    let mean: Vec<(f64, f64)> = (0..len)
-        .filter_map(|i| {
-            let points: Vec<(f64, f64)> = runs
-                .iter()
-                .filter_map(|d| {
-                    Some((
-                        lookup(&d.lines[i], "global_step")?,
-                        lookup(&d.lines[i], metric)?,
-                    ))
-                })
-                .collect();
-            (points.len() == runs.len()).then(|| {
-                let n = points.len() as f64;
-                (
-                    points.iter().map(|p| p.0).sum::<f64>() / n,
-                    points.iter().map(|p| p.1).sum::<f64>() / n,
-                )
-            })
-        })
-        .collect();
-    // A trailing mean over SMOOTHING updates: one update's return is one or two episodes.
-    (0..mean.len())
-        .map(|i| {
-            let window = &mean[i.saturating_sub(SMOOTHING - 1)..=i];
-            let y = window.iter().map(|p| p.1).sum::<f64>() / window.len() as f64;
-            (mean[i].0, y)
-        })
-        .collect()
-}
-
-/// Updates a curve point averages over.
-const SMOOTHING: usize = 10;
-
-/// The name of a curve: the loss, and the sweep point when there is one.
-fn curve_name(spec: &Spec, loss: LossKind, sweep: Option<usize>) -> String {
-    match sweep {
-        None => loss.name().to_string(),
-        Some(i) => {
-            let key = &spec.sweep.as_ref().expect("a sweep").key;
-            let point = format!("{key} = {}", spec.sweep_label(i));
-            if spec.losses.len() == 1 {
-                point
-            } else {
-                format!("{}, {point}", loss.name())
-            }
-        }
-    }
-}
-
-/// One panel per environment: curves of the metric over training (mean over seeds), a line
-/// per loss and sweep point, or the final score per loss against the swept values. Returns
-/// what it drew, in words.
-fn draw(spec: &Spec, data: &[RunData], out: &Path) -> Result<String> {
-    ensure_font()?;
-    let metric = &spec.report.metric;
-    let default = if spec.sweep.is_some() {
-        Figure::Final
-    } else {
-        Figure::Curves
-    };
-    // The sweep on the x axis, when the figure is the final score against it.
-    let x_sweep = match spec.report.figure.unwrap_or(default) {
-        Figure::Final => spec.sweep.as_ref(),
-        Figure::Curves => None,
-    };
-    let panels = spec.envs.len();
-    let root = BitMapBackend::new(out, (1100, 420 * panels as u32)).into_drawing_area();
-    let err = |e: DrawingAreaErrorKind<_>| anyhow!("drawing {}: {e:?}", out.display());
-    root.fill(&WHITE).map_err(err)?;
-    for (env, area) in spec.envs.iter().zip(root.split_evenly((panels, 1))) {
-        let mut lines: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-        let cell = |loss: LossKind, sweep: Option<usize>| -> Vec<&RunData> {
-            data.iter()
-                .filter(|d| d.run.env == *env && d.run.loss == loss && d.run.sweep_index == sweep)
-                .collect()
-        };
-        match x_sweep {
-            None => {
-                for (_, sweep) in rows(spec).into_iter().filter(|(e, _)| e == env) {
-                    for &loss in &spec.losses {
-                        let points = mean_curve(&cell(loss, sweep), metric);
-                        lines.push((curve_name(spec, loss, sweep), points));
-                    }
-                }
-            }
-            Some(s) => {
-                for &loss in &spec.losses {
-                    let points = (0..s.len())
-                        .filter_map(|i| {
-                            let scores: Vec<f64> = cell(loss, Some(i))
-                                .iter()
-                                .filter_map(|d| {
-                                    final_score(&d.lines, metric, spec.report.final_episodes)
-                                })
-                                .collect();
-                            mean_ci(&scores).map(|(m, _)| (i as f64, m))
-                        })
-                        .collect();
-                    lines.push((loss.name().to_string(), points));
-                }
-            }
-        }
-        let ys = lines.iter().flat_map(|(_, p)| p.iter().map(|q| q.1));
-        let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-            (a.min(y), b.max(y))
-        });
-        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 1.0) };
-        let pad = ((hi - lo) * 0.05).max(1e-6);
-        let x_max = match x_sweep {
-            Some(s) => (s.len() as f64 - 0.5).max(0.5),
-            None => lines
-                .iter()
-                .flat_map(|(_, p)| p.iter().map(|q| q.0))
-                .fold(1.0, f64::max),
-        };
-        let x_min = if x_sweep.is_some() { -0.5 } else { 0.0 };
-        let caption = match x_sweep {
-            Some(s) => format!("{env}: final {metric} vs {}", s.key),
-            // The smoothing is said under the figure; a long caption is cut at the edge.
-            None => format!("{env}: {metric} over training"),
-        };
-        let (plot_area, legend) = split_for_legend(&area);
-        let mut chart = ChartBuilder::on(&plot_area)
-            .caption(caption, ("sans-serif", 22))
-            .margin(14)
-            .x_label_area_size(40)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x_min..x_max, (lo - pad)..(hi + pad))
-            .map_err(err)?;
-        let label_of = |x: &f64| match x_sweep {
-            Some(s) => {
-                let i = x.round();
-                if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < s.len() {
-                    spec.sweep_label(i as usize)
-                } else {
-                    String::new()
-                }
-            }
-            None if *x >= 1e6 => format!("{:.1}M", x / 1e6),
-            None if *x >= 1e3 => format!("{:.0}k", x / 1e3),
-            None => format!("{x:.0}"),
-        };
-        chart
-            .configure_mesh()
-            .x_desc(x_sweep.map_or("global_step", |s| s.key.as_str()))
-            .y_desc(metric.as_str())
-            .x_label_formatter(&label_of)
-            .x_labels(x_sweep.map_or(10, |s| s.len() * 4 + 1))
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(err)?;
-        draw_lines(&mut chart, &legend, &lines, x_sweep.is_some())?;
-    }
-    root.present().map_err(err)?;
-    Ok(match (x_sweep, &spec.sweep) {
-        (Some(s), _) => format!("the final `{metric}` per loss against `{}`", s.key),
-        (None, sweep) => format!(
-            "`{metric}` over training, a line per loss{} (mean over the seeds done, {SMOOTHING}-update trailing mean)",
-            sweep
-                .as_ref()
-                .map_or(String::new(), |s| format!(" and value of `{}`", s.key))
-        ),
-    })
 }
 
 #[cfg(test)]

@@ -98,6 +98,20 @@ pub struct ReportSpec {
     /// is a sweep, else curves over training.
     #[serde(default)]
     pub figure: Option<Figure>,
+    /// Per environment, the scores that normalise to 0 and 1 in the aggregate over tasks
+    /// (rliable's random and reference scores), e.g. `normalise = { "Hopper-v4" = [18, 3234] }`;
+    /// all environments or none. Without it each task's worst run scores 0 and its best 1.
+    #[serde(default)]
+    pub normalise: std::collections::BTreeMap<String, [f64; 2]>,
+}
+
+/// How the figures are drawn (`[figure]`; what they show is `report.figure`).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FigureSpec {
+    /// A thin line per seed under each mean curve, to show what the band summarises.
+    #[serde(default)]
+    pub seed_lines: bool,
 }
 
 /// The figure of an experiment.
@@ -136,6 +150,7 @@ impl Default for ReportSpec {
             averaged: Vec::new(),
             reference: Vec::new(),
             figure: None,
+            normalise: Default::default(),
         }
     }
 }
@@ -174,6 +189,8 @@ pub struct Spec {
     pub eval: EvalSpec,
     #[serde(default)]
     pub report: ReportSpec,
+    #[serde(default)]
+    pub figure: FigureSpec,
     /// Runs at once (default: one per core).
     #[serde(default)]
     pub parallel: Option<usize>,
@@ -253,6 +270,25 @@ impl Spec {
         }
         if self.runner == Runner::Microrts && self.base.is_some() {
             bail!("`base` is for the jointppo runner; give the microrts runner `args` and `set`");
+        }
+        let normalise = &self.report.normalise;
+        if let Some(env) = normalise.keys().find(|e| !self.envs.contains(e)) {
+            bail!("`report.normalise.{env}`: {env} is not one of `envs`");
+        }
+        if let Some(env) = self
+            .envs
+            .iter()
+            .find(|e| !normalise.is_empty() && !normalise.contains_key(*e))
+        {
+            bail!(
+                "`report.normalise` gives no range for {env}: give every environment one, or none"
+            );
+        }
+        if let Some((env, [low, high])) = normalise
+            .iter()
+            .find(|(_, [l, h])| !(l.is_finite() && h.is_finite() && h > l))
+        {
+            bail!("`report.normalise.{env}`: [{low}, {high}] is not a range [low, high] with low < high");
         }
         if self.sweep.is_none() && self.report.figure == Some(Figure::Final) {
             bail!("`report.figure = \"final\"` draws the score against a sweep: add a `[sweep]`");
