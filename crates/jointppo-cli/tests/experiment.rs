@@ -36,16 +36,26 @@ fn tmp(name: &str) -> PathBuf {
     dir
 }
 
-/// A spec over coupled-reach (the smoke config) with `extra` TOML appended.
+/// A spec over coupled-reach (the smoke config), seed 1, with `extra` TOML appended.
 fn write_spec(dir: &Path, steps: u64, extra: &str) -> PathBuf {
+    write_spec_on(dir, "[\"coupled-reach\"]", "[1]", steps, extra)
+}
+
+/// A spec over `envs` and `seeds` (TOML arrays) from the smoke config without its `dim` (4,
+/// coupled-reach's default, and an option code-lock does not take), with `extra` appended.
+fn write_spec_on(dir: &Path, envs: &str, seeds: &str, steps: u64, extra: &str) -> PathBuf {
     let smoke = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/smoke.toml");
+    let base = dir.join("base.toml");
+    let config = std::fs::read_to_string(smoke).unwrap();
+    let config: Vec<&str> = config.lines().filter(|l| !l.starts_with("dim =")).collect();
+    std::fs::write(&base, config.join("\n")).unwrap();
     let spec = dir.join("spec.toml");
     std::fs::write(
         &spec,
         format!(
-            "name = \"tiny\"\ntitle = \"Tiny\"\nbase = {:?}\nenvs = [\"coupled-reach\"]\n\
-             seeds = [1]\nsteps = {steps}\n{extra}",
-            smoke.display().to_string()
+            "name = \"tiny\"\ntitle = \"Tiny\"\nbase = {:?}\nenvs = {envs}\n\
+             seeds = {seeds}\nsteps = {steps}\n{extra}",
+            base.display().to_string()
         ),
     )
     .unwrap();
@@ -67,10 +77,12 @@ fn updates(run: &Path) -> Vec<u64> {
 #[test]
 fn a_tiny_spec_runs_reports_and_skips_what_is_done() {
     let dir = tmp("tiny");
-    let spec = write_spec(
+    let spec = write_spec_on(
         &dir,
+        "[\"coupled-reach\", \"code-lock\"]",
+        "[1, 2]",
         3072,
-        "losses = [\"compound\", \"mix-ratio\"]\n[eval]\nepisodes = 5\n[report]\naveraged = [\"unclipped_by_kind.compound.sample_frac\"]\n",
+        "losses = [\"compound\", \"mix-ratio\"]\n[eval]\nepisodes = 5\n[report]\naveraged = [\"unclipped_by_kind.compound.sample_frac\"]\n[figure]\nseed_lines = true\n",
     );
     let (out, doc) = (dir.join("out"), dir.join("doc.md"));
     std::fs::write(&doc, "# Experiments\n\nKept as it is.\n").unwrap();
@@ -94,25 +106,63 @@ fn a_tiny_spec_runs_reports_and_skips_what_is_done() {
         assert_eq!(updates(&run), vec![1, 2, 3]);
     }
     let report = std::fs::read_to_string(out.join("tiny.md")).unwrap();
-    assert!(
-        report.contains("| env | compound | mix-ratio |"),
-        "{report}"
-    );
-    assert!(
-        report.contains("unclipped_by_kind.compound.sample_frac"),
-        "{report}"
-    );
+    for expected in [
+        "| env | compound | mix-ratio |",
+        "unclipped_by_kind.compound.sample_frac",
+        "mean [95% percentile-bootstrap interval of the mean] over seeds, and n the seeds",
+        // The pairwise tests against the compound loss.
+        "| env | loss | finding | Δ mean | n | Mann-Whitney p | Welch p |",
+        // The aggregate over the two tasks.
+        "normalised per task from its worst run in this experiment (0) to its best (1)",
+        "| loss | IQM [95% interval] | mean | runs | tasks |",
+        "a thin line per seed",
+        "![Tiny](tiny.png)",
+        "![Tiny](tiny-profile.png)",
+        "performance profiles",
+    ] {
+        assert!(report.contains(expected), "no {expected:?} in\n{report}");
+    }
+    // A cell: the mean, its bootstrap interval, the seeds.
     let row = report
         .lines()
         .find(|l| l.starts_with("| coupled-reach |"))
         .unwrap();
     let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    for cell in &cells[2..4] {
+        let (mean, rest) = cell.split_once(" [").expect(row);
+        let (interval, seeds) = rest.split_once("] ").expect(row);
+        let (lo, hi) = interval.split_once(", ").expect(row);
+        let [mean, lo, hi] = [mean, lo, hi].map(|v| v.parse::<f64>().expect(row));
+        assert!(lo <= mean && mean <= hi, "{row}");
+        assert_eq!(seeds, "n=2", "{row}");
+    }
+    let pairwise = report
+        .lines()
+        .find(|l| l.starts_with("| code-lock | mix-ratio |"))
+        .unwrap();
+    let cells: Vec<&str> = pairwise.split('|').map(str::trim).collect();
+    assert_eq!(cells[5], "2 vs 2", "{pairwise}");
+    // Two seeds a side: the exact Mann-Whitney p is a multiple of 1/6 (C(4, 2) orderings).
+    let p: f64 = cells[6].parse().expect(pairwise);
     assert!(
-        cells[2].parse::<f64>().is_ok() && cells[3].parse::<f64>().is_ok(),
-        "{row}"
+        [1.0 / 3.0, 2.0 / 3.0, 1.0]
+            .iter()
+            .any(|q| (p - q).abs() < 1e-3),
+        "{pairwise}"
     );
-    let png = std::fs::read(out.join("tiny.png")).unwrap();
-    assert_eq!(&png[..4], b"\x89PNG");
+    let aggregate = report
+        .lines()
+        .find(|l| l.starts_with("| compound | "))
+        .unwrap();
+    assert!(aggregate.ends_with("| 4 | 2 |"), "{aggregate}");
+    for png in ["tiny.png", "tiny-profile.png"] {
+        assert_eq!(
+            &std::fs::read(out.join(png)).unwrap()[..4],
+            b"\x89PNG",
+            "{png}"
+        );
+        assert!(dir.join("experiments").join(png).exists(), "{png}");
+    }
     let doc_text = std::fs::read_to_string(&doc).unwrap();
     assert!(
         doc_text.starts_with("# Experiments\n\nKept as it is.\n"),
@@ -120,14 +170,14 @@ fn a_tiny_spec_runs_reports_and_skips_what_is_done() {
     );
     assert!(doc_text.contains("<!-- experiment:tiny:begin -->"));
     assert!(doc_text.contains("](experiments/tiny.png)"));
-    assert!(dir.join("experiments/tiny.png").exists());
+    assert!(doc_text.contains("](experiments/tiny-profile.png)"));
 
     let result = out.join("coupled-reach/compound/seed-1/result.json");
     let before = std::fs::metadata(&result).unwrap().modified().unwrap();
     let second = experiment(&args);
     assert!(second.status.success(), "{}", text(&second));
     assert!(
-        text(&second).contains("2 done, 0 to go"),
+        text(&second).contains("8 done, 0 to go"),
         "{}",
         text(&second)
     );
@@ -229,7 +279,7 @@ fn a_sweep_is_drawn_over_training_when_asked() {
     let spec = write_spec(
         &dir,
         2048,
-        "losses = [\"mix-ratio\"]\n[eval]\nepisodes = 0\n[sweep]\nkey = \"loss.clip_coef\"\nvalues = [0.1, 0.3]\n[report]\nfigure = \"curves\"\nfinal_episodes = 0\n",
+        "losses = [\"mix-ratio\"]\n[eval]\nepisodes = 0\n[sweep]\nkey = \"loss.clip_coef\"\nvalues = [0.1, 0.3]\n[report]\nfigure = \"curves\"\nfinal_episodes = 0\nnormalise = { \"coupled-reach\" = [0, 16] }\n",
     );
     let out = dir.join("out");
     let run = experiment_into(&spec, &out);
@@ -246,7 +296,21 @@ fn a_sweep_is_drawn_over_training_when_asked() {
                 .any(|l| l.starts_with(&format!("| coupled-reach | {label} |"))),
             "{report}"
         );
+        // A line of the aggregate per sweep point, on the spec's scale.
+        assert!(
+            report
+                .lines()
+                .any(|l| l.starts_with(&format!("| loss.clip_coef = {label} | "))),
+            "{report}"
+        );
     }
+    assert!(
+        report.contains("normalised per task by `report.normalise`"),
+        "{report}"
+    );
+    // One task, one loss: no pairwise table and no profile.
+    assert!(!report.contains("Mann-Whitney"), "{report}");
+    assert!(!out.join("tiny-profile.png").exists());
     assert_eq!(
         &std::fs::read(out.join("tiny.png")).unwrap()[..4],
         b"\x89PNG"
@@ -264,6 +328,9 @@ fn bad_specs_are_refused_with_the_key_named() {
         ("losses = [\"compound\"]\n[env_set]\nAnt-v4 = [\"env.use_contact_forces=true\"]\n", "`env_set.Ant-v4`"),
         ("losses = [\"compound\"]\n[report]\nfigure = \"final\"\n", "add a `[sweep]`"),
         ("losses = [\"compound\"]\n[report]\nfigure = \"bars\"\n", "unknown variant `bars`"),
+        ("losses = [\"compound\"]\n[report]\nnormalise = { Ant-v4 = [0, 1] }\n", "`report.normalise.Ant-v4`: Ant-v4 is not one of `envs`"),
+        ("losses = [\"compound\"]\n[report]\nnormalise = { coupled-reach = [5, 1] }\n", "[5, 1] is not a range"),
+        ("losses = [\"compound\"]\n[figure]\nseed_line = true\n", "unknown field `seed_line`"),
     ];
     for (extra, expected) in cases {
         let spec = write_spec(&dir, 1024, extra);
