@@ -350,7 +350,7 @@ fn relabelled(bytes: &[u8], version: &str) -> Vec<u8> {
     meta.insert(checkpoint::VERSION_KEY.into(), version.into());
     meta.remove(checkpoint::CHECKSUM_KEY);
     let mut text = header.to_string().into_bytes();
-    while text.len() % 8 != 0 {
+    while !text.len().is_multiple_of(8) {
         text.push(b' ');
     }
     let mut out = (text.len() as u64).to_le_bytes().to_vec();

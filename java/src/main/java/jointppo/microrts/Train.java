@@ -50,7 +50,8 @@ public final class Train {
               --resume CKPT continues a run; its --set overrides change hyperparameters (e.g. learning_rate,
               total_timesteps, ent_coef), not what shapes the agent (num_envs, num_steps, network); with
               --map, a gridnet's run goes on on that map size
-              --map 8x8|10x10|12x12|16x16 (basesWorkers)
+              --map 8x8|10x10|12x12|16x16 (basesWorkers), a competition map's name (basesWorkers8x8A,
+              NoWhereToRun9x8, ...) or any microRTS map file
               async: --envs are split over --samplers threads, --resume and checkpoints are serial only""";
     static final Set<String> OPTIONS = Set.of("out", "map", "opponent", "envs", "steps", "num-steps",
             "max-steps", "network", "loss", "w", "clip", "seed", "learner", "samplers", "checkpoint-every",
