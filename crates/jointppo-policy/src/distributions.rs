@@ -31,7 +31,10 @@ pub const LOG_STD_BOUND: f32 = 20.0;
 
 /// Checks a Gaussian policy's log-std against [`LOG_STD_BOUND`]; the reason names the element.
 pub fn check_log_std(log_std: &[f32]) -> std::result::Result<(), String> {
-    match log_std.iter().position(|l| l.is_nan() || l.abs() > LOG_STD_BOUND) {
+    match log_std
+        .iter()
+        .position(|l| l.is_nan() || l.abs() > LOG_STD_BOUND)
+    {
         Some(i) => Err(format!(
             "tensor `log_std` element {i} is {} (a log standard deviation must lie within \
              ±{LOG_STD_BOUND})",
