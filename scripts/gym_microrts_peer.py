@@ -1,5 +1,6 @@
 """The peer of java/run Bench: gym-microrts 0.3.2's own MicroRTSVecEnv (Python, JPype) stepping
-basesWorkers10x10 against CoacAI with masked random actions, as its training scripts drive it
+a map (basesWorkers10x10 unless a third argument names another map file) against CoacAI with
+masked random actions, as its training scripts drive it
 (location mask, then the chosen units' action masks). Prints env-steps/s. Run by
 scripts/bench-microrts in a throwaway venv; microrts.jar is the same file the Java side uses."""
 import sys
@@ -32,8 +33,9 @@ def masked_random(rng, envs, n):
 
 def main():
     n, steps = int(sys.argv[1]), int(sys.argv[2])
+    map_path = sys.argv[3] if len(sys.argv) > 3 else "maps/10x10/basesWorkers10x10.xml"
     envs = MicroRTSVecEnv(num_envs=n, max_steps=2000, ai2s=[microrts_ai.coacAI] * n,
-                          map_path="maps/10x10/basesWorkers10x10.xml",
+                          map_path=map_path,
                           reward_weight=np.array([10.0, 1.0, 1.0, 0.2, 1.0, 4.0]))
     rng = np.random.default_rng(1)
     envs.reset()
@@ -43,7 +45,7 @@ def main():
     for _ in range(steps // n):
         envs.step(masked_random(rng, envs, n))
     secs = time.perf_counter() - t0
-    print(f"gym-microrts 0.3.2 (Python), {n} envs vs coacai: {steps / secs:.0f} env-steps/s "
+    print(f"gym-microrts 0.3.2 (Python), {n} envs vs coacai on {map_path}: {steps / secs:.0f} env-steps/s "
           f"({steps} steps in {secs:.1f} s)")
     envs.close()
 
