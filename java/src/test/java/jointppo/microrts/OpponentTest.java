@@ -23,7 +23,7 @@ class OpponentTest {
         UnitTypeTable utt = new UnitTypeTable();
         GameState gs = new GameState(PhysicalGameState.load(
                 MicrortsHome.locate().resolve(GameMap.BASES_WORKERS_10X10.path()).toString(), utt), utt);
-        assertEquals(21, Opponent.knownNames().size());
+        assertEquals(23, Opponent.knownNames().size());
         for (String name : Opponent.knownNames()) {
             AI bot = Opponent.parse(name).create(utt);
             assertNotNull(bot.getAction(1, gs.clone()), name);
