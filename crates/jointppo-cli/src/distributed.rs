@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use jointppo::asynchronous::in_process::train_in_process;
@@ -44,7 +44,6 @@ struct UpdateLog {
     metrics: Metrics,
     events: EventWriter,
     bar: indicatif::ProgressBar,
-    started: Instant,
 }
 
 impl UpdateLog {
@@ -58,7 +57,6 @@ impl UpdateLog {
             metrics: Metrics::open(out)?,
             events,
             bar,
-            started: Instant::now(),
         })
     }
 
@@ -69,7 +67,7 @@ impl UpdateLog {
     }
 
     fn write(&mut self, agent: &Agent, update: &AsyncUpdate) -> Result<()> {
-        let line = async_metrics_line(agent, update, self.started.elapsed().as_secs_f64());
+        let line = async_metrics_line(agent, update, agent.train_seconds());
         self.metrics.append(&line)?;
         self.events.write(&line)?;
         self.warn(&update.notes);

@@ -176,6 +176,10 @@ struct Shortcuts {
     /// Total environment steps (total_timesteps).
     #[arg(long)]
     steps: Option<u64>,
+    /// Minutes of training wall time (minutes): the run ends at the first update after them,
+    /// or at total_timesteps if sooner; the learning-rate anneal and loss.w follow the time.
+    #[arg(long, allow_hyphen_values = true)]
+    minutes: Option<f64>,
     #[arg(long)]
     seed: Option<u64>,
 }
@@ -190,6 +194,11 @@ impl Shortcuts {
         out.extend(self.loss.as_ref().map(|l| format!("loss.kind={l:?}")));
         out.extend(self.w.map(|w| format!("loss.w={w}")));
         out.extend(self.steps.map(|n| format!("total_timesteps={n}")));
+        // TOML spells NaN `nan`; the config refuses it, and every other non-positive budget.
+        out.extend(self.minutes.map(|m| match m.is_nan() {
+            true => "minutes=nan".to_string(),
+            false => format!("minutes={m}"),
+        }));
         out.extend(self.seed.map(|s| format!("seed={s}")));
         out
     }
@@ -210,7 +219,7 @@ fn main() -> Result<()> {
             samplers,
         } => {
             if resume.is_some() && shortcuts != Shortcuts::default() {
-                anyhow::bail!("--resume continues a run as it was configured: drop --env/--loss/--w/--steps/--seed");
+                anyhow::bail!("--resume continues a run as it was configured: drop --env/--loss/--w/--steps/--minutes/--seed");
             }
             let overrides: Vec<String> =
                 shortcuts.overrides().into_iter().chain(overrides).collect();

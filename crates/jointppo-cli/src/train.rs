@@ -32,8 +32,6 @@ struct Run {
     run_id: Option<String>,
     /// TensorBoard's copy of metrics.jsonl.
     events: EventWriter,
-    /// Wall-clock seconds of earlier sessions of this run (for steps per second).
-    earlier_seconds: f64,
 }
 
 /// The config `train` uses without `--config`: CleanRL's default continuous-control PPO.
@@ -78,7 +76,6 @@ pub fn start(
             out: out.to_path_buf(),
             run_id: Some(run_id),
             events: EventWriter::create(out)?,
-            earlier_seconds: 0.0,
         },
         options,
     )
@@ -97,10 +94,6 @@ pub fn resume(dir: &Path, options: &Options) -> Result<()> {
         .get("obs")
         .and_then(|s| serde_json::from_str(s).ok())
         .with_context(|| format!("{} has no current observations", path.display()))?;
-    let earlier_seconds = meta
-        .get("elapsed_s")
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0.0);
     run(
         Run {
             agent,
@@ -109,17 +102,15 @@ pub fn resume(dir: &Path, options: &Options) -> Result<()> {
             out: dir.to_path_buf(),
             run_id: run_dir::run_id(dir)?,
             events: EventWriter::rebuild(dir)?,
-            earlier_seconds,
         },
         options,
     )
 }
 
-fn save(run: &Run, path: &Path, elapsed: f64) -> Result<()> {
+fn save(run: &Run, path: &Path) -> Result<()> {
     let mut extra = HashMap::new();
     extra.insert("env_state".to_string(), run.envs.state().to_string());
     extra.insert("obs".to_string(), serde_json::to_string(&run.obs)?);
-    extra.insert("elapsed_s".to_string(), format!("{elapsed}"));
     if let Some(id) = &run.run_id {
         extra.insert(run_dir::RUN_ID_KEY.to_string(), id.clone());
     }
@@ -156,10 +147,9 @@ fn run(mut run: Run, options: &Options) -> Result<()> {
     let mut metrics = Metrics::open(&run.out)?;
     let started = Instant::now();
     let steps_at_start = run.agent.stats().global_step;
-    let elapsed = |started: &Instant, earlier: f64| earlier + started.elapsed().as_secs_f64();
     let stopped_early = loop {
         // The observe that reaches the total trains on the last rollout.
-        if run.agent.stats().global_step >= total {
+        if run.agent.budget_spent() {
             break false;
         }
         let masks = run.envs.masks();
@@ -178,7 +168,7 @@ fn run(mut run: Run, options: &Options) -> Result<()> {
             continue;
         }
         let updates = run.agent.stats().updates;
-        let t = elapsed(&started, run.earlier_seconds);
+        let t = run.agent.train_seconds();
         let sps = (run.agent.stats().global_step - steps_at_start) as f64
             / started.elapsed().as_secs_f64().max(1e-9);
         let line = metrics_line(&run.agent, sps, t);
@@ -190,14 +180,14 @@ fn run(mut run: Run, options: &Options) -> Result<()> {
         ));
         let stop = options.stop_after_updates.is_some_and(|n| updates >= n);
         if stop || updates.is_multiple_of(options.checkpoint_every) {
-            save(&run, &run.out.join(CHECKPOINT), t)?;
+            save(&run, &run.out.join(CHECKPOINT))?;
         }
         if stop {
             break true;
         }
     };
     bar.finish_and_clear();
-    let t = elapsed(&started, run.earlier_seconds);
+    let t = run.agent.train_seconds();
     if stopped_early {
         println!(
             "stopped after update {} ({} steps); continue with: jointppo train --resume {}",
@@ -207,8 +197,8 @@ fn run(mut run: Run, options: &Options) -> Result<()> {
         );
         return Ok(());
     }
-    save(&run, &run.out.join(FINAL), t)?;
-    save(&run, &run.out.join(CHECKPOINT), t)?;
+    save(&run, &run.out.join(FINAL))?;
+    save(&run, &run.out.join(CHECKPOINT))?;
     let curve = run_dir::draw_curve(&run.out);
     let s = run.agent.stats();
     let mut stdout = std::io::stdout();

@@ -20,6 +20,10 @@ pub struct Config {
     pub seed: u64,
     /// Total environment steps of the run (sets the learning-rate schedule).
     pub total_timesteps: u64,
+    /// Minutes of training wall time the run may take (see `budget`): it ends at the first
+    /// update after them, or at `total_timesteps` if that comes first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub minutes: Option<f64>,
     /// Environments acting in lockstep (N).
     pub num_envs: usize,
     /// Steps per environment per rollout (T).
@@ -396,6 +400,11 @@ impl Config {
         check(self.total_timesteps > 0, "total_timesteps", || {
             "must be at least 1".into()
         })?;
+        if let Some(m) = self.minutes {
+            check(m.is_finite() && m > 0.0, "minutes", || {
+                format!("{m} is not a time budget: it must be a positive number of minutes")
+            })?;
+        }
         let batch = self.num_envs.checked_mul(self.num_steps);
         check(batch.is_some(), "num_steps", || {
             format!(

@@ -5,6 +5,7 @@
 
 pub mod agent;
 pub mod asynchronous;
+pub mod budget;
 pub mod buffer;
 pub mod checkpoint;
 pub mod config;

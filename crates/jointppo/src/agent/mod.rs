@@ -13,6 +13,7 @@ mod state;
 
 use state::AgentState;
 
+use crate::budget::{self, Clock};
 use crate::buffer::RolloutBuffer;
 use crate::checkpoint::{self, f32_arrays, CopyInto};
 use crate::config::Config;
@@ -37,6 +38,8 @@ pub struct Agent {
     buffer: RolloutBuffer,
     state: AgentState,
     training: bool,
+    /// Training wall time, for a time budget (`minutes`).
+    clock: Clock,
 }
 
 impl Agent {
@@ -73,6 +76,7 @@ impl Agent {
             episodes: EpisodeTracker::new(cfg.num_envs),
             finished: Vec::new(),
             stream_returns: BTreeMap::new(),
+            train_seconds: 0.0,
         };
         Ok(Agent {
             obs_dim,
@@ -82,6 +86,7 @@ impl Agent {
             buffer,
             state,
             training: true,
+            clock: Clock::resumed(0.0),
             cfg,
         })
     }
@@ -100,6 +105,19 @@ impl Agent {
 
     pub fn stats(&self) -> &Stats {
         &self.state.stats
+    }
+
+    /// Seconds of training wall time: since the agent was built, plus what the run spent before
+    /// the checkpoint it was loaded from.
+    pub fn train_seconds(&self) -> f64 {
+        self.clock.seconds()
+    }
+
+    /// Whether the run is over: its total steps observed, or its time budget (`minutes`) spent.
+    /// Time is looked at only between rollouts, so that the last one is trained on.
+    pub fn budget_spent(&self) -> bool {
+        self.state.stats.global_step >= self.cfg.total_timesteps
+            || (!self.holds_rollout() && budget::time_used(&self.cfg, &self.clock) >= 1.0)
     }
 
     /// In training mode (the default) `act` records experience, updates the normalisers and
@@ -263,14 +281,17 @@ impl Agent {
     /// sets the learning-rate schedule. An update that fails (or panics) leaves the weights,
     /// the optimiser, the random state and the rollout as they were, and says why.
     fn update_on_buffer(&mut self, last_values: &[f32], num_updates: u64) -> Result<()> {
+        let (anneal, progress) = budget::progress(
+            self.state.stats.updates,
+            num_updates,
+            budget::time_used(&self.cfg, &self.clock),
+        );
         let frac = if self.cfg.ppo.anneal_lr {
-            (1.0 - self.state.stats.updates as f64 / num_updates as f64).max(0.0)
+            (1.0 - anneal).max(0.0)
         } else {
             1.0
         };
         let lr = self.cfg.ppo.learning_rate * frac;
-        let progress =
-            self.state.stats.updates as f64 / num_updates.saturating_sub(1).max(1) as f64;
         let schedule = Schedule {
             lr,
             loss: self.cfg.loss.loss_config_at(progress),
@@ -357,10 +378,11 @@ impl Agent {
             "config".into(),
             serde_json::to_string(&self.cfg).map_err(json)?,
         );
-        metadata.insert(
-            "state".into(),
-            serde_json::to_string(&self.state).map_err(json)?,
-        );
+        let state = AgentState {
+            train_seconds: self.clock.seconds(),
+            ..self.state.clone()
+        };
+        metadata.insert("state".into(), serde_json::to_string(&state).map_err(json)?);
         Ok(checkpoint::write(path, arrays, metadata)?)
     }
 
@@ -462,6 +484,7 @@ impl Agent {
             )));
         }
         agent.adam.step = state.adam_step;
+        agent.clock = Clock::resumed(state.train_seconds);
         agent.state = state;
         Ok((agent, ckpt.metadata))
     }

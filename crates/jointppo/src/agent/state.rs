@@ -28,6 +28,9 @@ pub(super) struct AgentState {
     /// sampler (asynchronous training).
     #[serde(default)]
     pub(super) stream_returns: BTreeMap<String, Vec<f64>>,
+    /// Training wall time of the run when it was saved (its `Clock` goes on from there).
+    #[serde(default)]
+    pub(super) train_seconds: f64,
 }
 
 impl AgentState {
@@ -74,6 +77,9 @@ impl AgentState {
         }
         let returns: Vec<f64> = self.finished.iter().map(|f| f.0).collect();
         finite("finished", &returns)?;
+        if !(self.train_seconds.is_finite() && self.train_seconds >= 0.0) {
+            return Err(format!("state.train_seconds is {}", self.train_seconds));
+        }
         for (sampler, returns) in &self.stream_returns {
             finite(&format!("stream_returns.{sampler}"), returns)?;
         }

@@ -25,7 +25,7 @@ pub enum DropReason {
     Unauthenticated,
     /// Passed every check but the update on its batch failed; the whole batch is dropped.
     Untrainable,
-    /// Still in the store when the run reached its total steps.
+    /// Still in the store when the run reached its total steps or time.
     RunEnded,
 }
 

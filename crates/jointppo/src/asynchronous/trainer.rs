@@ -249,9 +249,9 @@ impl Trainer {
         &self.accounting
     }
 
-    /// Whether the run has its total environment steps.
+    /// Whether the run has its total environment steps, or has spent its time budget.
     pub fn finished(&self) -> bool {
-        self.agent.stats().global_step >= self.agent.config().total_timesteps
+        self.agent.budget_spent()
     }
 
     fn version(&self) -> u64 {
@@ -526,7 +526,7 @@ impl Trainer {
                 self.drop_entry(
                     &entry.id,
                     DropReason::RunEnded,
-                    "still in the store when the run reached its total steps",
+                    "still in the store when the run reached its total steps or time",
                     &mut notes,
                 );
                 ids.push(entry.id);
