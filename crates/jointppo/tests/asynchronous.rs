@@ -64,9 +64,12 @@ fn in_process_async_training_learns_and_accounts_for_every_segment() {
     assert!(mean > 13.0, "greedy return {mean:.2}");
 }
 
-/// A trainer of a small run on an in-process store, and a sampler holding its parameters.
-fn small_run() -> (Config, Arc<dyn ExperienceStore>, Trainer, Sampler) {
-    let cfg = config(&["total_timesteps=512", "async.segment_len=16", "num_envs=2"]);
+/// A trainer of a small run (`extra` overrides) on an in-process store, and a sampler holding
+/// its parameters.
+fn small_run(extra: &[&str]) -> (Config, Arc<dyn ExperienceStore>, Trainer, Sampler) {
+    let mut overrides = vec!["total_timesteps=512", "async.segment_len=16", "num_envs=2"];
+    overrides.extend(extra);
+    let cfg = config(&overrides);
     let store: Arc<dyn ExperienceStore> = Arc::new(MemoryStore::new(64));
     let trainer = Trainer::new(Agent::new(cfg.clone()).unwrap(), store.clone(), None).unwrap();
     let mut sampler = Sampler::new(
@@ -88,7 +91,7 @@ fn small_run() -> (Config, Arc<dyn ExperienceStore>, Trainer, Sampler) {
 
 #[test]
 fn foreign_and_malformed_segments_are_dropped_and_counted() {
-    let (_, store, mut trainer, mut sampler) = small_run();
+    let (_, store, mut trainer, mut sampler) = small_run(&[]);
     let mut good = sampler.collect().unwrap();
     let mut foreign = good.clone();
     foreign.fingerprint = "0000000000000000".into();
@@ -137,7 +140,7 @@ fn foreign_and_malformed_segments_are_dropped_and_counted() {
 
 #[test]
 fn replays_future_versions_other_runs_and_occupied_stores_are_refused() {
-    let (cfg, store, mut trainer, mut sampler) = small_run();
+    let (cfg, store, mut trainer, mut sampler) = small_run(&[]);
     // A second trainer on the same store would mix two runs: refused, unless told to clear it.
     let refused = Trainer::new(Agent::new(cfg.clone()).unwrap(), store.clone(), None);
     let err = refused
@@ -176,7 +179,7 @@ fn replays_future_versions_other_runs_and_occupied_stores_are_refused() {
 /// dropped as foreign while the new trainer waited for experience).
 #[test]
 fn a_sampler_follows_a_new_run_that_publishes_the_version_it_holds() {
-    let (cfg, store, old, sampler) = small_run();
+    let (cfg, store, old, sampler) = small_run(&[]);
     assert_eq!(sampler.version(), Some(0));
     let old_run = old.run_id().to_string();
     drop(old);
@@ -210,4 +213,30 @@ fn a_sampler_follows_a_new_run_that_publishes_the_version_it_holds() {
     assert!(pushed.unwrap() >= 1);
     assert_eq!(sampler.version(), Some(0));
     assert_eq!(sampler.collect().unwrap().run, new.run_id());
+}
+
+/// A segment is trained on with the inputs its behaviour policy saw: normalised with the
+/// statistics of the version that acted, not with the trainer's, which took in the batch since.
+/// So an update on segments of the current version starts at ratio 1: its first minibatch
+/// (here the only one) measures no KL (about 1e-16, against 1.6e-6 with the trainer's statistics)
+/// and clips nothing.
+#[test]
+fn segments_are_normalised_with_the_statistics_they_were_acted_with() {
+    let (_, store, mut trainer, mut sampler) = small_run(&[
+        "ppo.norm_obs=true",
+        "ppo.update_epochs=1",
+        "ppo.num_minibatches=1",
+    ]);
+    for _ in 0..8 {
+        store.push(&sampler.collect().unwrap()).unwrap();
+    }
+    let update = trainer.step(&mut |_, _| Ok(())).unwrap();
+    assert_eq!((update.segments, update.lag_max), (8, 0));
+    let stats = &trainer.agent().stats().last_update;
+    assert!(
+        stats.approx_kl.abs() < 1e-10 && stats.clip_frac == 0.0,
+        "the ratio moved before any step: approx_kl {}, clip_frac {}",
+        stats.approx_kl,
+        stats.clip_frac
+    );
 }

@@ -3,7 +3,7 @@
 //! [`PARAMS_FORMAT`]) carrying the version and the config fingerprint, so a sampler can refuse a
 //! trainer of another config.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use crate::checkpoint::{self, f32_arrays, Checkpoint};
@@ -61,4 +61,27 @@ pub fn decode(bytes: &[u8], origin: &str) -> Result<Published> {
         obs_norm: tensors.meta_json("obs_norm")?,
         tensors,
     })
+}
+
+/// The observation statistics of the versions published lately. A segment is normalised with
+/// those its sampler acted with, as the serial learner trains on observations as its policy saw
+/// them: with the trainer's newer statistics instead, the policy's inputs would move between
+/// acting and training, and PPO's ratio would count that as a policy change (and clip it).
+#[derive(Clone, Debug, Default)]
+pub struct PublishedStats(BTreeMap<u64, ObsNormalizer>);
+
+impl PublishedStats {
+    /// Keeps `obs_norm` as version `version`'s, forgetting versions more than `max_lag` older.
+    pub fn record(&mut self, version: u64, obs_norm: Option<&ObsNormalizer>, max_lag: u64) {
+        if let Some(norm) = obs_norm {
+            self.0.insert(version, norm.clone());
+        }
+        self.0.retain(|&v, _| v.saturating_add(max_lag) >= version);
+    }
+
+    /// The statistics version `version` was published with, if kept (not those of versions
+    /// from before a trainer resumed).
+    pub fn of(&self, version: u64) -> Option<&ObsNormalizer> {
+        self.0.get(&version)
+    }
 }

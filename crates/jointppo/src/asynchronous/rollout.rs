@@ -1,20 +1,33 @@
 //! Segments to a rollout: the trainer's half of Algorithm 2. Segments carry raw observations
-//! and rewards; here they are normalised and scaled with the trainer's own statistics (reward
-//! scaling keeps each sampler's running returns apart), valued by the current critic, and laid
-//! out time-major like a rollout the agent collected itself, then trained on.
+//! and rewards; here each is normalised with the statistics its sampler acted with, its rewards
+//! scaled with the trainer's own statistics (reward scaling keeps each sampler's running
+//! returns apart), valued by the current critic, and laid out time-major like a rollout the
+//! agent collected itself, then trained on; the trainer's statistics then take in the batch.
 
+use super::params::PublishedStats;
 use super::segment::Segment;
 use crate::agent::Agent;
 use crate::error::{Error, Result};
+use crate::normalize::normalised;
 
 /// Runs one PPO update of `agent` on `segments`: equal lengths, already checked against the
-/// agent's shapes ([`Segment::validate`]). If the update cannot proceed (rewards whose returns
-/// overflow, say) the agent is left as it was, statistics and counters included.
-pub fn train_on_segments(agent: &mut Agent, segments: &[Segment]) -> Result<()> {
-    agent.or_restore(|agent| lay_out_and_train(agent, segments))
+/// agent's shapes ([`Segment::validate`]); `acted_with` holds the statistics of the versions
+/// that acted (the agent's current ones stand in for versions it lacks). If the update cannot
+/// proceed (rewards whose returns overflow, say) the agent is left as it was, statistics and
+/// counters included.
+pub fn train_on_segments(
+    agent: &mut Agent,
+    segments: &[Segment],
+    acted_with: &PublishedStats,
+) -> Result<()> {
+    agent.or_restore(|agent| lay_out_and_train(agent, segments, acted_with))
 }
 
-fn lay_out_and_train(agent: &mut Agent, segments: &[Segment]) -> Result<()> {
+fn lay_out_and_train(
+    agent: &mut Agent,
+    segments: &[Segment],
+    acted_with: &PublishedStats,
+) -> Result<()> {
     let Some(first) = segments.first() else {
         return Err(Error::arg("segments", "no segments to train on"));
     };
@@ -30,9 +43,6 @@ fn lay_out_and_train(agent: &mut Agent, segments: &[Segment]) -> Result<()> {
             format!("lengths differ ({} and {})", steps, s.steps),
         ));
     }
-    for s in segments {
-        agent.update_obs_stats(&s.obs);
-    }
     let n_total: usize = segments.iter().map(|s| s.n_envs).sum();
     let mut rollout = agent.empty_rollout(n_total);
     let (d, k, n_logits) = (rollout.obs_dim, rollout.n_sub, rollout.n_logits);
@@ -40,7 +50,12 @@ fn lay_out_and_train(agent: &mut Agent, segments: &[Segment]) -> Result<()> {
     // Per segment: scaled rewards and the values of truncated steps' final observations.
     let mut scaled = Vec::with_capacity(segments.len());
     let mut final_values = Vec::with_capacity(segments.len());
+    // Each segment's observations as its behaviour policy saw them.
+    let mut seen = Vec::with_capacity(segments.len());
     for s in segments {
+        let norm = acted_with.of(s.version).or(agent.obs_normalizer()).cloned();
+        let norm = norm.as_ref();
+        seen.push(normalised(norm, &s.obs));
         let n = s.n_envs;
         let rewards: Vec<f32> = (0..steps)
             .flat_map(|t| {
@@ -56,9 +71,9 @@ fn lay_out_and_train(agent: &mut Agent, segments: &[Segment]) -> Result<()> {
         final_values.push(if s.final_obs.is_empty() {
             Vec::new()
         } else {
-            agent.policy().values(&agent.normalised(&s.final_obs))
+            agent.policy().values(&normalised(norm, &s.final_obs))
         });
-        last_obs.extend(agent.normalised(&s.next_obs));
+        last_obs.extend(normalised(norm, &s.next_obs));
         let episodes = s.episode_returns.iter().zip(&s.episode_lengths);
         agent.count_experience(
             s.samples() as u64,
@@ -72,7 +87,7 @@ fn lay_out_and_train(agent: &mut Agent, segments: &[Segment]) -> Result<()> {
             let rows = t * n..(t + 1) * n;
             rollout
                 .obs
-                .extend(agent.normalised(&s.obs[t * n * d..(t + 1) * n * d]));
+                .extend_from_slice(&seen[i][t * n * d..(t + 1) * n * d]);
             let per_sub = t * n * k..(t + 1) * n * k;
             rollout
                 .actions
@@ -101,6 +116,9 @@ fn lay_out_and_train(agent: &mut Agent, segments: &[Segment]) -> Result<()> {
     }
     rollout.values = agent.policy().values(&rollout.obs);
     let last_values = agent.policy().values(&last_obs);
+    for s in segments {
+        agent.update_obs_stats(&s.obs);
+    }
     let cfg = agent.config();
     let num_updates = (cfg.total_timesteps / cfg.async_batch_size().max(1) as u64).max(1);
     agent.train_on_rollout(rollout, &last_values, num_updates)

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use super::params;
+use super::params::{self, PublishedStats};
 use super::rollout::train_on_segments;
 use super::segment::{Segment, Shape};
 use super::store::{DropReason, Entry, ExperienceStore};
@@ -82,6 +82,8 @@ pub struct Trainer {
     pulled: HashSet<String>,
     /// What was last published, to recognise a missing or overwritten parameters key.
     published: Vec<u8>,
+    /// The observation statistics of the versions samplers may still be acting with.
+    published_stats: PublishedStats,
     params_checked: Instant,
 }
 
@@ -173,6 +175,7 @@ impl Trainer {
             last_seq,
             pulled: HashSet::new(),
             published: Vec::new(),
+            published_stats: PublishedStats::default(),
             params_checked: Instant::now(),
         };
         trainer.store.clear_stop()?;
@@ -267,6 +270,11 @@ impl Trainer {
             &self.run,
         )?;
         self.published = bytes.clone();
+        self.published_stats.record(
+            self.version(),
+            self.agent.obs_normalizer(),
+            self.agent.config().asynchronous.max_policy_lag,
+        );
         self.store.publish(self.version(), bytes)
     }
 
@@ -403,7 +411,9 @@ impl Trainer {
             for s in &batch.segments {
                 by_sampler.insert(s.sampler.clone(), s.samples_per_s);
             }
-            if let Err(e) = train_on_segments(&mut self.agent, &batch.segments) {
+            if let Err(e) =
+                train_on_segments(&mut self.agent, &batch.segments, &self.published_stats)
+            {
                 let why = format!("the update on its batch failed: {e}");
                 for id in &batch.segment_ids {
                     self.drop_entry(id, DropReason::Untrainable, &why, &mut notes);
