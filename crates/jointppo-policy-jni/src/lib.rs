@@ -218,3 +218,31 @@ pub extern "system" fn Java_jointppo_Policy_act<'local>(
         Ok(arrays::write(env, "actions", &actions, &chosen)?)
     })
 }
+
+/// `void actEachMask(long handle, float[] obs, boolean[] masks, boolean greedy, float[] actions)`:
+/// one observation, `masks.length / mask_len` mask rows, one forward pass; `actions` must hold
+/// `rows * n_sub`.
+#[unsafe(no_mangle)]
+pub extern "system" fn Java_jointppo_Policy_actEachMask<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    handle: jlong,
+    obs: JFloatArray<'local>,
+    masks: JBooleanArray<'local>,
+    greedy: jboolean,
+    actions: JFloatArray<'local>,
+) {
+    call(&mut env, |env| {
+        let obs = arrays::read(env, "obs", &obs)?;
+        let masks = arrays::read(env, "masks", &masks)?;
+        let chosen = with_policy(handle, |p| {
+            // The output is checked first, so that a call that cannot deliver draws nothing.
+            let m = p.mask_len();
+            if m > 0 && !masks.is_empty() && masks.len() % m == 0 {
+                arrays::check_output(env, "actions", &actions, masks.len() / m * p.n_sub())?;
+            }
+            Ok(p.act_each_mask(&obs, &masks, greedy)?)
+        })?;
+        Ok(arrays::write(env, "actions", &actions, &chosen)?)
+    })
+}

@@ -490,6 +490,50 @@ impl Policy {
         self.act_with(obs, masks, None)
     }
 
+    /// Discrete actions `[rows, n_sub]` for `rows` mask rows that all see the one observation
+    /// `obs` (`[1, obs_dim]`): one forward pass, then each row drawn under its own mask, as
+    /// [`Policy::act`] (sampled) or [`Policy::act_greedy`] (`greedy`) would draw it from that
+    /// observation. For a bot out of time in a game cycle: its remaining units choose from one
+    /// pass instead of one pass each.
+    pub fn act_each_mask(&mut self, obs: &[f32], masks: &[bool], greedy: bool) -> Result<Vec<f32>> {
+        let ActionSpace::Discrete(space) = &self.meta.action else {
+            return Err(Error::arg(
+                "masks",
+                "act_each_mask is for discrete actions (continuous actions have no masks)",
+            ));
+        };
+        let m = space.mask_len();
+        if masks.is_empty() || masks.len() % m != 0 {
+            return Err(Error::arg(
+                "masks",
+                format!("has {} entries, not a whole number of rows of {m}", masks.len()),
+            ));
+        }
+        if obs.len() != self.meta.obs_dim {
+            return Err(Error::arg(
+                "obs",
+                format!(
+                    "has {} values; act_each_mask takes one observation of obs_dim {}",
+                    obs.len(),
+                    self.meta.obs_dim
+                ),
+            ));
+        }
+        crate::error::check_finite("obs", obs)?;
+        let out = self.forward(obs);
+        let mut rng = self.rng.clone();
+        let mut actions = Vec::with_capacity(masks.len() / m * space.heads.len());
+        for row in masks.chunks_exact(m) {
+            let draw = (!greedy).then_some(&mut rng);
+            let sample = categorical_sample_at(space, &out, row, draw, self.temperature)?;
+            actions.extend(sample.actions.iter().map(|&a| a as f32));
+        }
+        if !greedy {
+            self.rng = rng;
+        }
+        Ok(actions)
+    }
+
     fn act_with(&self, obs: &[f32], masks: &[bool], rng: Option<&mut Rng>) -> Result<Vec<f32>> {
         self.meta
             .action

@@ -89,6 +89,21 @@ public final class Policy implements AutoCloseable {
         return new Action(actions, new float[0], new float[0], numSubActions);
     }
 
+    /**
+     * Discrete actions for {@code masks.length / maskLen} mask rows that all see the one
+     * observation {@code obs} ({@code obsDim} values): one forward pass, each row then drawn
+     * under its own mask as {@link #act} ({@code greedy} false) or {@link #actGreedy} would draw
+     * it from that observation. For a bot short of time: its remaining units choose from one
+     * pass instead of one pass each.
+     */
+    public Action actEachMask(float[] obs, boolean[] masks, boolean greedy) {
+        boolean wholeRows = masks != null && maskLen > 0 && masks.length > 0 && masks.length % maskLen == 0;
+        int rows = wholeRows ? masks.length / maskLen : 1;
+        float[] actions = new float[rows * numSubActions];
+        actEachMask(handle, obs, masks, greedy, actions);
+        return new Action(actions, new float[0], new float[0], numSubActions);
+    }
+
     /** Restarts the random stream {@link #act} samples from: same seed, same calls, same actions. */
     public void seed(long seed) {
         seed(handle, seed);
@@ -137,4 +152,7 @@ public final class Policy implements AutoCloseable {
     private static native void setTemperature(long handle, float t);
 
     private static native void act(long handle, float[] obs, boolean[] masks, boolean greedy, float[] actions);
+
+    private static native void actEachMask(long handle, float[] obs, boolean[] masks, boolean greedy,
+            float[] actions);
 }

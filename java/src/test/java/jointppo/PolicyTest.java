@@ -87,6 +87,32 @@ class PolicyTest {
         }
     }
 
+    /** Several mask rows on one observation: each row's greedy action is actGreedy's under that mask. */
+    @Test
+    void actEachMaskDrawsEveryMaskRowFromOnePass() {
+        Random rng = new Random(11);
+        try (Policy policy = Policy.load(TestAgents.committedModel())) {
+            int ml = policy.maskLen();
+            float[] o = obs(1, policy.obsDim(), rng);
+            boolean[] m = masks(ROWS, ml, rng);
+            Action each = policy.actEachMask(o, m, true);
+            Action sampled = policy.actEachMask(o, m, false);
+            for (int r = 0; r < ROWS; r++) {
+                boolean[] row = java.util.Arrays.copyOfRange(m, r * ml, (r + 1) * ml);
+                Action alone = policy.actGreedy(o, row);
+                for (int j = 0; j < policy.numSubActions(); j++) {
+                    assertEquals(alone.choice(0, j), each.choice(r, j), "row " + r + ", head " + j);
+                }
+                assertTrue(row[sampled.choice(r, 0)], "a legal cell");
+            }
+            IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                    () -> policy.actEachMask(obs(2, policy.obsDim(), rng), m, true));
+            assertTrue(e.getMessage().contains("one observation"), e.getMessage());
+            e = assertThrows(IllegalArgumentException.class, () -> policy.actEachMask(o, new boolean[ml + 1], true));
+            assertTrue(e.getMessage().contains("masks"), e.getMessage());
+        }
+    }
+
     @Test
     void badInputIsAnExceptionAndThePolicyGoesOn(@TempDir Path dir) throws Exception {
         Random rng = new Random(3);

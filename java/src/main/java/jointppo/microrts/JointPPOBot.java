@@ -61,6 +61,14 @@ public class JointPPOBot extends AI {
     public static final String TEMPERATURE_PROPERTY = "jointppo.bot.temperature";
     public static final String STALL_PROPERTY = "jointppo.bot.stall";
     /**
+     * How long one {@code getAction} may spend on one forward pass per unit: past it, the units
+     * not chosen yet all choose from one pass on the state as it stands (each under its own
+     * mask), so a cycle with many units stays within the competition's 100 ms. The system
+     * property {@code jointppo.bot.budget-ms} changes it.
+     */
+    public static final double DEFAULT_BUDGET_MS = 10;
+    public static final String BUDGET_PROPERTY = "jointppo.bot.budget-ms";
+    /**
      * The temperature a bot built by name samples at (and {@code Evaluate}'s default). The policy
      * was trained at 1, where a fifth to a third of its games as player 1 against the worker
      * rushes slip away in exchanges a sharper choice wins: on screening games (models/README.md,
@@ -89,6 +97,8 @@ public class JointPPOBot extends AI {
     /** The model choice last written to the log, so that each game says it once. */
     private String announced;
     private final int maxAttackRadius;
+    /** See {@link #DEFAULT_BUDGET_MS}. */
+    private final long budgetNanos = (long) (budgetMs() * 1e6);
 
     public JointPPOBot(UnitTypeTable utt) {
         this(utt, defaultModel(), defaultTemperature(), defaultStallBreak());
@@ -144,6 +154,24 @@ public class JointPPOBot extends AI {
         } catch (NumberFormatException e) {
             throw new IllegalArgumentException("-D" + TEMPERATURE_PROPERTY + " must be a number, got `" + property + "`");
         }
+    }
+
+    /** The per-cycle budget of one pass per unit: the property, else {@link #DEFAULT_BUDGET_MS}. */
+    static double budgetMs() {
+        String property = System.getProperty(BUDGET_PROPERTY);
+        if (property == null || property.isBlank()) {
+            return DEFAULT_BUDGET_MS;
+        }
+        try {
+            double ms = Double.parseDouble(property.trim());
+            if (ms >= 0 && Double.isFinite(ms)) {
+                return ms;
+            }
+        } catch (NumberFormatException e) {
+            // Refused below, with the property's name.
+        }
+        throw new IllegalArgumentException("-D" + BUDGET_PROPERTY + " must be a number of milliseconds >= 0, got `"
+                + property + "`");
     }
 
     /** How a bot built by name breaks stalls: the property, else {@link StallBreak#DEFAULT}. */
@@ -209,7 +237,9 @@ public class JointPPOBot extends AI {
         }
         List<int[]> chosen = new ArrayList<>();
         float[] obs = new float[obsDim];
-        boolean[] masks = new boolean[acting.maskLen()];
+        int maskLen = acting.maskLen();
+        boolean[] masks = new boolean[maskLen];
+        long start = System.nanoTime();
         while (!free.isEmpty()) {
             GameState seen = chosen.isEmpty() ? gs : afterOneCycle(gs, chosen, player);
             ObservationEncoder.encode(seen.getMatrixObservation(player), seat, obs, 0);
@@ -222,18 +252,37 @@ public class JointPPOBot extends AI {
                 UnitAction.getValidActionArray(u, gs, utt, unitMasks[k], maxAttackRadius, 0);
                 k++;
             }
+            if (free.size() > 1 && System.nanoTime() - start > budgetNanos) {
+                // Out of time: every unit left chooses from one pass, each under a mask of its own.
+                boolean[] each = new boolean[free.size() * maskLen];
+                for (int i = 0; i < freeCells.length; i++) {
+                    ActionMasks.write(each, i * maskLen, cells, new int[] {freeCells[i]}, new int[][] {unitMasks[i]},
+                            seat);
+                }
+                Action a = acting.actEachMask(obs, each, t == 0);
+                for (int i = 0; i < freeCells.length; i++) {
+                    chosen.add(chosenAction(a, i, seat, cells));
+                }
+                break;
+            }
             ActionMasks.write(masks, 0, cells, freeCells, unitMasks, seat);
             Action a = t == 0 ? acting.actGreedy(obs, masks) : acting.act(obs, masks);
-            int[] action = new int[MicroRtsVecEnv.SUB_ACTIONS];
-            for (int j = 0; j < action.length; j++) {
-                action[j] = a.choice(0, j);
-            }
-            seat.turnAction(action, cells);
+            int[] action = chosenAction(a, 0, seat, cells);
             chosen.add(action);
             int cell = action[0];
             free.removeIf(u -> u.getY() * w + u.getX() == cell);
         }
         return playerAction(gs, chosen, player);
+    }
+
+    /** Row {@code row} of {@code a} as a unit action on the board as it is (not as {@code seat} sees it). */
+    private static int[] chosenAction(Action a, int row, Seat seat, int cells) {
+        int[] action = new int[MicroRtsVecEnv.SUB_ACTIONS];
+        for (int j = 0; j < action.length; j++) {
+            action[j] = a.choice(row, j);
+        }
+        seat.turnAction(action, cells);
+        return action;
     }
 
     /**

@@ -15,6 +15,10 @@ import org.junit.jupiter.api.Test;
 import org.junit.jupiter.api.io.TempDir;
 
 import ai.abstraction.partialobservability.POWorkerRush;
+import rts.GameState;
+import rts.PhysicalGameState;
+import rts.PlayerAction;
+import rts.UnitAction;
 import rts.units.UnitTypeTable;
 
 /**
@@ -55,6 +59,55 @@ class AnyMapTest {
                 List<Long> ours = r.getActionNanos().get(seat.player());
                 long max = ours.stream().mapToLong(Long::longValue).max().orElse(0);
                 System.out.printf("%s: %d cycles, getAction max %.1f ms%n", what, r.cycles(), max / 1e6);
+            }
+        }
+    }
+
+    /**
+     * Out of time at once (a budget of 0 ms), every unit chooses from one pass on the state as it
+     * stands: the bot still plays the largest map and an unseen one, and its units act.
+     */
+    @Test
+    void aBotOutOfTimeLetsItsUnitsChooseFromOnePass(@TempDir Path dir) throws Exception {
+        UnitTypeTable utt = new UnitTypeTable();
+        String before = System.getProperty(JointPPOBot.BUDGET_PROPERTY);
+        System.setProperty(JointPPOBot.BUDGET_PROPERTY, "0");
+        try {
+            for (GameMap map : List.of(GameMap.parse("(4)BloodBath.scmB"), GameMap.of(MicrortsHome.locate(),
+                    unseenMap(dir)))) {
+                JointPPOBot bot = new JointPPOBot(utt);
+                try {
+                    GameState gs = new GameState(PhysicalGameState.load(
+                            MicrortsHome.locate().resolve(map.path()).toString(), utt), utt);
+                    int acted = 0;
+                    for (int cycle = 0; cycle < CYCLES; cycle++) {
+                        PlayerAction pa = bot.getAction(0, gs);
+                        acted += (int) pa.getActions().stream().filter(ua -> ua.m_b.getType() != UnitAction.TYPE_NONE)
+                                .count();
+                        gs.issueSafe(pa);
+                        gs.cycle();
+                    }
+                    assertTrue(acted > 0, map.name() + ": its units did something");
+                } finally {
+                    bot.close();
+                }
+            }
+        } finally {
+            if (before == null) {
+                System.clearProperty(JointPPOBot.BUDGET_PROPERTY);
+            } else {
+                System.setProperty(JointPPOBot.BUDGET_PROPERTY, before);
+            }
+        }
+        System.setProperty(JointPPOBot.BUDGET_PROPERTY, "soon");
+        try {
+            IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> new JointPPOBot(utt));
+            assertTrue(e.getMessage().contains(JointPPOBot.BUDGET_PROPERTY), e.getMessage());
+        } finally {
+            if (before == null) {
+                System.clearProperty(JointPPOBot.BUDGET_PROPERTY);
+            } else {
+                System.setProperty(JointPPOBot.BUDGET_PROPERTY, before);
             }
         }
     }
