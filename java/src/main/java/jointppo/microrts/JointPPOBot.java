@@ -61,10 +61,11 @@ public class JointPPOBot extends AI {
     public static final String TEMPERATURE_PROPERTY = "jointppo.bot.temperature";
     public static final String STALL_PROPERTY = "jointppo.bot.stall";
     /**
-     * How long one {@code getAction} may spend on one forward pass per unit: past it, the units
-     * not chosen yet all choose from one pass on the state as it stands (each under its own
-     * mask), so a cycle with many units stays within the competition's 100 ms. The system
-     * property {@code jointppo.bot.budget-ms} changes it.
+     * How long one {@code getAction} may spend on one forward pass per unit: where the next pass
+     * would end past it (judged by the last pass's time), the units not chosen yet all choose
+     * from one pass on the state as it stands (each under its own mask), so a cycle with many
+     * units on a large map stays within the competition's limits. The system property
+     * {@code jointppo.bot.budget-ms} changes it.
      */
     public static final double DEFAULT_BUDGET_MS = 10;
     public static final String BUDGET_PROPERTY = "jointppo.bot.budget-ms";
@@ -99,6 +100,8 @@ public class JointPPOBot extends AI {
     private final int maxAttackRadius;
     /** See {@link #DEFAULT_BUDGET_MS}. */
     private final long budgetNanos = (long) (budgetMs() * 1e6);
+    /** What the last forward pass took (a pass that would end past the budget is not started). */
+    private long passNanos;
 
     public JointPPOBot(UnitTypeTable utt) {
         this(utt, defaultModel(), defaultTemperature(), defaultStallBreak());
@@ -252,7 +255,7 @@ public class JointPPOBot extends AI {
                 UnitAction.getValidActionArray(u, gs, utt, unitMasks[k], maxAttackRadius, 0);
                 k++;
             }
-            if (free.size() > 1 && System.nanoTime() - start > budgetNanos) {
+            if (free.size() > 1 && System.nanoTime() - start + passNanos > budgetNanos) {
                 // Out of time: every unit left chooses from one pass, each under a mask of its own.
                 boolean[] each = new boolean[free.size() * maskLen];
                 for (int i = 0; i < freeCells.length; i++) {
@@ -266,7 +269,9 @@ public class JointPPOBot extends AI {
                 break;
             }
             ActionMasks.write(masks, 0, cells, freeCells, unitMasks, seat);
+            long passStart = System.nanoTime();
             Action a = t == 0 ? acting.actGreedy(obs, masks) : acting.act(obs, masks);
+            passNanos = System.nanoTime() - passStart;
             int[] action = chosenAction(a, 0, seat, cells);
             chosen.add(action);
             int cell = action[0];
