@@ -572,6 +572,16 @@ fn a_version_1_file_loads_only_after_an_upgrade() {
         .unwrap_err()
         .to_string()
         .contains("already"));
+    // A policy file likewise.
+    let (policy_file, old_policy) = (temp("v2.policy.safetensors"), temp("v1.policy.safetensors"));
+    jointppo::Agent::load(&good)
+        .unwrap()
+        .export_policy(&policy_file)
+        .unwrap();
+    rewrite(&policy_file, &old_policy, Some("1"), |_, tensors| {
+        tensors[0].2[0] += 1.0
+    });
+    assert_fails(load_policy(&old_policy).0, JP_ERR_CHECKPOINT, "jointppo upgrade");
     ok(jp_policy_free(policy));
     free(loaded);
     free(agent);

@@ -87,6 +87,28 @@ class PolicyTest {
         }
     }
 
+    /**
+     * The committed model relabelled as format version 1 (no checksum) with one weight byte
+     * changed: refused by Policy.load and Agent.load alike, naming the command that upgrades it.
+     */
+    @Test
+    void aFileRelabelledAsVersion1IsRefused(@TempDir Path dir) throws Exception {
+        byte[] bytes = Files.readAllBytes(TestAgents.committedModel());
+        int n = (int) java.nio.ByteBuffer.wrap(bytes, 0, 8).order(java.nio.ByteOrder.LITTLE_ENDIAN).getLong();
+        String header = new String(bytes, 8, n, java.nio.charset.StandardCharsets.UTF_8);
+        String relabelled = header.replace("\"format_version\":\"2\"", "\"format_version\":\"1\"")
+                .replaceAll(",?\"checksum\":\"fnv1a64:[0-9a-f]+\"", "");
+        assertTrue(!relabelled.equals(header) && !relabelled.contains("checksum"), "relabelled");
+        byte[] padded = (relabelled + " ".repeat(n - relabelled.length())).getBytes(java.nio.charset.StandardCharsets.UTF_8);
+        System.arraycopy(padded, 0, bytes, 8, n);
+        bytes[bytes.length - 1] ^= 1; // an edit no checksum catches now
+        Path old = Files.write(dir.resolve("v1.safetensors"), bytes);
+        JointPpoException e = assertThrows(JointPpoException.class, () -> Policy.load(old));
+        assertTrue(e.getMessage().contains("jointppo upgrade"), e.getMessage());
+        e = assertThrows(JointPpoException.class, () -> Agent.load(old));
+        assertTrue(e.getMessage().contains("jointppo upgrade"), e.getMessage());
+    }
+
     /** Several mask rows on one observation: each row's greedy action is actGreedy's under that mask. */
     @Test
     void actEachMaskDrawsEveryMaskRowFromOnePass() {
