@@ -60,9 +60,21 @@ public final class MicroRtsVecEnv implements AutoCloseable {
      */
     public MicroRtsVecEnv(Path micrortsHome, GameMap map, List<Opponent> opponents, List<Seat> seats, int maxSteps,
             double[] rewardWeights) {
-        if (opponents.isEmpty() || maxSteps < 1 || seats.size() != opponents.size()) {
-            throw new IllegalArgumentException("need at least one env, a seat per env and maxSteps >= 1");
+        this(micrortsHome, Collections.nCopies(opponents.size(), map), opponents, seats, maxSteps, rewardWeights);
+    }
+
+    /**
+     * As the constructor above, env {@code i} playing {@code maps.get(i)}: maps of one size (the
+     * agent's observations and masks are of one shape).
+     */
+    public MicroRtsVecEnv(Path micrortsHome, List<GameMap> maps, List<Opponent> opponents, List<Seat> seats,
+            int maxSteps, double[] rewardWeights) {
+        if (opponents.isEmpty() || maxSteps < 1 || seats.size() != opponents.size()
+                || maps.size() != opponents.size()) {
+            throw new IllegalArgumentException("need at least one env, a seat and a map per env and maxSteps >= 1");
         }
+        GameMap map = maps.get(0);
+        GameMap.checkOneSize(maps);
         this.rewardWeights = checkedRewardWeights(rewardWeights);
         this.map = map;
         this.maxSteps = maxSteps;
@@ -82,6 +94,26 @@ public final class MicroRtsVecEnv implements AutoCloseable {
                     map.path(), bots, utt);
         } catch (Exception e) {
             throw new IllegalStateException("cannot start microRTS on " + map.path() + ": " + e, e);
+        }
+        for (int i = 0; i < maps.size(); i++) {
+            if (!maps.get(i).equals(map)) {
+                playOn(client.clients[i], micrortsHome.resolve(maps.get(i).path()));
+            }
+        }
+    }
+
+    /**
+     * Makes {@code env} start its games (from its next reset on) on the map in {@code file}:
+     * {@code JNIVecClient} takes one map for all its envs, and each env reloads its map from
+     * its {@code mapPath} at every reset, so that is set.
+     */
+    private static void playOn(tests.JNIClient env, Path file) {
+        try {
+            java.lang.reflect.Field mapPath = tests.JNIClient.class.getDeclaredField("mapPath");
+            mapPath.setAccessible(true);
+            mapPath.set(env, file.toString());
+        } catch (ReflectiveOperationException e) {
+            throw new IllegalStateException("this microrts.jar's JNIClient has no mapPath to set: " + e, e);
         }
     }
 

@@ -51,7 +51,8 @@ public final class Train {
               total_timesteps, ent_coef), not what shapes the agent (num_envs, num_steps, network); with
               --map, a gridnet's run goes on on that map size
               --map 8x8|10x10|12x12|16x16 (basesWorkers), a competition map's name (basesWorkers8x8A,
-              NoWhereToRun9x8, ...) or any microRTS map file
+              NoWhereToRun9x8, ...) or any microRTS map file; several of one size, comma-separated, are
+              dealt to each opponent's envs after the seats (its k-th env plays map (k / seats) mod maps)
               async: --envs are split over --samplers threads, --resume and checkpoints are serial only""";
     static final Set<String> OPTIONS = Set.of("out", "map", "opponent", "envs", "steps", "num-steps",
             "max-steps", "network", "loss", "w", "clip", "seed", "learner", "samplers", "checkpoint-every",
@@ -71,25 +72,30 @@ public final class Train {
         if (!learner.equals("serial") && !learner.equals("async")) {
             throw new IllegalArgumentException("--learner must be serial or async");
         }
-        GameMap map = GameMap.parse(cl.get("map", "10x10"));
+        List<GameMap> mapsGiven = Arrays.stream(cl.get("map", "10x10").split(",")).map(String::trim)
+                .map(GameMap::parse).toList();
+        GameMap.checkOneSize(mapsGiven);
+        GameMap map = mapsGiven.get(0);
         int envs = cl.getInt("envs", 24);
         List<Entry> entries = dealEntries(cl.get("opponent", "coacai"), envs);
         List<Opponent> opponents = entries.stream().map(Entry::opponent).toList();
         List<Seat> seats = dealSeats(cl.get("seat", "both"), entries);
+        List<GameMap> maps = dealMaps(mapsGiven, Seat.parse(cl.get("seat", "both"), "--seat").size(), entries);
         List<String> overrides = overrides(cl, map, envs);
         double[] rewardWeights = rewardWeights(cl.get("reward-weights", null));
         Files.createDirectories(out);
         Files.writeString(out.resolve("command.txt"), "Train " + String.join(" ", cl.original()) + "\n",
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND);
         if (learner.equals("serial")) {
-            trainSerial(cl, out, map, opponents, seats, overrides, rewardWeights);
+            trainSerial(cl, out, maps, opponents, seats, overrides, rewardWeights);
         } else {
-            trainAsync(cl, out, map, opponents, seats, overrides, rewardWeights);
+            trainAsync(cl, out, maps, opponents, seats, overrides, rewardWeights);
         }
     }
 
-    private static void trainSerial(CommandLine cl, Path out, GameMap map, List<Opponent> opponents,
+    private static void trainSerial(CommandLine cl, Path out, List<GameMap> maps, List<Opponent> opponents,
             List<Seat> seats, List<String> overrides, double[] rewardWeights) throws IOException {
+        GameMap map = maps.get(0);
         int envs = opponents.size();
         long steps = cl.getLong("steps", 1_000_000);
         int checkpointEvery = cl.getInt("checkpoint-every", 10);
@@ -98,7 +104,7 @@ public final class Train {
         try (Agent agent = cl.has("resume")
                         ? resume(cl, map)
                         : Agent.create(AgentConfig.paperPreset(), overrides.toArray(new String[0]));
-                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, opponents, seats,
+                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), maps, opponents, seats,
                         cl.getInt("max-steps", 2000), rewardWeights);
                 MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats,
                         agent.stats().globalStep())) {
@@ -153,7 +159,7 @@ public final class Train {
                 StandardCopyOption.REPLACE_EXISTING);
     }
 
-    private static void trainAsync(CommandLine cl, Path out, GameMap map, List<Opponent> opponents,
+    private static void trainAsync(CommandLine cl, Path out, List<GameMap> maps, List<Opponent> opponents,
             List<Seat> seats, List<String> overrides, double[] rewardWeights) throws IOException {
         if (cl.has("resume")) {
             throw new IllegalArgumentException("--resume is for the serial learner");
@@ -173,7 +179,8 @@ public final class Train {
             List<MicroRtsVecEnv> opened = java.util.Collections.synchronizedList(new ArrayList<>());
             try (Agent agent = AsyncTraining.train(AgentConfig.paperPreset(), o, i -> {
                 List<Opponent> mine = opponents.subList(i * perSampler, (i + 1) * perSampler);
-                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), map, mine,
+                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(),
+                        maps.subList(i * perSampler, (i + 1) * perSampler), mine,
                         seats.subList(i * perSampler, (i + 1) * perSampler), maxSteps, rewardWeights);
                 opened.add(env);
                 return new MicroRtsBatchEnv(env, mine, metrics);
@@ -278,6 +285,21 @@ public final class Train {
         List<Entry> dealt = new ArrayList<>();
         for (int i = 0; i < envs; i++) {
             dealt.add(kinds.get(i % kinds.size()));
+        }
+        return dealt;
+    }
+
+    /**
+     * The map of each env: the envs of each opponent go through the seats first, then through
+     * the maps, so its {@code k}-th env plays map {@code (k / seats) mod maps}; an opponent with
+     * {@code seats x maps} envs meets the agent on every map from every seat.
+     */
+    static List<GameMap> dealMaps(List<GameMap> maps, int seats, List<Entry> entries) {
+        java.util.Map<Opponent, Integer> met = new java.util.HashMap<>();
+        List<GameMap> dealt = new ArrayList<>();
+        for (Entry entry : entries) {
+            int k = met.merge(entry.opponent(), 1, Integer::sum) - 1;
+            dealt.add(maps.get(k / seats % maps.size()));
         }
         return dealt;
     }

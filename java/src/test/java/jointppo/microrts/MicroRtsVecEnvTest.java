@@ -96,6 +96,38 @@ class MicroRtsVecEnvTest {
         }
     }
 
+    /**
+     * Maps of one size dealt to the envs: each env plays its own (FourBasesWorkers8x8 starts with
+     * more free units than basesWorkers8x8A), and every env reloads its map when its game ends.
+     */
+    @Test
+    void eachEnvPlaysTheMapDealtToIt() {
+        GameMap a = GameMap.parse("basesWorkers8x8A");
+        GameMap four = GameMap.parse("FourBasesWorkers8x8");
+        List<Opponent> opponents = List.of(Opponent.PASSIVE, Opponent.PASSIVE);
+        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), List.of(a, four), opponents,
+                List.of(Seat.PLAYER_0, Seat.PLAYER_0), 5, MicroRtsVecEnv.defaultRewardWeights())) {
+            for (int game = 0; game < 2; game++) {
+                Step s = game == 0 ? env.reset() : null;
+                for (int t = 0; s == null || t < 6; t++) {
+                    s = env.step(new int[2][MicroRtsVecEnv.SUB_ACTIONS]);
+                }
+                int ml = env.maskLen();
+                int[] free = new int[2];
+                for (int i = 0; i < 2; i++) {
+                    for (int c = 0; c < a.cells(); c++) {
+                        free[i] += s.masks()[i * ml + c] ? 1 : 0;
+                    }
+                }
+                assertTrue(free[1] > free[0], "game " + game + ": free units " + free[0] + " and " + free[1]);
+            }
+        }
+        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                () -> new MicroRtsVecEnv(MicrortsHome.locate(), List.of(a, GameMap.BASES_WORKERS_10X10), opponents,
+                        List.of(Seat.PLAYER_0, Seat.PLAYER_0), 5, MicroRtsVecEnv.defaultRewardWeights()));
+        assertTrue(e.getMessage().contains("maps of one size"), e.getMessage());
+    }
+
     @Test
     void theSixteenBySixteenMapHasItsOwnSizes() {
         GameMap big = GameMap.BASES_WORKERS_16X16;

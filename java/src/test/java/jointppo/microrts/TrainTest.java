@@ -77,6 +77,23 @@ class TrainTest {
         assertTrue(bySeat.getAsJsonObject("p0").get("games").getAsInt() > 0, bySeat.toString());
     }
 
+    /** Maps of one size dealt to each opponent's envs after the seats; maps of two sizes refused. */
+    @Test
+    void severalMapsOfOneSizeTrainTogether(@TempDir Path out) throws Exception {
+        GameMap a = GameMap.parse("basesWorkers8x8A");
+        GameMap four = GameMap.parse("FourBasesWorkers8x8");
+        List<Train.Entry> entries = Train.dealEntries("passive,workerrush", 8);
+        // Each opponent's 4 envs: seat 0 and 1 on the first map, then on the second.
+        assertEquals(List.of(a, a, a, a, four, four, four, four), Train.dealMaps(List.of(a, four), 2, entries));
+        Train.run(args("--out", out.toString(), "--envs", "4", "--num-steps", "16", "--steps", "128",
+                "--map", "basesWorkers8x8A,FourBasesWorkers8x8", "--network", "gridnet", "--opponent", "passive",
+                "--max-steps", "50"), out);
+        assertTrue(Files.isRegularFile(out.resolve("final.safetensors")));
+        IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> Train.run(args("--out",
+                out.resolve("mixed").toString(), "--map", "8x8,16x16", "--envs", "2", "--steps", "64"), out));
+        assertTrue(e.getMessage().contains("maps of one size"), e.getMessage());
+    }
+
     @Test
     void anEntryCanFixTheSeatOfItsEnvs(@TempDir Path out) throws Exception {
         // Dealt round-robin: workerrush@1 sits the agent as player 1 in both of its envs, and the
