@@ -2,9 +2,12 @@
 //! input (NULL, freed and made-up handles, wrong buffer sizes, bad flags, non-finite values,
 //! bad configs, calls out of order) reported as a code and a message, with nothing written.
 
-use std::ffi::{c_char, CStr, CString};
+mod common;
+
+use std::ffi::{c_char, CString};
 use std::ptr;
 
+use common::{assert_fails, c_path, info, last_error, new_agent, stats};
 use jointppo_capi::*;
 
 const CONFIG: &str = r#"
@@ -26,37 +29,6 @@ update_epochs = 2
 kind = "mlp"
 hidden = [8]
 "#;
-
-fn last_error() -> String {
-    // SAFETY: jp_last_error never returns NULL, and the text lives until the next call.
-    unsafe { CStr::from_ptr(jp_last_error()) }
-        .to_string_lossy()
-        .into_owned()
-}
-
-/// Asserts that `rc` is `code` and that the message names `fragment`.
-#[track_caller]
-fn assert_fails(rc: i32, code: i32, fragment: &str) {
-    let message = last_error();
-    assert_eq!(rc, code, "message: {message}");
-    assert!(message.contains(fragment), "{message:?} lacks {fragment:?}");
-}
-
-fn new_agent(config: &str) -> *mut Agent {
-    let text = CString::new(config).unwrap();
-    let mut agent = ptr::null_mut();
-    // SAFETY: a NUL-terminated string and a writable out pointer.
-    let rc = unsafe { jp_agent_new(text.as_ptr(), &mut agent) };
-    assert_eq!(rc, JP_OK, "{}", last_error());
-    agent
-}
-
-fn info(agent: *mut Agent) -> AgentInfo {
-    let mut info = AgentInfo::default();
-    // SAFETY: a writable out pointer.
-    assert_eq!(unsafe { jp_agent_info(agent, &mut info) }, JP_OK);
-    info
-}
 
 /// An agent's input and output arrays for one step, sized from its info.
 struct Step {
@@ -167,17 +139,6 @@ fn observe_updating(
             updated,
         )
     }
-}
-
-fn stats(agent: *mut Agent) -> AgentStats {
-    let mut stats = AgentStats::default();
-    // SAFETY: a writable out pointer.
-    assert_eq!(unsafe { jp_agent_stats(agent, &mut stats) }, JP_OK);
-    stats
-}
-
-fn c_path(path: &std::path::Path) -> CString {
-    CString::new(path.to_str().unwrap()).unwrap()
 }
 
 fn temp_path(name: &str) -> std::path::PathBuf {

@@ -5,11 +5,13 @@
 //! check the same things; save targets that are no file are I/O errors; a killed save's
 //! temporary file is removed by the next save.
 
+mod common;
+
 use std::collections::HashMap;
-use std::ffi::{CStr, CString};
 use std::path::{Path, PathBuf};
 use std::ptr;
 
+use common::{assert_fails, c_path, info, last_error, new_agent, ok, stats};
 use jointppo::checkpoint::{self, Array};
 use jointppo_capi::*;
 
@@ -80,59 +82,19 @@ obs_shape = [27, 4, 4]
 channels = [8, 16, 16]
 "#;
 
-fn last_error() -> String {
-    // SAFETY: jp_last_error never returns NULL, and the text lives until the next call.
-    unsafe { CStr::from_ptr(jp_last_error()) }
-        .to_string_lossy()
-        .into_owned()
-}
-
-#[track_caller]
-fn assert_fails(rc: i32, code: i32, fragment: &str) {
-    let message = last_error();
-    assert_eq!(rc, code, "message: {message}");
-    assert!(message.contains(fragment), "{message:?} lacks {fragment:?}");
-}
-
-#[track_caller]
-fn ok(rc: i32) {
-    assert_eq!(rc, JP_OK, "{}", last_error());
-}
-
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("jointppo-capi-hardening-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
 }
 
-fn c_path(path: &Path) -> CString {
-    CString::new(path.to_str().unwrap()).unwrap()
-}
-
-fn new_agent(config: &str, overrides: &[(&str, &str)]) -> *mut Agent {
+/// An agent of `config` with each `(table, lines)` of `overrides` added at the head of its table.
+fn agent_with(config: &str, overrides: &[(&str, &str)]) -> *mut Agent {
     let mut text = config.to_string();
     for (key, value) in overrides {
         text = text.replace(&format!("[{key}]"), &format!("[{key}]\n{value}"));
     }
-    let text = CString::new(text).unwrap();
-    let mut agent = ptr::null_mut();
-    // SAFETY: a NUL-terminated string and a writable out pointer.
-    ok(unsafe { jp_agent_new(text.as_ptr(), &mut agent) });
-    agent
-}
-
-fn info(agent: *mut Agent) -> AgentInfo {
-    let mut info = AgentInfo::default();
-    // SAFETY: a writable out pointer.
-    ok(unsafe { jp_agent_info(agent, &mut info) });
-    info
-}
-
-fn stats(agent: *mut Agent) -> AgentStats {
-    let mut stats = AgentStats::default();
-    // SAFETY: a writable out pointer.
-    ok(unsafe { jp_agent_stats(agent, &mut stats) });
-    stats
+    new_agent(&text)
 }
 
 /// `jp_agent_act` on observations `obs` with every entry legal; the actions.
@@ -363,7 +325,7 @@ fn relabelled(bytes: &[u8], version: &str) -> Vec<u8> {
 fn a_refused_update_drops_its_rollout_and_the_agent_goes_on_with_every_normaliser_setting() {
     for (norm_obs, norm_reward) in [(false, false), (false, true), (true, false), (true, true)] {
         let what = format!("norm_obs {norm_obs}, norm_reward {norm_reward}");
-        let agent = new_agent(
+        let agent = agent_with(
             DISCRETE,
             &[(
                 "ppo",
@@ -399,7 +361,7 @@ fn a_refused_update_drops_its_rollout_and_the_agent_goes_on_with_every_normalise
 
 #[test]
 fn a_checkpoint_with_the_largest_adam_step_trains_on() {
-    let agent = new_agent(DISCRETE, &[]);
+    let agent = agent_with(DISCRETE, &[]);
     run(agent, 6, 1.0);
     let (good, crafted) = (temp("adam.safetensors"), temp("adam-max.safetensors"));
     save(agent, &good);
@@ -452,7 +414,7 @@ fn float_classes() -> Vec<f32> {
 
 #[test]
 fn sampling_at_any_temperature_never_gives_a_masked_choice_or_an_infinite_action() {
-    let (discrete, continuous) = (new_agent(DISCRETE, &[]), new_agent(CONTINUOUS, &[]));
+    let (discrete, continuous) = (agent_with(DISCRETE, &[]), agent_with(CONTINUOUS, &[]));
     run(discrete, 4, 1.0);
     run(continuous, 4, 1.0);
     let (d_file, c_file) = (temp("discrete.safetensors"), temp("continuous.safetensors"));
@@ -550,7 +512,7 @@ fn sampling_at_any_temperature_never_gives_a_masked_choice_or_an_infinite_action
 
 #[test]
 fn a_version_1_file_loads_only_after_an_upgrade() {
-    let agent = new_agent(DISCRETE, &[]);
+    let agent = agent_with(DISCRETE, &[]);
     run(agent, 3, 1.0);
     let (good, old) = (temp("v2.safetensors"), temp("v1.safetensors"));
     save(agent, &good);
@@ -581,7 +543,11 @@ fn a_version_1_file_loads_only_after_an_upgrade() {
     rewrite(&policy_file, &old_policy, Some("1"), |_, tensors| {
         tensors[0].2[0] += 1.0
     });
-    assert_fails(load_policy(&old_policy).0, JP_ERR_CHECKPOINT, "jointppo upgrade");
+    assert_fails(
+        load_policy(&old_policy).0,
+        JP_ERR_CHECKPOINT,
+        "jointppo upgrade",
+    );
     ok(jp_policy_free(policy));
     free(loaded);
     free(agent);
@@ -589,7 +555,7 @@ fn a_version_1_file_loads_only_after_an_upgrade() {
 
 #[test]
 fn map_sizes_past_the_machine_are_refused() {
-    let agent = new_agent(GRIDNET, &[]);
+    let agent = agent_with(GRIDNET, &[]);
     let file = temp("gridnet.safetensors");
     save(agent, &file);
     let (rc, policy) = load_policy(&file);
@@ -617,7 +583,7 @@ fn map_sizes_past_the_machine_are_refused() {
 
 #[test]
 fn both_loaders_refuse_what_either_refuses() {
-    let agent = new_agent(DISCRETE, &[]);
+    let agent = agent_with(DISCRETE, &[]);
     run(agent, 2, 1.0);
     let good = temp("loaders.safetensors");
     save(agent, &good);
@@ -644,7 +610,7 @@ fn both_loaders_refuse_what_either_refuses() {
 
 #[test]
 fn a_head_with_no_legal_choice_takes_no_part_in_both_libraries() {
-    let agent = new_agent(DISCRETE, &[]);
+    let agent = agent_with(DISCRETE, &[]);
     let file = temp("masked.safetensors");
     save(agent, &file);
     let (rc, policy) = load_policy(&file);
@@ -688,7 +654,7 @@ fn a_head_with_no_legal_choice_takes_no_part_in_both_libraries() {
 
 #[test]
 fn saving_onto_a_directory_or_a_device_is_an_io_error_and_stale_temporaries_go() {
-    let agent = new_agent(DISCRETE, &[]);
+    let agent = agent_with(DISCRETE, &[]);
     let dir = temp("a-directory");
     std::fs::create_dir_all(&dir).unwrap();
     for target in [

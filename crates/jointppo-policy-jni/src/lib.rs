@@ -200,22 +200,7 @@ pub extern "system" fn Java_jointppo_Policy_act<'local>(
     actions: JFloatArray<'local>,
 ) {
     call(&mut env, |env| {
-        let obs = arrays::read(env, "obs", &obs)?;
-        let masks = arrays::read(env, "masks", &masks)?;
-        let chosen = with_policy(handle, |p| {
-            // The output is checked first, so that a sampling call that cannot deliver draws
-            // nothing from the random stream.
-            let d = p.obs_dim();
-            if !obs.is_empty() && obs.len() % d == 0 {
-                arrays::check_output(env, "actions", &actions, obs.len() / d * p.n_sub())?;
-            }
-            Ok(if greedy {
-                p.act_greedy(&obs, &masks)?
-            } else {
-                p.act(&obs, &masks)?
-            })
-        })?;
-        Ok(arrays::write(env, "actions", &actions, &chosen)?)
+        act_into(env, handle, [&obs, &actions], &masks, false, greedy)
     })
 }
 
@@ -233,16 +218,38 @@ pub extern "system" fn Java_jointppo_Policy_actEachMask<'local>(
     actions: JFloatArray<'local>,
 ) {
     call(&mut env, |env| {
-        let obs = arrays::read(env, "obs", &obs)?;
-        let masks = arrays::read(env, "masks", &masks)?;
-        let chosen = with_policy(handle, |p| {
-            // The output is checked first, so that a call that cannot deliver draws nothing.
-            let m = p.mask_len();
-            if m > 0 && !masks.is_empty() && masks.len() % m == 0 {
-                arrays::check_output(env, "actions", &actions, masks.len() / m * p.n_sub())?;
-            }
-            Ok(p.act_each_mask(&obs, &masks, greedy)?)
-        })?;
-        Ok(arrays::write(env, "actions", &actions, &chosen)?)
+        act_into(env, handle, [&obs, &actions], &masks, true, greedy)
     })
+}
+
+/// The body of both acting natives: `obs` and `masks` read, the output `actions` checked
+/// first (so that a sampling call that cannot deliver draws nothing from the random stream),
+/// then [`Policy::act`] / [`Policy::act_greedy`] on rows of observations, or
+/// [`Policy::act_each_mask`] on rows of masks over one observation (`each_mask`).
+fn act_into<'local>(
+    env: &mut Env<'local>,
+    handle: jlong,
+    [obs, actions]: [&JFloatArray<'local>; 2],
+    masks: &JBooleanArray<'local>,
+    each_mask: bool,
+    greedy: bool,
+) -> Result<()> {
+    let obs = arrays::read(env, "obs", obs)?;
+    let masks = arrays::read(env, "masks", masks)?;
+    let chosen = with_policy(handle, |p| {
+        let (values, per_row) = if each_mask {
+            (masks.len(), p.mask_len())
+        } else {
+            (obs.len(), p.obs_dim())
+        };
+        if per_row > 0 && values > 0 && values % per_row == 0 {
+            arrays::check_output(env, "actions", actions, values / per_row * p.n_sub())?;
+        }
+        Ok(match (each_mask, greedy) {
+            (true, _) => p.act_each_mask(&obs, &masks, greedy)?,
+            (false, true) => p.act_greedy(&obs, &masks)?,
+            (false, false) => p.act(&obs, &masks)?,
+        })
+    })?;
+    Ok(arrays::write(env, "actions", actions, &chosen)?)
 }
