@@ -7,9 +7,10 @@
  * Arrays are row-major; flags are bytes 0 or 1. Every function may be called from any thread
  * (each says how), and jp_last_error() is per thread.
  * Link with -ljointppo (shared), or with libjointppo.a and
- * -ltorch_cpu -lc10 -lstdc++ -lpthread -ldl -lm (static). For acting only, the jp_policy_*
- * functions (with jp_last_error and jp_abi_version) are also in -ljointppo_policy, which
- * needs no libtorch (static: libjointppo_policy.a and -lpthread -ldl -lm).
+ * -ltorch_cpu -lc10 -lstdc++ -lpthread -ldl -lm (static). The status codes, jp_last_error,
+ * jp_abi_version and the play-only jp_policy_* functions are declared in jointppo_policy.h,
+ * included here; for acting only, include that header alone and link -ljointppo_policy, which
+ * needs no libtorch.
  */
 
 #ifndef JOINTPPO_H
@@ -17,6 +18,7 @@
 
 #include <stddef.h>
 #include <stdint.h>
+#include "jointppo_policy.h"
 
 /**
  * `JpLossConfig.kind`: clip the compound ratio `exp(sum_i d_i)` (standard PPO on the whole
@@ -40,89 +42,9 @@
 #define JP_LOSS_MIX_LOSS 3
 
 /**
- * The version of the ABI this header describes; `jp_abi_version()` returns the library's.
- * A library with another value may lay out structs or take arguments differently.
- * Version 2: `jp_agent_act` and `jp_agent_act_greedy` take a row count, `jp_agent_observe`
- * takes the next observations and reports whether it trained, `jp_agent_train_pending` is
- * gone (the update runs inside `jp_agent_observe`), and `jp_agent_save` works between `act`
- * and `observe`. Version 3: the play-only `jp_policy_*` functions (in `libjointppo.so` and
- * `libjointppo_policy.so`); nothing of version 2 changed. `jp_policy_for_map` and
- * `jp_policy_set_temperature` came later within version 3 (they change nothing else; a
- * library without them fails to link).
- */
-#define JP_ABI_VERSION 3
-
-/**
- * Success.
- */
-#define JP_OK 0
-
-/**
- * A required pointer argument is NULL.
- */
-#define JP_ERR_NULL_POINTER -1
-
-/**
- * A size argument is zero.
- */
-#define JP_ERR_ZERO_SIZE -2
-
-/**
- * Sizes whose product, in elements or in bytes, does not fit in the address space.
- */
-#define JP_ERR_SIZE_OVERFLOW -3
-
-/**
- * A floating-point input holds NaN or an infinity.
- */
-#define JP_ERR_NON_FINITE -4
-
-/**
- * A configuration is invalid: a field of a `JpLossConfig`, or a key of an agent's TOML.
- */
-#define JP_ERR_INVALID_CONFIG -5
-
-/**
- * Another argument is unusable: a buffer of the wrong length, a flag other than 0 or 1, a
- * misaligned pointer, overlapping input and output arrays, text that is not UTF-8.
- */
-#define JP_ERR_INVALID_ARGUMENT -6
-
-/**
- * An agent or policy handle that is not live: already freed, or never returned by
- * `jp_agent_new`, `jp_agent_load` or `jp_policy_load`.
- */
-#define JP_ERR_INVALID_HANDLE -7
-
-/**
- * A call the agent's state does not allow now, such as `act` twice without `observe`.
- */
-#define JP_ERR_INVALID_STATE -8
-
-/**
- * A file could not be read or written.
- */
-#define JP_ERR_IO -9
-
-/**
- * A checkpoint or policy file is malformed or does not fit the agent it describes.
- */
-#define JP_ERR_CHECKPOINT -10
-
-/**
- * An internal failure: a panic caught at the boundary, or an error from libtorch.
- */
-#define JP_ERR_INTERNAL -11
-
-/**
  * A PPO agent, opaque to C: only ever seen as a `JpAgent*` handle.
  */
 typedef struct JpAgent JpAgent;
-
-/**
- * A trained policy for acting, opaque to C: only ever seen as a `JpPolicy*` handle.
- */
-typedef struct JpPolicy JpPolicy;
 
 /**
  * Which policy loss to compute, and its constants.
@@ -257,28 +179,6 @@ typedef struct JpAgentStats {
    */
   struct JpUpdateStats last_update;
 } JpAgentStats;
-
-/**
- * The shapes of a policy's inputs and outputs: what its buffers must hold per row.
- */
-typedef struct JpPolicyInfo {
-  /**
-   * Values per observation.
-   */
-  size_t obs_dim;
-  /**
-   * Sub-actions per action (action dimensions, or discrete heads).
-   */
-  size_t n_sub;
-  /**
-   * Mask bytes per row (0 for continuous actions).
-   */
-  size_t mask_len;
-  /**
-   * 1 for discrete heads, 0 for continuous actions.
-   */
-  int32_t discrete;
-} JpPolicyInfo;
 
 #ifdef __cplusplus
 extern "C" {
@@ -499,143 +399,6 @@ int32_t jp_agent_save(const struct JpAgent *agent,
  */
 int32_t jp_agent_stats(const struct JpAgent *agent,
                        struct JpAgentStats *stats_out);
-
-/**
- * The ABI version of the loaded library; compare it with `JP_ABI_VERSION`. Thread-safe.
- */
-uint32_t jp_abi_version(void);
-
-/**
- * The message of the calling thread's latest failed `jp_*` call, naming the function and the
- * argument; `""` when its latest call succeeded. Never NULL.
- *
- * The text is owned by the library and stays valid until this thread's next `jp_*` call
- * (other than `jp_last_error` and `jp_abi_version`). Thread-safe: each thread has its own.
- */
-const char *jp_last_error(void);
-
-/**
- * Loads a policy file written by `jointppo export` (or the acting part of a checkpoint that
- * `jp_agent_save` or the CLI wrote) and writes its handle to `*policy_out`. Its random stream
- * starts from seed 0 (see `jp_policy_seed`). It checks what `jp_agent_load` checks of the
- * parts both read: a file of format version 1 (no checksum) is refused until `jointppo
- * upgrade` rewrites it; a log-std beyond ±20 and observation statistics that disagree with
- * the config's `ppo.norm_obs` are refused.
- *
- * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_IO` (no such file, unreadable),
- * `JP_ERR_CHECKPOINT` (not a policy file or checkpoint, corrupted, version 1 or unknown,
- * tensors of the wrong shape or not finite; the message says which), `JP_ERR_INVALID_CONFIG`.
- * `*policy_out` is written only on success. Free the policy with `jp_policy_free`.
- * Thread-safe.
- *
- * # Safety
- * `path` must be a NUL-terminated string; `policy_out` must point to writable memory.
- */
-int32_t jp_policy_load(const char *path,
-                       struct JpPolicy **policy_out);
-
-/**
- * The same policy for a microRTS-style map of `height x width` cells, as a new policy written
- * to `*policy_out`: a gridnet's weights (`network.kind = "gridnet"`) do not depend on the map
- * size, so a model trained on one map plays another (observations of that map's size, its
- * cells as the entity head's choices; `jp_policy_info` gives the new shapes). `policy` is left
- * as it was. Free the new policy with `jp_policy_free`.
- *
- * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (not a
- * gridnet, a policy that normalises observations per cell of its own map, `height` or `width`
- * 0, a map too large: acting on one observation of it would take more than half of the
- * machine's memory). `*policy_out` is written only on success. Thread-safe.
- *
- * # Safety
- * `policy_out` must point to writable memory.
- */
-int32_t jp_policy_for_map(const struct JpPolicy *policy,
-                          size_t height,
-                          size_t width,
-                          struct JpPolicy **policy_out);
-
-/**
- * Frees a policy. NULL is a no-op returning `JP_OK`, as for `free`; a handle that is not live
- * (freed already) is `JP_ERR_INVALID_HANDLE`. Thread-safe: a call another thread is making
- * with the policy finishes first; later calls with the handle are `JP_ERR_INVALID_HANDLE`.
- */
-int32_t jp_policy_free(struct JpPolicy *policy);
-
-/**
- * Writes the policy's shapes to `*info_out`. Thread-safe.
- *
- * # Safety
- * `info_out` must point to writable memory.
- */
-int32_t jp_policy_info(const struct JpPolicy *policy,
-                       struct JpPolicyInfo *info_out);
-
-/**
- * Restarts the random stream `jp_policy_act` samples from: the same seed and calls give the
- * same actions. Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`. Thread-safe.
- */
-int32_t jp_policy_seed(struct JpPolicy *policy,
-                       uint64_t seed);
-
-/**
- * Sets the temperature `jp_policy_act` samples at (1 after loading: the policy as trained):
- * discrete heads draw from `softmax(logits / temperature)`, Gaussian actions take
- * `temperature` times the noise; `jp_policy_act_greedy` does not change. Errors:
- * `JP_ERR_NULL_POINTER`, `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (outside
- * [1e-4, 1e4], where sampling is computed exactly; the temperature stays as it was).
- * Thread-safe.
- */
-int32_t jp_policy_set_temperature(struct JpPolicy *policy,
-                                  float temperature);
-
-/**
- * Samples actions for `rows` raw observations (normalised inside as the training agent did):
- * Gaussian mean plus its standard deviation times noise, or each discrete head's choice drawn
- * from its legal entries (the autoregressive layout: the entity head's mask, then each
- * entity's masks of the later heads, as for `jp_agent_act`).
- *
- * - `obs`: `rows * obs_dim` floats, row-major, finite.
- * - `masks`: `rows * mask_len` bytes, 1 = legal, 0 = masked out (NULL and 0 for continuous
- *   actions).
- * - `actions`: receives `rows * n_sub` floats (discrete choices as whole numbers, 0 for a head
- *   that takes no part: one not chosen by the heads it depends on, or whose mask leaves it no
- *   legal choice, as in `jp_agent_act`); it must not overlap `obs` or `masks`. A masked-out
- *   choice is never returned.
- *
- * Errors: `JP_ERR_NULL_POINTER`, `JP_ERR_ZERO_SIZE` (`rows` is 0), `JP_ERR_SIZE_OVERFLOW`,
- * `JP_ERR_INVALID_HANDLE`, `JP_ERR_INVALID_ARGUMENT` (a length that does not fit the policy,
- * a mask byte other than 0 or 1), `JP_ERR_NON_FINITE` (NaN or an infinity in `obs`, or in the
- * actions or logits the policy computes from them). Nothing is written on failure.
- * Thread-safe; calls on one policy are serialised.
- *
- * # Safety
- * Each non-NULL pointer must point to as many elements as its length says.
- */
-int32_t jp_policy_act(struct JpPolicy *policy,
-                      size_t rows,
-                      const float *obs,
-                      size_t obs_len,
-                      const uint8_t *masks,
-                      size_t masks_len,
-                      float *actions,
-                      size_t actions_len);
-
-/**
- * Greedy actions (Gaussian means, each head's most likely legal choice) for `rows` raw
- * observations; arguments, errors and thread safety as for `jp_policy_act`. It draws no
- * random numbers.
- *
- * # Safety
- * As for `jp_policy_act`.
- */
-int32_t jp_policy_act_greedy(const struct JpPolicy *policy,
-                             size_t rows,
-                             const float *obs,
-                             size_t obs_len,
-                             const uint8_t *masks,
-                             size_t masks_len,
-                             float *actions,
-                             size_t actions_len);
 
 #ifdef __cplusplus
 }  // extern "C"

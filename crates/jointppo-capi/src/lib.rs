@@ -1,5 +1,6 @@
 //! The C ABI of jointppo, declared in `include/jointppo.h` (generated from this crate by
-//! cbindgen) and built as `libjointppo.so` / `libjointppo.a` by the `libjointppo` package.
+//! cbindgen; it includes `include/jointppo_policy.h`, which declares the re-exported play-only
+//! part) and built as `libjointppo.so` / `libjointppo.a` by the `libjointppo` package.
 //!
 //! Three ways in: [`loss`] for callers with their own networks, who want only the joint-action
 //! loss and its gradient; [`agent`] for a whole PPO agent behind a handle; and the play-only
@@ -11,9 +12,8 @@
 //! and enum-like integers are checked before use; nothing is written to an output on failure;
 //! a panic is caught and reported as `JP_ERR_INTERNAL`, never unwound into C.
 
-// In the order the header declares them (cbindgen follows the source, the play-only crate's
-// first: status codes, `jp_last_error`, `jp_abi_version`, the `jp_policy_*` functions), then the
-// loss kernel, then the agent.
+// The play-only crate's items (declared by `jointppo_policy.h`), then in the order
+// `jointppo.h` declares them (cbindgen follows the source): the loss kernel, then the agent.
 pub use jointppo_policy_capi::*;
 pub use jointppo_policy_capi::{args, error};
 

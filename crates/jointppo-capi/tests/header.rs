@@ -1,11 +1,12 @@
-//! The committed `include/jointppo.h` is what cbindgen generates from this crate now
-//! (`JOINTPPO_WRITE_HEADER=1` writes it first, to regenerate it).
+//! The committed headers are what cbindgen generates now: `include/jointppo_policy.h` from
+//! `jointppo-policy-capi` (the play-only API), `include/jointppo.h` from this crate (the loss and
+//! the agent, including the former). `JOINTPPO_WRITE_HEADER=1` writes them first, to regenerate.
 
 use std::path::Path;
 
-#[test]
-fn committed_header_matches_the_code() {
-    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+/// Generates `header` (under `include/`) from the crate at `crate_dir` with its cbindgen.toml,
+/// and compares it with the committed file.
+fn committed_header_matches(crate_dir: &Path, header: &str) {
     let config = cbindgen::Config::from_file(crate_dir.join("cbindgen.toml"))
         .expect("cbindgen.toml is readable");
     let mut generated = Vec::new();
@@ -15,14 +16,28 @@ fn committed_header_matches_the_code() {
         .generate()
         .expect("cbindgen parses the crate")
         .write(&mut generated);
-    let header_path = crate_dir.join("../../include/jointppo.h");
+    let header_path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../include")
+        .join(header);
     if std::env::var_os("JOINTPPO_WRITE_HEADER").is_some() {
-        std::fs::write(&header_path, &generated).expect("include/jointppo.h is writable");
+        std::fs::write(&header_path, &generated).expect("the header is writable");
     }
-    let committed = std::fs::read(&header_path).expect("include/jointppo.h is readable");
+    let committed = std::fs::read(&header_path).expect("the header is readable");
     assert!(
         generated == committed,
-        "include/jointppo.h is out of date with crates/jointppo-capi; regenerate it with\n  \
-         JOINTPPO_WRITE_HEADER=1 cargo test --release -p jointppo-capi --test header"
+        "include/{header} is out of date with {}; regenerate both headers with\n  \
+         JOINTPPO_WRITE_HEADER=1 cargo test --release -p jointppo-capi --test header",
+        crate_dir.display()
     );
+}
+
+#[test]
+fn committed_policy_header_matches_the_play_only_crate() {
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../jointppo-policy-capi");
+    committed_header_matches(&crate_dir, "jointppo_policy.h");
+}
+
+#[test]
+fn committed_header_matches_this_crate() {
+    committed_header_matches(Path::new(env!("CARGO_MANIFEST_DIR")), "jointppo.h");
 }

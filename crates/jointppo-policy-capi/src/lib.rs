@@ -1,7 +1,8 @@
 //! The play-only C ABI of jointppo: a trained policy behind a `JpPolicy*` handle ([`policy`]),
 //! acting without libtorch. Built as `libjointppo_policy.so` / `.a` by `artifact/`; the full
 //! library (`jointppo-capi`, `libjointppo.so`) exports the same functions. Declared in
-//! `include/jointppo.h`, which cbindgen writes from `jointppo-capi` and this crate.
+//! `include/jointppo_policy.h`, which cbindgen writes from this crate (its `cbindgen.toml`);
+//! `include/jointppo.h` includes it.
 //!
 //! Also what the two C libraries share: the status codes, `jp_last_error` and the guard every
 //! entry point runs in ([`error`]), the checks of raw arguments ([`args`]) and handles over the
