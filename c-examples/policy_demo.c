@@ -1,6 +1,7 @@
 /*
  * policy_demo: acting with a trained policy from C, through the play-only functions
  * (jp_policy_*), which libjointppo_policy.so exports without libtorch and libjointppo.so too.
+ * It includes only their header, jointppo_policy.h, so it builds against either library.
  *
  *   policy_demo CHECKPOINT [POLICY_FILE [GRIDNET_MODEL]]
  *
@@ -20,7 +21,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "jointppo.h"
+#include "jointppo_policy.h"
 
 #define ROWS 4
 
