@@ -12,7 +12,7 @@ import rts.units.UnitTypeTable;
 /**
  * scripts/test-bot-jar's game: JointPPOBot, built as microRTS tournaments build bots, against
  * RandomBiasedAI on MAP for at most CYCLES cycles. Prints the time from the JVM's start to the
- * bot's first move, the winner, and the mapped files under FORBIDDEN (a prefix that no loaded
+ * bot's first move, the winner, getAction's p50, p99 and max, and the mapped files under FORBIDDEN (a prefix that no loaded
  * library may come from; the test fails on any).
  * usage: java -cp microrts.jar:Coac.jar:BOT.jar:. PlayGame MAP CYCLES FORBIDDEN...
  */
@@ -27,8 +27,11 @@ public final class PlayGame {
         opponent.reset();
         boolean over = false;
         boolean first = true;
+        java.util.List<Long> nanos = new java.util.ArrayList<>();
         while (!over && gs.getTime() < cycles) {
+            long start = System.nanoTime();
             gs.issueSafe(bot.getAction(0, gs));
+            nanos.add(System.nanoTime() - start);
             if (first) {
                 long ms = System.currentTimeMillis() - ManagementFactory.getRuntimeMXBean().getStartTime();
                 System.out.println("first move " + ms + " ms after the JVM started");
@@ -38,6 +41,10 @@ public final class PlayGame {
             over = gs.cycle();
         }
         System.out.println("cycles " + gs.getTime() + " winner " + gs.winner());
+        long[] sorted = nanos.stream().mapToLong(Long::longValue).sorted().toArray();
+        System.out.printf(java.util.Locale.ROOT, "getAction p50 %.2f ms, p99 %.2f ms, max %.2f ms%n",
+                sorted[sorted.length / 2] / 1e6, sorted[(int) Math.ceil(0.99 * sorted.length) - 1] / 1e6,
+                sorted[sorted.length - 1] / 1e6);
         for (String line : Files.readAllLines(Path.of("/proc/self/maps"))) {
             for (int i = 2; i < args.length; i++) {
                 if (line.contains(args[i])) {
