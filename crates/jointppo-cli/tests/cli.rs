@@ -3,17 +3,7 @@
 
 mod common;
 
-use std::path::Path;
-
-use common::{configs, jointppo, text, tmp, train_small as train};
-
-fn metric_lines(dir: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(dir.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
+use common::{configs, jointppo, metric_lines, text, tmp, train_small as train};
 
 #[test]
 fn train_writes_metrics_and_checkpoints() {

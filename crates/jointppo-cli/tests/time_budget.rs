@@ -7,37 +7,13 @@ mod common;
 use std::path::Path;
 use std::time::Instant;
 
-use common::{configs, jointppo, text, tmp};
+use common::{jointppo, metric_lines, text, tmp, train_small};
 
 /// `train` on the smoke config with more steps than 3 seconds allow, for `--minutes 0.05`.
 fn train_for(out: &Path, minutes: &str, extra: &[&str]) -> std::process::Output {
-    let config = configs().join("smoke.toml");
-    let mut args = vec![
-        "train",
-        "--quiet",
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "total_timesteps=1000000000",
-        "--set",
-        "num_envs=4",
-        "--set",
-        "num_steps=64",
-        "--minutes",
-        minutes,
-    ];
+    let mut args = vec!["--set", "total_timesteps=1000000000", "--minutes", minutes];
     args.extend(extra);
-    jointppo(&args)
-}
-
-fn metric_lines(dir: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(dir.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
+    train_small(out, &args)
 }
 
 #[test]

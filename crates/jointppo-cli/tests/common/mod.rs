@@ -62,3 +62,12 @@ pub fn train_small(out: &Path, extra: &[&str]) -> Output {
     args.extend(extra);
     jointppo(&args)
 }
+
+/// The lines of a run's metrics.jsonl.
+pub fn metric_lines(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
