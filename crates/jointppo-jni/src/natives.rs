@@ -7,7 +7,7 @@ use std::path::Path;
 
 use jni::objects::{JBooleanArray, JClass, JFloatArray, JIntArray, JObject, JObjectArray, JString};
 use jni::refs::Reference;
-use jni::sys::{jboolean, jint, jlong};
+use jni::sys::{jboolean, jfloat, jint, jlong};
 use jni::{Env, EnvUnowned};
 use jointppo::{Agent, Config};
 
@@ -224,6 +224,39 @@ pub extern "system" fn Java_jointppo_Native_observe<'local>(
                 &next_obs,
                 final_obs.as_deref(),
             )?)
+        })
+    })
+}
+
+/// `float imitate(long handle, float[] obs, boolean[] masks, float[] actions, int epochs,
+/// int minibatch)`: behaviour cloning on another player's actions; returns the loss after it.
+#[unsafe(no_mangle)]
+#[allow(clippy::too_many_arguments)] // the shape of the Java method
+pub extern "system" fn Java_jointppo_Native_imitate<'local>(
+    mut env: EnvUnowned<'local>,
+    _class: JClass<'local>,
+    handle: jlong,
+    obs: JFloatArray<'local>,
+    masks: JBooleanArray<'local>,
+    actions: JFloatArray<'local>,
+    epochs: jint,
+    minibatch: jint,
+) -> jfloat {
+    call(&mut env, |env| {
+        let obs = arrays::read(env, "obs", &obs)?;
+        let masks = arrays::read(env, "masks", &masks)?;
+        let actions = arrays::read(env, "actions", &actions)?;
+        let count = |name: &str, v: jint| {
+            usize::try_from(v).map_err(|_| {
+                BridgeError::Core(jointppo::Error::arg(
+                    name,
+                    format!("is {v}, must be at least 1"),
+                ))
+            })
+        };
+        let (epochs, minibatch) = (count("epochs", epochs)?, count("minibatch", minibatch)?);
+        with_agent(handle, |agent| {
+            Ok(agent.imitate(&obs, &masks, &actions, epochs, minibatch)?)
         })
     })
 }

@@ -95,9 +95,72 @@ pub fn categorical_sample_at(
     mut rng: Option<&mut Rng>,
     temperature: f32,
 ) -> Result<DiscreteSample> {
-    let (n_logits, k) = (space.n_logits(), space.heads.len());
     let n_outputs = space.n_outputs();
     let batch = logits.len() / n_outputs;
+    let mut weights = Vec::new();
+    walk_heads(space, batch, masks, |b, h, start_h, entity, legal| {
+        let row_logits = &logits[b * n_outputs..(b + 1) * n_outputs];
+        let from = logits_of(space, h, start_h, entity);
+        let head_logits = &row_logits[from..][..space.heads[h]];
+        if let Some(i) = (0..legal.len()).find(|&i| legal[i] && head_logits[i].is_nan()) {
+            return Err(Error::NonFinite {
+                name: "logits (the policy's outputs for these observations)".into(),
+                index: b * n_outputs + from + i,
+                value: f32::NAN,
+            });
+        }
+        legal_weights(head_logits, legal, temperature as f64, &mut weights);
+        Ok(match rng.as_deref_mut() {
+            Some(rng) => rng.categorical(&weights),
+            None => argmax(&weights),
+        })
+    })
+}
+
+/// The [`DiscreteSample`] of given `actions` (`[B, K]`, whole numbers; another player's, to
+/// learn from) under `masks`: which heads take part and the mask each is chosen under, as
+/// [`categorical_sample`] would have recorded them had it chosen these. A choice that is
+/// masked out, or not a whole number within its head, is refused naming its row and head; a
+/// head that takes no part may hold anything.
+pub fn given_sample(
+    space: &DiscreteSpace,
+    masks: &[bool],
+    actions: &[f32],
+) -> Result<DiscreteSample> {
+    let k = space.heads.len();
+    let batch = actions.len() / k;
+    if actions.len() != batch * k || batch == 0 {
+        return Err(Error::arg(
+            "actions",
+            format!(
+                "has {} values, not a whole number of rows of {k} heads",
+                actions.len()
+            ),
+        ));
+    }
+    walk_heads(space, batch, masks, |b, h, _, _, legal| {
+        let a = actions[b * k + h];
+        match (a.fract() == 0.0 && a >= 0.0).then_some(a as usize) {
+            Some(i) if i < legal.len() && legal[i] => Ok(i),
+            _ => Err(Error::arg(
+                "actions",
+                format!("row {b}, head {h}: {a} is not a legal choice under its mask"),
+            )),
+        }
+    })
+}
+
+/// Goes through every head of every one of `batch` rows under `masks` (`[B, mask_len]`): the
+/// mask each head chooses under (autoregressive spaces: the later heads take the masks of the
+/// entity head 0 chose), whether it takes part (its gate open and a legal entry left), and for
+/// each head that does, `choose(row, head, its logits' offset, head 0's choice, legal)`.
+fn walk_heads(
+    space: &DiscreteSpace,
+    batch: usize,
+    masks: &[bool],
+    mut choose: impl FnMut(usize, usize, usize, i64, &[bool]) -> Result<usize>,
+) -> Result<DiscreteSample> {
+    let (n_logits, k) = (space.n_logits(), space.heads.len());
     let mask_len = space.mask_len();
     if masks.len() != batch * mask_len {
         return Err(Error::arg(
@@ -114,9 +177,7 @@ pub fn categorical_sample_at(
         head_masks: vec![false; batch * n_logits],
         active: vec![false; batch * k],
     };
-    let mut weights = Vec::new();
     for b in 0..batch {
-        let row_logits = &logits[b * n_outputs..(b + 1) * n_outputs];
         let row_mask = &masks[b * mask_len..(b + 1) * mask_len];
         let head_mask = &mut out.head_masks[b * n_logits..(b + 1) * n_logits];
         if space.autoregressive {
@@ -136,25 +197,11 @@ pub fn categorical_sample_at(
                     && c.values
                         .contains(&(out.actions[b * k + c.if_head] as usize))
             });
-            let range = start_h..start_h + space.heads[h];
-            let legal = &head_mask[range.clone()];
+            let legal = &head_mask[start_h..start_h + space.heads[h]];
             if !gate_open || !legal.iter().any(|&m| m) {
                 continue;
             }
-            let from = logits_of(space, h, start_h, out.actions[b * k]);
-            let head_logits = &row_logits[from..][..space.heads[h]];
-            if let Some(i) = (0..legal.len()).find(|&i| legal[i] && head_logits[i].is_nan()) {
-                return Err(Error::NonFinite {
-                    name: "logits (the policy's outputs for these observations)".into(),
-                    index: b * n_outputs + from + i,
-                    value: f32::NAN,
-                });
-            }
-            legal_weights(head_logits, legal, temperature as f64, &mut weights);
-            out.actions[b * k + h] = match rng.as_deref_mut() {
-                Some(rng) => rng.categorical(&weights),
-                None => argmax(&weights),
-            } as i64;
+            out.actions[b * k + h] = choose(b, h, start_h, out.actions[b * k], legal)? as i64;
             out.active[b * k + h] = true;
         }
     }

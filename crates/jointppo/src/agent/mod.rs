@@ -9,6 +9,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
+mod imitation;
 mod state;
 
 use state::AgentState;

@@ -125,6 +125,20 @@ public final class Agent implements AutoCloseable {
     }
 
     /**
+     * Behaviour cloning: trains the actor to choose {@code actions} ({@code [rows *
+     * numSubActions]}, another player's choices, each legal under its row of {@code masks}) on
+     * {@code obs} ({@code [rows * obsDim]}): {@code epochs} passes of shuffled minibatches of
+     * {@code minibatch} rows, each an Adam step on the per-head cross-entropy over the heads that
+     * take part, at the config's learning rate. A bootstrap before PPO, between rollouts only
+     * ({@link IllegalStateException} while a rollout is unfinished); discrete actions only.
+     *
+     * @return the loss over all rows after the last step (nats per row)
+     */
+    public float imitate(float[] obs, boolean[] masks, float[] actions, int epochs, int minibatch) {
+        return Native.imitate(handle, obs, masks, actions, epochs, minibatch);
+    }
+
+    /**
      * In training mode (the default) {@code act} records experience and {@code observe} trains;
      * out of it sampling acts on any number of rows and nothing is recorded or trained.
      */

@@ -45,5 +45,8 @@ final class Native {
 
     static native void setTraining(long handle, boolean training);
 
+    static native float imitate(long handle, float[] obs, boolean[] masks, float[] actions, int epochs,
+            int minibatch);
+
     static native String statsJson(long handle);
 }

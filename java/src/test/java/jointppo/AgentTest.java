@@ -158,6 +158,47 @@ class AgentTest {
         }
     }
 
+    /**
+     * Behaviour cloning through the bridge: an expert's rule (head 0 takes 2 when the first
+     * observation is positive, else 0; head 1 takes 1) learnt from its choices, the loss falling
+     * and the greedy actions following the rule; illegal choices and a rollout in progress refused.
+     */
+    @Test
+    void imitateLearnsAnExpertsChoices() {
+        int rows = 64;
+        java.util.Random rng = new java.util.Random(5);
+        float[] o = new float[rows * 3];
+        float[] expert = new float[rows * 2];
+        for (int r = 0; r < rows; r++) {
+            for (int j = 0; j < 3; j++) {
+                o[r * 3 + j] = rng.nextFloat() * 2 - 1;
+            }
+            expert[r * 2] = o[r * 3] > 0 ? 2 : 0;
+            expert[r * 2 + 1] = 1;
+        }
+        boolean[] legal = allLegal(rows);
+        float first = agent.imitate(o, legal, expert, 1, 16);
+        float last = agent.imitate(o, legal, expert, 300, 16);
+        assertTrue(last < first * 0.5f, "loss " + first + " -> " + last);
+        agent.setTraining(false);
+        Action greedy = agent.actGreedy(o, legal);
+        int agree = 0;
+        for (int r = 0; r < rows; r++) {
+            agree += greedy.choice(r, 0) == (int) expert[r * 2] && greedy.choice(r, 1) == 1 ? 1 : 0;
+        }
+        assertTrue(agree >= rows * 9 / 10, agree + " of " + rows + " rows follow the expert");
+        boolean[] masked = legal.clone();
+        masked[2] = false; // row 0 may not take 2 in head 0
+        float[] illegal = expert.clone();
+        illegal[0] = 2;
+        var e = assertThrows(IllegalArgumentException.class, () -> agent.imitate(o, masked, illegal, 1, 16));
+        assertTrue(e.getMessage().contains("row 0, head 0"), e.getMessage());
+        agent.setTraining(true);
+        agent.act(obs(), allLegal());
+        var busy = assertThrows(IllegalStateException.class, () -> agent.imitate(o, legal, expert, 1, 16));
+        assertTrue(busy.getMessage().contains("between rollouts"), busy.getMessage());
+    }
+
     @Test
     void trainsAfterEveryRolloutAndCountsSteps() {
         for (int i = 0; i < 9; i++) {
