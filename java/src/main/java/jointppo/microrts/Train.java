@@ -101,9 +101,7 @@ public final class Train {
         int checkpointEvery = cl.getInt("checkpoint-every", 10);
         // Installed first and released last: shutdown waits until the agent is saved and freed.
         StopSignal stop = StopSignal.install();
-        try (Agent agent = cl.has("resume")
-                        ? resume(cl, map)
-                        : Agent.create(AgentConfig.paperPreset(), overrides.toArray(new String[0]));
+        try (Agent agent = agentFor(cl, map, overrides);
                 MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), maps, opponents, seats,
                         cl.getInt("max-steps", 2000), rewardWeights);
                 MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats,
@@ -213,6 +211,12 @@ public final class Train {
         }
     }
 
+    /** The agent of {@code --resume} (moved to {@code --map} where that is given), else a new one of {@code overrides}. */
+    static Agent agentFor(CommandLine cl, GameMap map, List<String> overrides) {
+        return cl.has("resume") ? resume(cl, map)
+                : Agent.create(AgentConfig.paperPreset(), overrides.toArray(new String[0]));
+    }
+
     /** The agent of {@code --resume}, moved to {@code --map} where that is given. */
     private static Agent resume(CommandLine cl, GameMap map) {
         try {
@@ -241,7 +245,7 @@ public final class Train {
     }
 
     /** The agent config: the preset fitted to the map, then the options, then {@code --set}. */
-    private static List<String> overrides(CommandLine cl, GameMap map, int envs) {
+    static List<String> overrides(CommandLine cl, GameMap map, int envs) {
         List<String> o = new ArrayList<>(AgentConfig.forMap(map, envs));
         o.add("total_timesteps=" + cl.getLong("steps", 1_000_000));
         o.add("num_steps=" + cl.getInt("num-steps", 256));

@@ -1,0 +1,208 @@
+package jointppo.microrts;
+
+import java.nio.file.Path;
+import java.util.ArrayList;
+import java.util.LinkedHashSet;
+import java.util.List;
+import java.util.Set;
+
+import ai.core.AI;
+import rts.GameState;
+import rts.PhysicalGameState;
+import rts.PlayerAction;
+import rts.UnitAction;
+import rts.units.Unit;
+import rts.units.UnitTypeTable;
+import util.Pair;
+
+/**
+ * Another player's choices as rows the agent learns from ({@link jointppo.Agent#imitate}): the
+ * games of an expert bot, and for each unit action it issued, the observation and masks the
+ * agent would have seen in its seat and the action in the agent's encoding (source cell, type,
+ * the type's parameter). Every unit of a cycle is recorded against the cycle's state (the agent
+ * in play sees the state after its earlier choices: close enough for a bootstrap). Actions the
+ * agent's masks would not allow are left out, and counted.
+ */
+public final class Demonstrations {
+    private final int obsDim;
+    private final int maskLen;
+    private final List<float[]> obs = new ArrayList<>();
+    private final List<boolean[]> masks = new ArrayList<>();
+    private final List<int[]> actions = new ArrayList<>();
+    private int skipped;
+
+    private Demonstrations(GameMap map) {
+        this.obsDim = ObservationEncoder.size(map.height(), map.width());
+        this.maskLen = ActionMasks.size(map.cells());
+    }
+
+    /**
+     * {@code games} games of {@code expert} in {@code seat} against {@code opponent} on
+     * {@code map}, each at most {@code maxCycles} cycles.
+     */
+    public static Demonstrations record(Path micrortsHome, GameMap map, UnitTypeTable utt, Opponent expert,
+            Opponent opponent, Seat seat, int games, int maxCycles) throws Exception {
+        Demonstrations d = new Demonstrations(map);
+        int p = seat.player();
+        for (int g = 0; g < games; g++) {
+            GameState gs = new GameState(PhysicalGameState.load(micrortsHome.resolve(map.path()).toString(), utt), utt);
+            AI[] bots = {expert.create(utt), opponent.create(utt)};
+            boolean over = false;
+            while (!over && gs.getTime() < maxCycles) {
+                PlayerAction mine = bots[0].getAction(p, gs);
+                PlayerAction theirs = bots[1].getAction(1 - p, gs);
+                d.add(gs, mine, p, seat, utt);
+                gs.issueSafe(mine);
+                gs.issueSafe(theirs);
+                over = gs.cycle();
+            }
+        }
+        return d;
+    }
+
+    /** The rows of one cycle: every unit action the expert issued to a free unit of its own. */
+    private void add(GameState gs, PlayerAction issued, int player, Seat seat, UnitTypeTable utt) {
+        int w = gs.getPhysicalGameState().getWidth();
+        int cells = w * gs.getPhysicalGameState().getHeight();
+        int radius = utt.getMaxAttackRange() * 2 + 1;
+        Set<Unit> free = new LinkedHashSet<>();
+        for (Unit u : gs.getPhysicalGameState().getUnits()) {
+            if (u.getPlayer() == player && gs.getActionAssignment(u) == null) {
+                free.add(u);
+            }
+        }
+        if (free.isEmpty()) {
+            return;
+        }
+        int[] freeCells = free.stream().mapToInt(u -> u.getY() * w + u.getX()).toArray();
+        int[][] unitMasks = free.stream().map(u -> {
+            int[] m = new int[ActionMasks.UNIT_MASK];
+            UnitAction.getValidActionArray(u, gs, utt, m, radius, 0);
+            return m;
+        }).toArray(int[][]::new);
+        boolean[] mask = new boolean[maskLen];
+        ActionMasks.write(mask, 0, cells, freeCells, unitMasks, seat);
+        float[] seen = new float[obsDim];
+        ObservationEncoder.encode(gs.getMatrixObservation(player), seat, seen, 0);
+        for (Pair<Unit, UnitAction> ua : issued.getActions()) {
+            if (!free.contains(ua.m_a)) {
+                continue;
+            }
+            int[] action = encode(ua.m_a, ua.m_b, w, radius);
+            if (action == null) {
+                skipped++;
+                continue;
+            }
+            seat.turnAction(action, cells);
+            if (!legal(mask, cells, action)) {
+                skipped++;
+                continue;
+            }
+            obs.add(seen);
+            masks.add(mask);
+            actions.add(action);
+        }
+    }
+
+    /**
+     * {@code ua} of {@code u} in the agent's encoding on the board as it is (the inverse of
+     * microRTS's {@code UnitAction.fromActionArray}), or null for an attack beyond the
+     * {@code radius x radius} window.
+     */
+    static int[] encode(Unit u, UnitAction ua, int width, int radius) {
+        int[] a = new int[MicroRtsVecEnv.SUB_ACTIONS];
+        a[0] = u.getY() * width + u.getX();
+        a[1] = ua.getType();
+        switch (ua.getType()) {
+            case UnitAction.TYPE_MOVE -> a[2] = ua.getDirection();
+            case UnitAction.TYPE_HARVEST -> a[3] = ua.getDirection();
+            case UnitAction.TYPE_RETURN -> a[4] = ua.getDirection();
+            case UnitAction.TYPE_PRODUCE -> {
+                a[5] = ua.getDirection();
+                a[6] = ua.getUnitType().ID;
+            }
+            case UnitAction.TYPE_ATTACK_LOCATION -> {
+                int r = radius / 2;
+                int dx = ua.getLocationX() - u.getX() + r;
+                int dy = ua.getLocationY() - u.getY() + r;
+                if (dx < 0 || dy < 0 || dx >= radius || dy >= radius) {
+                    return null;
+                }
+                a[7] = dy * radius + dx;
+            }
+            default -> { }
+        }
+        return a;
+    }
+
+    /** Whether {@code action} (as the agent sees it) is legal under {@code mask}: its cell, type and parameter. */
+    private static boolean legal(boolean[] mask, int cells, int[] action) {
+        if (!mask[action[0]]) {
+            return false;
+        }
+        int unit = cells + action[0] * ActionMasks.UNIT_MASK;
+        int type = action[1];
+        if (!mask[unit + type]) {
+            return false;
+        }
+        if (type == UnitAction.TYPE_NONE) {
+            return true;
+        }
+        int[] heads = ActionMasks.PARAMETER_HEADS;
+        // The parameter heads of each type: move 1, harvest 2, return 3, produce 4 and 5, attack 6.
+        int[] used = switch (type) {
+            case UnitAction.TYPE_PRODUCE -> new int[] {4, 5};
+            case UnitAction.TYPE_ATTACK_LOCATION -> new int[] {6};
+            default -> new int[] {type};
+        };
+        for (int head : used) {
+            int offset = unit;
+            for (int h = 0; h < head; h++) {
+                offset += heads[h];
+            }
+            if (!mask[offset + action[head + 1]]) {
+                return false;
+            }
+        }
+        return true;
+    }
+
+    public int rows() {
+        return actions.size();
+    }
+
+    /** Expert actions the agent's masks would not allow (left out). */
+    public int skipped() {
+        return skipped;
+    }
+
+    /** The observations, {@code [rows * obsDim]}. */
+    public float[] obs() {
+        float[] out = new float[rows() * obsDim];
+        for (int r = 0; r < rows(); r++) {
+            System.arraycopy(obs.get(r), 0, out, r * obsDim, obsDim);
+        }
+        return out;
+    }
+
+    /** The masks, {@code [rows * maskLen]}. */
+    public boolean[] masks() {
+        boolean[] out = new boolean[rows() * maskLen];
+        for (int r = 0; r < rows(); r++) {
+            System.arraycopy(masks.get(r), 0, out, r * maskLen, maskLen);
+        }
+        return out;
+    }
+
+    /** The actions, {@code [rows * 8]}. */
+    public float[] actions() {
+        int k = MicroRtsVecEnv.SUB_ACTIONS;
+        float[] out = new float[rows() * k];
+        for (int r = 0; r < rows(); r++) {
+            for (int j = 0; j < k; j++) {
+                out[r * k + j] = actions.get(r)[j];
+            }
+        }
+        return out;
+    }
+}

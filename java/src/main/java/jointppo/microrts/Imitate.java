@@ -1,0 +1,63 @@
+package jointppo.microrts;
+
+import java.nio.file.Path;
+import java.util.Locale;
+import java.util.Set;
+
+import jointppo.Agent;
+import rts.units.UnitTypeTable;
+
+/**
+ * Behaviour cloning as a bootstrap before PPO: records an expert bot's games against each
+ * opponent from each seat ({@link Demonstrations}), trains a new or resumed agent's actor on
+ * them ({@link Agent#imitate}) and saves it, a checkpoint {@code Train --resume} goes on from
+ * (give it the {@code --envs} and {@code --num-steps} of that run).
+ */
+public final class Imitate {
+    static final String USAGE = """
+            usage: Imitate --out FILE --expert coacai [--opponent coacai[,workerrush,...]] [--seat both|0|1]
+                           [--map 10x10] [--games 2] [--max-cycles N] [--epochs 10] [--minibatch 256]
+                           [--resume CKPT | --network mlp|cnn|gridnet --envs 24 --num-steps 256 --steps N --seed 1]
+                           [--set key.path=value ...]
+              --games per opponent and seat; --max-cycles defaults to the competition's limit for the map;
+              the agent's learning rate and gradient clip are its config's (--set ppo.learning_rate=...)""";
+    static final Set<String> OPTIONS = Set.of("out", "expert", "opponent", "seat", "map", "games", "max-cycles",
+            "epochs", "minibatch", "resume", "network", "envs", "num-steps", "steps", "seed", "loss", "w", "clip");
+
+    private Imitate() {}
+
+    public static void main(String[] args) throws Exception {
+        CommandLine.run(USAGE, () -> {
+            CommandLine cl = new CommandLine(args, OPTIONS, Set.of());
+            run(cl);
+        });
+    }
+
+    static void run(CommandLine cl) throws Exception {
+        Path out = Path.of(cl.required("out"));
+        Opponent expert = Opponent.parse(cl.required("expert"));
+        GameMap map = GameMap.parse(cl.get("map", "10x10"));
+        int games = cl.getInt("games", 2);
+        int maxCycles = cl.getInt("max-cycles", map.competitionCycles());
+        int epochs = cl.getInt("epochs", 10);
+        int minibatch = cl.getInt("minibatch", 256);
+        if (games < 1 || maxCycles < 1) {
+            throw new IllegalArgumentException("--games and --max-cycles must be at least 1");
+        }
+        UnitTypeTable utt = new UnitTypeTable();
+        Path home = MicrortsHome.locate();
+        try (Agent agent = Train.agentFor(cl, map, Train.overrides(cl, map, cl.getInt("envs", 24)))) {
+            for (String name : cl.get("opponent", "coacai").split(",")) {
+                Opponent opponent = Opponent.parse(name.trim());
+                for (Seat seat : Seat.parse(cl.get("seat", "both"), "--seat")) {
+                    Demonstrations d = Demonstrations.record(home, map, utt, expert, opponent, seat, games, maxCycles);
+                    float loss = agent.imitate(d.obs(), d.masks(), d.actions(), epochs, minibatch);
+                    System.out.printf(Locale.ROOT, "%s as player %d against %s on %s: %d rows (%d left out), loss %.4f%n",
+                            expert.cliName(), seat.player(), opponent.cliName(), map.name(), d.rows(), d.skipped(), loss);
+                }
+            }
+            agent.save(out);
+            System.out.println("wrote " + out + " (resume it with Train --resume " + out + ")");
+        }
+    }
+}

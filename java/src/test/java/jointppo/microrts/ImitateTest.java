@@ -1,0 +1,45 @@
+package jointppo.microrts;
+
+import static org.junit.jupiter.api.Assertions.assertEquals;
+import static org.junit.jupiter.api.Assertions.assertTrue;
+
+import java.nio.file.Files;
+import java.nio.file.Path;
+import java.util.Set;
+
+import org.junit.jupiter.api.Test;
+import org.junit.jupiter.api.io.TempDir;
+
+import jointppo.Agent;
+import rts.units.UnitTypeTable;
+
+/**
+ * Behaviour cloning from a scripted bot's games: its actions, in the agent's encoding and seat,
+ * are legal under the agent's masks; the agent learns them (the loss falls) and the checkpoint
+ * goes on training with Train --resume.
+ */
+class ImitateTest {
+    @Test
+    void aScriptedBotsGamesTeachAGridnetThatTrainsOn(@TempDir Path dir) throws Exception {
+        GameMap map = GameMap.BASES_WORKERS_8X8;
+        Demonstrations d = Demonstrations.record(MicrortsHome.locate(), map, new UnitTypeTable(),
+                Opponent.parse("workerrush"), Opponent.PASSIVE, Seat.PLAYER_1, 1, 150);
+        assertTrue(d.rows() > 20, d.rows() + " rows");
+        assertEquals(0, d.skipped(), "a worker rush does nothing the masks forbid");
+        try (Agent agent = TestAgents.untrained(map, 2, AgentConfig.gridnet(map).toArray(new String[0]))) {
+            float before = agent.imitate(d.obs(), d.masks(), d.actions(), 1, 64);
+            float after = agent.imitate(d.obs(), d.masks(), d.actions(), 20, 64);
+            assertTrue(after < before, "loss " + before + " -> " + after);
+        }
+        Path ckpt = dir.resolve("imitated.safetensors");
+        Imitate.run(new CommandLine(new String[] {"--out", ckpt.toString(), "--expert", "workerrush", "--opponent",
+                "passive", "--map", "8x8", "--games", "1", "--max-cycles", "100", "--epochs", "2", "--network", "gridnet",
+                "--envs", "2", "--num-steps", "16", "--steps", "64"}, Imitate.OPTIONS, Set.of()));
+        assertTrue(Files.isRegularFile(ckpt));
+        Path out = dir.resolve("train");
+        Train.run(new CommandLine(new String[] {"--out", out.toString(), "--resume", ckpt.toString(), "--envs", "2",
+                "--map", "8x8", "--steps", "64", "--max-steps", "50", "--opponent", "passive"}, Train.OPTIONS, Set.of()),
+                out);
+        assertTrue(Files.isRegularFile(out.resolve("final.safetensors")));
+    }
+}
