@@ -31,18 +31,22 @@ public final class Demonstrations {
     private final List<int[]> actions = new ArrayList<>();
     private int skipped;
 
-    private Demonstrations(GameMap map) {
+    private final GameMap map;
+
+    /** No rows yet, for {@code map}. */
+    public Demonstrations(GameMap map) {
+        this.map = map;
         this.obsDim = ObservationEncoder.size(map.height(), map.width());
         this.maskLen = ActionMasks.size(map.cells());
     }
 
     /**
-     * {@code games} games of {@code expert} in {@code seat} against {@code opponent} on
-     * {@code map}, each at most {@code maxCycles} cycles.
+     * Adds {@code games} games of {@code expert} in {@code seat} against {@code opponent}, each
+     * at most {@code maxCycles} cycles; returns the rows they gave.
      */
-    public static Demonstrations record(Path micrortsHome, GameMap map, UnitTypeTable utt, Opponent expert,
-            Opponent opponent, Seat seat, int games, int maxCycles) throws Exception {
-        Demonstrations d = new Demonstrations(map);
+    public int record(Path micrortsHome, UnitTypeTable utt, Opponent expert, Opponent opponent, Seat seat, int games,
+            int maxCycles) throws Exception {
+        int before = rows();
         int p = seat.player();
         for (int g = 0; g < games; g++) {
             GameState gs = new GameState(PhysicalGameState.load(micrortsHome.resolve(map.path()).toString(), utt), utt);
@@ -51,13 +55,13 @@ public final class Demonstrations {
             while (!over && gs.getTime() < maxCycles) {
                 PlayerAction mine = bots[0].getAction(p, gs);
                 PlayerAction theirs = bots[1].getAction(1 - p, gs);
-                d.add(gs, mine, p, seat, utt);
+                add(gs, mine, p, seat, utt);
                 gs.issueSafe(mine);
                 gs.issueSafe(theirs);
                 over = gs.cycle();
             }
         }
-        return d;
+        return rows() - before;
     }
 
     /** The rows of one cycle: every unit action the expert issued to a free unit of its own. */

@@ -46,16 +46,20 @@ public final class Imitate {
         }
         UnitTypeTable utt = new UnitTypeTable();
         Path home = MicrortsHome.locate();
-        try (Agent agent = Train.agentFor(cl, map, Train.overrides(cl, map, cl.getInt("envs", 24)))) {
-            for (String name : cl.get("opponent", "coacai").split(",")) {
-                Opponent opponent = Opponent.parse(name.trim());
-                for (Seat seat : Seat.parse(cl.get("seat", "both"), "--seat")) {
-                    Demonstrations d = Demonstrations.record(home, map, utt, expert, opponent, seat, games, maxCycles);
-                    float loss = agent.imitate(d.obs(), d.masks(), d.actions(), epochs, minibatch);
-                    System.out.printf(Locale.ROOT, "%s as player %d against %s on %s: %d rows (%d left out), loss %.4f%n",
-                            expert.cliName(), seat.player(), opponent.cliName(), map.name(), d.rows(), d.skipped(), loss);
-                }
+        Demonstrations d = new Demonstrations(map);
+        for (String name : cl.get("opponent", "coacai").split(",")) {
+            Opponent opponent = Opponent.parse(name.trim());
+            for (Seat seat : Seat.parse(cl.get("seat", "both"), "--seat")) {
+                int rows = d.record(home, utt, expert, opponent, seat, games, maxCycles);
+                System.out.printf(Locale.ROOT, "%s as player %d against %s on %s: %d rows%n", expert.cliName(),
+                        seat.player(), opponent.cliName(), map.name(), rows);
             }
+        }
+        // All games at once: batch by batch, the last ones would wash out the first.
+        try (Agent agent = Train.agentFor(cl, map, Train.overrides(cl, map, cl.getInt("envs", 24)))) {
+            float loss = agent.imitate(d.obs(), d.masks(), d.actions(), epochs, minibatch);
+            System.out.printf(Locale.ROOT, "%d rows (%d expert actions the masks forbid left out), %d epochs: loss %.4f%n",
+                    d.rows(), d.skipped(), epochs, loss);
             agent.save(out);
             System.out.println("wrote " + out + " (resume it with Train --resume " + out + ")");
         }

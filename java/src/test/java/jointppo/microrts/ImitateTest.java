@@ -22,8 +22,10 @@ class ImitateTest {
     @Test
     void aScriptedBotsGamesTeachAGridnetThatTrainsOn(@TempDir Path dir) throws Exception {
         GameMap map = GameMap.BASES_WORKERS_8X8;
-        Demonstrations d = Demonstrations.record(MicrortsHome.locate(), map, new UnitTypeTable(),
-                Opponent.parse("workerrush"), Opponent.PASSIVE, Seat.PLAYER_1, 1, 150);
+        Demonstrations d = new Demonstrations(map);
+        int rows = d.record(MicrortsHome.locate(), new UnitTypeTable(), Opponent.parse("workerrush"), Opponent.PASSIVE,
+                Seat.PLAYER_1, 1, 150);
+        assertEquals(rows, d.rows());
         assertTrue(d.rows() > 20, d.rows() + " rows");
         assertEquals(0, d.skipped(), "a worker rush does nothing the masks forbid");
         try (Agent agent = TestAgents.untrained(map, 2, AgentConfig.gridnet(map).toArray(new String[0]))) {
