@@ -506,7 +506,10 @@ impl Policy {
         if masks.is_empty() || masks.len() % m != 0 {
             return Err(Error::arg(
                 "masks",
-                format!("has {} entries, not a whole number of rows of {m}", masks.len()),
+                format!(
+                    "has {} entries, not a whole number of rows of {m}",
+                    masks.len()
+                ),
             ));
         }
         if obs.len() != self.meta.obs_dim {
