@@ -7,20 +7,27 @@
 /// The sizes of one observation through the trunk.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct TrunkSizes {
+    /// Input channels.
     pub channels: usize,
+    /// Input height.
     pub height: usize,
+    /// Input width.
     pub width: usize,
     /// After the first convolution (3x3, stride 2, no padding).
     pub h1: usize,
+    /// Width after the first convolution.
     pub w1: usize,
     /// After the second (2x2, stride 1).
     pub h2: usize,
+    /// Width after the second convolution.
     pub w2: usize,
 }
 
 /// Channels of the two convolutions and width of the trunk's linear layer.
 pub const CONV1: usize = 16;
+/// Channels of the second convolution.
 pub const CONV2: usize = 32;
+/// Width of the trunk's linear layer (the features the heads read).
 pub const FEATURES: usize = 256;
 
 impl TrunkSizes {

@@ -21,9 +21,11 @@ use crate::error::{Error, Result};
 
 /// Metadata key naming the file format, and its value.
 pub const FORMAT_KEY: &str = "format";
+/// The value of [`FORMAT_KEY`] in every checkpoint.
 pub const FORMAT: &str = "jointppo-checkpoint";
 /// Metadata key of the format version, and the version this build writes.
 pub const VERSION_KEY: &str = "format_version";
+/// The format version this build writes.
 pub const VERSION: &str = "2";
 /// The versions this build reads. Version 2 carries a checksum (see [`CHECKSUM_KEY`]), and its
 /// agent checkpoints may hold a step awaiting its `observe` (its action half only) and key
@@ -60,19 +62,35 @@ pub fn f32_arrays(owned: &[NamedArray]) -> Vec<(String, Array<'_>)> {
 
 /// One named array to store.
 pub enum Array<'a> {
-    F32 { shape: Vec<usize>, data: &'a [f32] },
-    Bool { shape: Vec<usize>, data: &'a [bool] },
+    /// 32-bit floats of the given shape, row-major.
+    F32 {
+        /// The array's shape.
+        shape: Vec<usize>,
+        /// Its values, as many as the shape's product.
+        data: &'a [f32],
+    },
+    /// Booleans of the given shape, stored as bytes.
+    Bool {
+        /// The array's shape.
+        shape: Vec<usize>,
+        /// Its values, as many as the shape's product.
+        data: &'a [bool],
+    },
 }
 
 /// An array read back.
 #[derive(Clone, Debug)]
 pub struct StoredArray {
+    /// The stored element type.
     pub dtype: Dtype,
+    /// The array's shape.
     pub shape: Vec<usize>,
+    /// The raw little-endian bytes.
     pub bytes: Vec<u8>,
 }
 
 impl StoredArray {
+    /// The values as `f32`; an error naming `path` and `name` unless the array is F32.
     pub fn to_f32(&self, path: &Path, name: &str) -> Result<Vec<f32>> {
         if self.dtype != Dtype::F32 {
             return Err(bad(
@@ -87,6 +105,7 @@ impl StoredArray {
             .collect())
     }
 
+    /// The values as booleans; an error naming `path` and `name` unless the array is U8.
     pub fn to_bool(&self, path: &Path, name: &str) -> Result<Vec<bool>> {
         if self.dtype != Dtype::U8 {
             return Err(bad(
@@ -100,8 +119,11 @@ impl StoredArray {
 
 /// A checkpoint read from disk.
 pub struct Checkpoint {
+    /// The file it was read from.
     pub path: PathBuf,
+    /// Its arrays by name.
     pub arrays: HashMap<String, StoredArray>,
+    /// Its metadata (format, version, config, ...).
     pub metadata: HashMap<String, String>,
 }
 

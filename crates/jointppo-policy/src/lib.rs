@@ -8,6 +8,8 @@
 //! slice-level distributions, the plain-Rust MLP, the safetensors container), and the core
 //! re-exports them under their old paths.
 
+#![warn(missing_docs)]
+
 pub mod cnn;
 pub mod container;
 pub mod distributions;

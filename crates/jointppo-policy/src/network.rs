@@ -12,8 +12,10 @@ use crate::space::ActionSpace;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Activation {
+    /// Hyperbolic tangent (the default).
     #[default]
     Tanh,
+    /// Rectified linear unit.
     Relu,
 }
 
@@ -23,8 +25,10 @@ pub enum Activation {
 pub enum NetworkConfig {
     /// Separate actor and critic MLPs (no parameter sharing), orthogonally initialised.
     Mlp {
+        /// Widths of the hidden layers.
         #[serde(default = "default_hidden")]
         hidden: Vec<usize>,
+        /// Activation after each hidden layer.
         #[serde(default)]
         activation: Activation,
     },

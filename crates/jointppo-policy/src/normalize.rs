@@ -6,12 +6,16 @@ use serde::{Deserialize, Serialize};
 /// Mean and variance of a stream of vectors, merged batch by batch (Chan et al.).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunningMeanStd {
+    /// Running mean, `[dim]`.
     pub mean: Vec<f64>,
+    /// Running (population) variance, `[dim]`.
     pub var: Vec<f64>,
+    /// Number of vectors merged so far (starts at 1e-4, as Gymnasium's does).
     pub count: f64,
 }
 
 impl RunningMeanStd {
+    /// Statistics of `dim`-value vectors before any: mean 0, variance 1.
     pub fn new(dim: usize) -> Self {
         RunningMeanStd {
             mean: vec![0.0; dim],
@@ -80,11 +84,14 @@ impl RunningMeanStd {
 /// Observation normaliser: `clip((x - mean) / sqrt(var + eps), -clip, clip)`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObsNormalizer {
+    /// Statistics of the raw observations.
     pub stats: RunningMeanStd,
+    /// Normalised values are clipped to `[-clip, clip]`.
     pub clip: f64,
 }
 
 impl ObsNormalizer {
+    /// A normaliser of `dim`-value observations with fresh statistics.
     pub fn new(dim: usize, clip: f64) -> Self {
         ObsNormalizer {
             stats: RunningMeanStd::new(dim),
@@ -113,14 +120,18 @@ impl ObsNormalizer {
 /// Reward scaler: divides rewards by the standard deviation of the discounted return.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RewardScaler {
+    /// Statistics of the discounted returns.
     pub stats: RunningMeanStd,
     /// Discounted return so far, per environment.
     pub returns: Vec<f64>,
+    /// Discount of the returns the scale is taken from.
     pub gamma: f64,
+    /// Scaled rewards are clipped to `[-clip, clip]`.
     pub clip: f64,
 }
 
 impl RewardScaler {
+    /// A scaler for `n_envs` environments with fresh statistics.
     pub fn new(n_envs: usize, gamma: f64, clip: f64) -> Self {
         RewardScaler {
             stats: RunningMeanStd::new(1),

@@ -16,17 +16,23 @@ const MAX_WORK: usize = 1 << 22;
 /// offsets into the flat parameter buffer.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Layer {
+    /// Offset of `W` in the parameter buffer.
     pub weight: usize,
+    /// Offset of `b` in the parameter buffer.
     pub bias: usize,
+    /// Width of the input `x`.
     pub inputs: usize,
+    /// Width of the output `y`.
     pub outputs: usize,
 }
 
 impl Layer {
+    /// `W` within `params`, `[outputs, inputs]` row-major.
     pub fn weight<'a>(&self, params: &'a [f32]) -> &'a [f32] {
         &params[self.weight..self.weight + self.inputs * self.outputs]
     }
 
+    /// `b` within `params`, `[outputs]`.
     pub fn bias<'a>(&self, params: &'a [f32]) -> &'a [f32] {
         &params[self.bias..self.bias + self.outputs]
     }
@@ -144,10 +150,12 @@ impl PlainMlp {
         }
     }
 
+    /// Width of the observations the network reads.
     pub fn obs_dim(&self) -> usize {
         self.actor[0].inputs
     }
 
+    /// Width of the actor's output (means or logits).
     pub fn n_outputs(&self) -> usize {
         self.actor.last().map_or(0, |l| l.outputs)
     }

@@ -49,8 +49,11 @@ pub struct PolicyMeta {
     pub format: String,
     /// [`VERSION`].
     pub version: u32,
+    /// Length of one observation.
     pub obs_dim: usize,
+    /// The action space the policy acts in.
     pub action: ActionSpace,
+    /// The network architecture the parameters belong to.
     pub network: NetworkConfig,
     /// The statistics raw observations are normalised with (none: used as they are).
     pub obs_norm: Option<ObsNormalizer>,
@@ -328,14 +331,17 @@ impl Policy {
         container::replace_file(path, &self.to_bytes(path)?)
     }
 
+    /// The file's metadata.
     pub fn meta(&self) -> &PolicyMeta {
         &self.meta
     }
 
+    /// Length of one observation.
     pub fn obs_dim(&self) -> usize {
         self.meta.obs_dim
     }
 
+    /// The action space the policy acts in.
     pub fn action_space(&self) -> &ActionSpace {
         &self.meta.action
     }

@@ -53,6 +53,7 @@ impl Rng {
         Rng::new(self.next_u64() ^ stream.wrapping_mul(0xD134_2543_DE82_EF95))
     }
 
+    /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         let s = &mut self.s;
         let result = (s[0].wrapping_add(s[3])).rotate_left(23).wrapping_add(s[0]);

@@ -9,7 +9,10 @@ use crate::error::{check_finite, Error, Result};
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum ActionSpace {
     /// `dim` real numbers, one sub-action each (a diagonal Gaussian policy).
-    Continuous { dim: usize },
+    Continuous {
+        /// Number of real numbers in one action.
+        dim: usize,
+    },
     /// Several categorical heads (a masked multi-categorical policy).
     Discrete(DiscreteSpace),
 }
@@ -41,8 +44,11 @@ pub struct DiscreteSpace {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HeadCondition {
+    /// The conditioned head.
     pub head: usize,
+    /// The earlier head it depends on.
     pub if_head: usize,
+    /// Choices of `if_head` under which `head` is active.
     pub values: Vec<usize>,
 }
 
