@@ -5,6 +5,8 @@
 //! (`jointppo-jni`, `jointppo-policy-jni`) are thin layers over this and the libraries they
 //! expose (whose `error::panic_message` reports a caught panic).
 
+#![warn(missing_docs)]
+
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
@@ -61,6 +63,7 @@ impl<T> Default for Registry<T> {
 }
 
 impl<T> Registry<T> {
+    /// An empty registry (`const`, so it can be a `static`).
     pub const fn new() -> Self {
         Registry {
             slots: Mutex::new(Slots {

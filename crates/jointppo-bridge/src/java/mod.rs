@@ -11,12 +11,16 @@ use jni::errors::ErrorPolicy;
 use jni::strings::{JNIStr, JNIString};
 use jni::{jni_str, Env, EnvUnowned};
 
+/// `java.lang.IllegalArgumentException`: an argument Java passed is unusable.
 pub const ILLEGAL_ARGUMENT: &JNIStr = jni_str!("java/lang/IllegalArgumentException");
+/// `java.lang.IllegalStateException`: the handle is closed or the object in the wrong state.
 pub const ILLEGAL_STATE: &JNIStr = jni_str!("java/lang/IllegalStateException");
+/// `jointppo.JointPpoException`: every other failure (files, configs, the core's errors).
 pub const JOINTPPO_EXCEPTION: &JNIStr = jni_str!("jointppo/JointPpoException");
 
 /// An error of a native call, and the Java exception class it is thrown as.
 pub trait JavaError: std::fmt::Display {
+    /// The class this error is thrown as.
     fn exception_class(&self) -> &'static JNIStr;
 }
 
@@ -24,12 +28,20 @@ pub trait JavaError: std::fmt::Display {
 #[derive(Debug, thiserror::Error)]
 pub enum ArrayError {
     #[error("invalid argument `{name}`: {reason}")]
-    Argument { name: &'static str, reason: String },
+    /// An argument is null or of the wrong length: `name` is the argument.
+    Argument {
+        /// The argument's name.
+        name: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A JNI call failed.
     #[error("JNI: {0}")]
     Jni(#[from] jni::errors::Error),
 }
 
 impl ArrayError {
+    /// An [`ArrayError::Argument`] for the argument `name`.
     pub fn argument(name: &'static str, reason: impl Into<String>) -> Self {
         ArrayError::Argument {
             name,
@@ -38,6 +50,7 @@ impl ArrayError {
     }
 }
 
+/// Result alias of the array helpers.
 pub type Result<T> = std::result::Result<T, ArrayError>;
 
 /// Throws `class(message)`, unless an exception is already pending (which then wins).
