@@ -39,7 +39,9 @@ pub const JP_ERR_INTERNAL: i32 = -11;
 /// An error on its way to C: a status code and a message naming what was wrong.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Error {
+    /// The `JP_*` status code returned to C.
     pub code: i32,
+    /// The message `jp_last_error` hands out.
     pub message: String,
 }
 
@@ -47,6 +49,7 @@ pub struct Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
+    /// An error with this code and message.
     pub fn new(code: i32, message: impl Into<String>) -> Self {
         Error {
             code,

@@ -19,6 +19,7 @@ pub struct Handles<T, H> {
 }
 
 impl<T, H> Handles<T, H> {
+    /// An empty table; `what` names the handles in errors (e.g. "policy").
     pub const fn new(what: &'static str) -> Self {
         Handles {
             registry: Registry::new(),

@@ -8,6 +8,8 @@
 //! entry point runs in ([`error`]), the checks of raw arguments ([`args`]) and handles over the
 //! bridge's registry ([`handle`]).
 
+#![warn(missing_docs)]
+
 // In the order the header declares them (cbindgen follows the source).
 pub mod args;
 pub mod error;

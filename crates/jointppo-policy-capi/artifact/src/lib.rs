@@ -2,4 +2,6 @@
 //! exporting the `jp_policy_*` functions of `jointppo-policy-capi` with `jp_last_error` and
 //! `jp_abi_version` (declared in `include/jointppo_policy.h`); no libtorch.
 
+#![warn(missing_docs)]
+
 pub use jointppo_policy_capi::*;
