@@ -5,6 +5,8 @@
 //! (`jointppo_bridge::java`): `IllegalArgumentException` for a bad argument,
 //! `IllegalStateException` for a closed handle, `JointPpoException` for the rest (files).
 
+#![warn(missing_docs)]
+
 use std::path::Path;
 
 use jni::objects::{JBooleanArray, JClass, JFloatArray, JIntArray, JString};
