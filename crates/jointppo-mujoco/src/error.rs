@@ -7,13 +7,26 @@ use std::path::PathBuf;
 pub enum Error {
     /// The environment id is not one of [`crate::ENV_IDS`].
     #[error("unknown environment `{id}`; known: {}", crate::ENV_IDS.join(", "))]
-    UnknownEnv { id: String },
+    UnknownEnv {
+        /// The id asked for.
+        id: String,
+    },
     /// Gymnasium registers the id but refuses to build it with this MuJoCo.
     #[error("environment `{id}` is refused: {reason}")]
-    Refused { id: String, reason: &'static str },
+    Refused {
+        /// The id asked for.
+        id: String,
+        /// Why Gymnasium refuses it.
+        reason: &'static str,
+    },
     /// An option is out of range or does not apply to the environment.
     #[error("option `{name}`: {reason}")]
-    Option { name: String, reason: String },
+    Option {
+        /// The option's name.
+        name: String,
+        /// What is wrong with its value.
+        reason: String,
+    },
     /// A model file is not where the models directory says.
     #[error(
         "MuJoCo model {} not found (models directory {}, from {source_of_dir}); \
@@ -23,16 +36,29 @@ pub enum Error {
         dir.display()
     )]
     MissingAsset {
+        /// The model file looked for.
         path: PathBuf,
+        /// The models directory it was looked for in.
         dir: PathBuf,
+        /// Where the directory came from (`--models`, the environment variable, the default).
         source_of_dir: &'static str,
     },
     /// MuJoCo could not compile a model file.
     #[error("MuJoCo could not load {}: {reason}", path.display())]
-    ModelLoad { path: PathBuf, reason: String },
+    ModelLoad {
+        /// The model file.
+        path: PathBuf,
+        /// MuJoCo's message.
+        reason: String,
+    },
     /// An argument of a call is unusable (wrong length, not finite).
     #[error("invalid argument `{name}`: {reason}")]
-    InvalidArgument { name: String, reason: String },
+    InvalidArgument {
+        /// The argument's name.
+        name: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A saved state does not fit the environment.
     #[error("environment state: {0}")]
     State(String),

@@ -29,6 +29,8 @@
 //! # Ok::<(), jointppo_mujoco::Error>(())
 //! ```
 
+#![warn(missing_docs)]
+
 mod envs;
 mod error;
 mod mujoco_env;

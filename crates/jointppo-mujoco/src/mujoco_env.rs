@@ -115,7 +115,9 @@ pub(crate) fn uniform_point(
 /// One environment step at full precision.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepF64 {
+    /// The observation after the step, `[obs_dim]`.
     pub obs: Vec<f64>,
+    /// The step's reward.
     pub reward: f64,
     /// The episode reached a terminal state (the robot fell).
     pub terminated: bool,
@@ -188,6 +190,7 @@ impl MujocoEnv {
         self.id
     }
 
+    /// Length of one observation.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
     }

@@ -16,22 +16,30 @@ use crate::error::{Error, Result};
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Options {
+    /// Weight of the forward-velocity reward.
     pub forward_reward_weight: Option<f64>,
+    /// Weight of the control cost (squared actions).
     pub ctrl_cost_weight: Option<f64>,
+    /// Reward per step while the robot is healthy.
     pub healthy_reward: Option<f64>,
+    /// End the episode when the robot stops being healthy.
     pub terminate_when_unhealthy: Option<bool>,
     /// Hopper: every `qpos[2..]` and `qvel` entry must lie strictly inside.
     pub healthy_state_range: Option<[f64; 2]>,
+    /// Range the torso height must stay in to be healthy.
     pub healthy_z_range: Option<[f64; 2]>,
+    /// Range the torso angle must stay in to be healthy.
     pub healthy_angle_range: Option<[f64; 2]>,
     /// Every id takes 0 (start from the model's initial state); other values only the ids
     /// whose Gymnasium constructor has the option.
     pub reset_noise_scale: Option<f64>,
+    /// Leave the root's x (and y) position out of the observation.
     pub exclude_current_positions_from_observation: Option<bool>,
     /// Ant-v4: append the clipped external contact forces (84 values; the paper's 111-dim Ant).
     pub use_contact_forces: Option<bool>,
     /// Ant (v4 with `use_contact_forces`, v5 always) and Humanoid-v5.
     pub contact_cost_weight: Option<f64>,
+    /// Range the contact forces are clipped to.
     pub contact_force_range: Option<[f64; 2]>,
     /// Ant-v4 and every v5: the model file, in the models directory unless it starts with `.`
     /// or `/` (then as it is) or `~` (the home directory), as Gymnasium resolves it.
@@ -55,11 +63,13 @@ pub struct Options {
     pub contact_cost_range: Option<[f64; 2]>,
     /// HumanoidStandup-v5: accepted and, as in Gymnasium 1.2.2, without effect.
     pub uph_cost_weight: Option<f64>,
+    /// HumanoidStandup-v5: weight of the impact cost.
     pub impact_cost_weight: Option<f64>,
     /// HumanoidStandup-v5: the range the impact cost is clipped to.
     pub impact_cost_range: Option<[f64; 2]>,
     /// Reacher-v5, Pusher-v5.
     pub reward_dist_weight: Option<f64>,
+    /// Reacher-v5, Pusher-v5: weight of the control cost.
     pub reward_control_weight: Option<f64>,
     /// Pusher-v5.
     pub reward_near_weight: Option<f64>,
@@ -74,7 +84,9 @@ pub struct Options {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum BodyRef {
+    /// The body's index in the model.
     Index(usize),
+    /// The body's name in the model.
     Name(String),
 }
 

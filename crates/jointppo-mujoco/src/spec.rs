@@ -71,6 +71,7 @@ impl EnvSpec {
         Ok(spec)
     }
 
+    /// The Gymnasium id, e.g. `"Hopper-v4"`.
     pub fn id(&self) -> &'static str {
         self.registration.id
     }
@@ -80,10 +81,12 @@ impl EnvSpec {
         &self.model_path
     }
 
+    /// Length of one observation.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
     }
 
+    /// The action space: continuous, one dimension per actuator.
     pub fn action_space(&self) -> ActionSpace {
         ActionSpace::Continuous {
             dim: self.model.actuator_ctrlrange().len(),

@@ -128,10 +128,12 @@ impl VecEnv {
         })
     }
 
+    /// Number of environments.
     pub fn len(&self) -> usize {
         self.shared.slots.len()
     }
 
+    /// True when there are no environments.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -141,10 +143,12 @@ impl VecEnv {
         self.workers.len() + 1
     }
 
+    /// Length of one environment's observation.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
     }
 
+    /// The action space: continuous, one dimension per actuator.
     pub fn action_space(&self) -> ActionSpace {
         ActionSpace::Continuous {
             dim: self.bounds.len(),
