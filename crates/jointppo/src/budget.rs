@@ -24,6 +24,7 @@ impl Clock {
         }
     }
 
+    /// Seconds of wall time: the earlier ones plus those since the clock started.
     pub fn seconds(&self) -> f64 {
         self.earlier_s + self.started.elapsed().as_secs_f64()
     }

@@ -12,10 +12,14 @@ use crate::error::{Error, Result};
 use crate::policy::ActOutput;
 use crate::space::{first_invalid_choice, ActionSpace};
 
+/// One rollout of `T` steps of `N` environments, time-major, as the update reads it.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RolloutBuffer {
+    /// Number of environments (`N`).
     pub n_envs: usize,
+    /// Length of one observation.
     pub obs_dim: usize,
+    /// Sub-actions per action.
     pub n_sub: usize,
     /// Entries of `head_masks` per environment (0 for continuous actions).
     pub n_logits: usize,
@@ -33,7 +37,9 @@ pub struct RolloutBuffer {
     pub values: Vec<f32>,
     /// `[T, N]`, scaled.
     pub rewards: Vec<f32>,
+    /// `[T, N]`: the episode reached a terminal state.
     pub terminated: Vec<bool>,
+    /// `[T, N]`: the time limit cut the episode.
     pub truncated: Vec<bool>,
     /// `[T, N]`: the value of the final observation of a truncated step (else the step's own).
     pub truncated_values: Vec<f32>,
@@ -75,6 +81,7 @@ const BOOL_COLUMNS: [Column; 4] = [
 ];
 
 impl RolloutBuffer {
+    /// An empty buffer for these sizes.
     pub fn new(n_envs: usize, obs_dim: usize, n_sub: usize, n_logits: usize) -> Self {
         RolloutBuffer {
             n_envs,
@@ -180,6 +187,7 @@ impl RolloutBuffer {
         self.truncated_values.extend_from_slice(truncated_values);
     }
 
+    /// Empties the buffer, keeping its sizes.
     pub fn clear(&mut self) {
         let (n, o, k, l) = (self.n_envs, self.obs_dim, self.n_sub, self.n_logits);
         *self = RolloutBuffer::new(n, o, k, l);

@@ -44,10 +44,13 @@ pub struct Config {
     /// The built-in environment to train on (CLI only).
     #[serde(default)]
     pub env: Option<EnvConfig>,
+    /// PPO's hyperparameters (`[ppo]`).
     #[serde(default)]
     pub ppo: PpoConfig,
+    /// The joint-action loss (`[loss]`).
     #[serde(default)]
     pub loss: LossSection,
+    /// The network architecture (`[network]`).
     #[serde(default)]
     pub network: NetworkConfig,
     /// Asynchronous PPO: samplers, segments, policy lag.
@@ -137,6 +140,7 @@ impl Default for PpoConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LossSection {
+    /// Which joint-action loss the update minimises.
     pub kind: LossKind,
     /// Weight of the compound term (mix-ratio, mix-loss).
     pub w: f32,
@@ -179,6 +183,7 @@ impl LossSection {
         }
     }
 
+    /// The loss's configuration, with `w` as configured (no annealing).
     pub fn to_loss_config(&self) -> LossConfig {
         LossConfig {
             kind: self.kind,
@@ -577,6 +582,7 @@ impl Default for AsyncConfig {
 }
 
 impl AsyncConfig {
+    /// Checks the values; errors name their key under `path`.
     pub fn validate(&self, path: &str) -> Result<()> {
         if self.samplers == 0 {
             return Err(Error::config(

@@ -6,8 +6,11 @@ use serde::{Deserialize, Serialize};
 /// An episode that ended: its environment, undiscounted return and length in steps.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Episode {
+    /// Index of the environment it ran in.
     pub env: usize,
+    /// Undiscounted return (sum of raw rewards).
     pub ret: f64,
+    /// Length, in steps.
     pub length: u64,
 }
 
@@ -19,6 +22,7 @@ pub struct EpisodeTracker {
 }
 
 impl EpisodeTracker {
+    /// A tracker of `n_envs` environments, no episode running yet.
     pub fn new(n_envs: usize) -> Self {
         EpisodeTracker {
             running_return: vec![0.0; n_envs],
@@ -31,6 +35,7 @@ impl EpisodeTracker {
         self.running_return.len()
     }
 
+    /// True when no environment is tracked.
     pub fn is_empty(&self) -> bool {
         self.running_return.is_empty()
     }

@@ -7,31 +7,56 @@ use std::path::PathBuf;
 pub enum Error {
     /// An argument of a public call is unusable (wrong shape or length, not finite, out of range).
     #[error("invalid argument `{name}`: {reason}")]
-    InvalidArgument { name: String, reason: String },
+    InvalidArgument {
+        /// The argument's name.
+        name: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A floating-point input holds NaN or an infinity: `name` is the argument, `index` the
     /// first offending element.
     #[error("invalid argument `{name}`: element {index} is {value} (values must be finite)")]
     NonFinite {
+        /// The argument's name.
         name: String,
+        /// Index of the first non-finite element.
         index: usize,
+        /// Its value.
         value: f32,
     },
     /// A configuration value is missing, of the wrong type or out of range; `path` is its key path.
     #[error("config error at `{path}`: {reason}")]
-    Config { path: String, reason: String },
+    Config {
+        /// The key path of the value.
+        path: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A checkpoint file could not be read or does not match what is loading it.
     #[error("checkpoint {path}: {reason}")]
-    Checkpoint { path: PathBuf, reason: String },
+    Checkpoint {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The experience store (e.g. Redis) could not be used.
     #[error("experience store {store}: {reason}")]
-    Store { store: String, reason: String },
+    Store {
+        /// The store, its URL without the password.
+        store: String,
+        /// What failed.
+        reason: String,
+    },
     /// A call that is not allowed in the object's current state.
     #[error("invalid state: {0}")]
     State(String),
     /// An I/O failure, with the file it concerned.
     #[error("{path}: {source}")]
     Io {
+        /// The file the I/O concerned.
         path: PathBuf,
+        /// The underlying I/O error.
         #[source]
         source: std::io::Error,
     },

@@ -4,10 +4,15 @@
 
 /// One rollout, time-major `[T, N]` arrays.
 pub struct Trajectory<'a> {
+    /// Number of environments (`N`).
     pub n_envs: usize,
+    /// `[T, N]` rewards.
     pub rewards: &'a [f32],
+    /// `[T, N]` value estimates of the observations the steps were taken from.
     pub values: &'a [f32],
+    /// `[T, N]`: the episode reached a terminal state (no bootstrap).
     pub terminated: &'a [bool],
+    /// `[T, N]`: the time limit cut the episode (bootstrap from `truncated_values`).
     pub truncated: &'a [bool],
     /// Value of the final observation of each truncated step (ignored elsewhere).
     pub truncated_values: &'a [f32],

@@ -31,7 +31,9 @@ struct Accumulator {
 
 /// What changes from update to update: the learning rate and the loss (its `w`).
 pub struct Schedule {
+    /// Learning rate of this update.
     pub lr: f64,
+    /// The loss of this update, `w` annealed.
     pub loss: LossConfig,
 }
 

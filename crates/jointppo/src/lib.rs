@@ -3,6 +3,8 @@
 //!
 //! The [`Agent`] is the entry point: build it from a [`Config`], then `act` / `observe` in a loop.
 
+#![warn(missing_docs)]
+
 pub mod agent;
 pub mod asynchronous;
 pub mod budget;

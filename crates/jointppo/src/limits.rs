@@ -21,6 +21,7 @@ pub struct MemoryEstimate {
 }
 
 impl MemoryEstimate {
+    /// Bytes of all three together.
     pub fn total(&self) -> f64 {
         self.rollout + self.networks + self.minibatch
     }

@@ -33,6 +33,7 @@ pub struct Minibatch<'a> {
     pub old_logp: &'a [f32],
     /// `[B]`, already normalised if configured.
     pub adv: &'a [f32],
+    /// `[B]` returns, the value targets.
     pub returns: &'a [f32],
     /// `[B]` the values at acting time (for value clipping).
     pub old_values: &'a [f32],
@@ -45,7 +46,9 @@ pub struct Minibatch<'a> {
 /// Coefficients of the loss terms besides the policy loss.
 #[derive(Clone, Copy, Debug)]
 pub struct Coefficients {
+    /// Weight of the entropy bonus.
     pub ent_coef: f64,
+    /// Weight of the value loss.
     pub vf_coef: f64,
     /// Clip range of the values around `old_values`; `None`: no value clipping.
     pub value_clip: Option<f64>,
@@ -53,9 +56,13 @@ pub struct Coefficients {
 
 /// The loss terms of a minibatch, for the update's statistics.
 pub struct LossTerms {
+    /// The policy (joint-action) loss.
     pub policy_loss: f64,
+    /// The value loss (before `vf_coef`).
     pub value_loss: f64,
+    /// Mean entropy of the policy.
     pub entropy: f64,
+    /// Clipping statistics of the policy loss.
     pub stats: ClipStats,
 }
 
@@ -63,6 +70,7 @@ pub struct LossTerms {
 pub struct MinibatchObjective {
     /// A scalar whose gradient with respect to the parameters is the loss's.
     pub objective: Tensor,
+    /// The loss terms it stands for.
     pub terms: LossTerms,
 }
 

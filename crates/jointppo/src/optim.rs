@@ -20,9 +20,11 @@ pub struct Adam {
     flat_v: Tensor,
     /// First and second moment estimates, one view per parameter (for checkpoints).
     pub m: Vec<Tensor>,
+    /// Second moment estimates, one view per parameter.
     pub v: Vec<Tensor>,
     /// Number of steps taken.
     pub step: u64,
+    /// Adam's `eps`, added to the second moment's square root.
     pub eps: f64,
     beta1: f64,
     beta2: f64,
@@ -75,6 +77,7 @@ impl Adam {
         }
     }
 
+    /// Zeroes the parameters' gradients.
     pub fn zero_grad(&mut self) {
         for p in &mut self.params {
             let mut g = p.grad();

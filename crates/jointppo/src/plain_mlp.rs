@@ -67,6 +67,7 @@ impl MlpLayout {
         }
     }
 
+    /// Width of the observations the network reads.
     pub fn obs_dim(&self) -> usize {
         self.actor[0].inputs
     }

@@ -35,10 +35,15 @@ pub struct ActOutput {
     pub values: Vec<f32>,
 }
 
+/// The actor-critic network in libtorch, with its action space.
 pub struct Policy {
+    /// The variables (parameters) of the network.
     pub vs: nn::VarStore,
+    /// The actor and critic networks.
     pub net: ActorCritic,
+    /// The action space the policy acts in.
     pub space: ActionSpace,
+    /// Length of one observation.
     pub obs_dim: usize,
     /// Where an MLP's parameters lie in the optimiser's flat buffer.
     layout: Option<MlpLayout>,

@@ -22,29 +22,41 @@ pub struct Stats {
     /// (the previous value when none ended); NaN before any episode ended.
     #[serde(with = "crate::nan_as_null")]
     pub episodic_return_mean: f32,
+    /// Mean length, in steps, of the same episodes (NaN before any ended).
     #[serde(with = "crate::nan_as_null")]
     pub episodic_length_mean: f32,
+    /// The latest update's statistics (all zero before the first).
     pub last_update: UpdateStats,
 }
 
 /// What one update measured, averaged over its minibatches.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct UpdateStats {
+    /// Mean policy (joint-action) loss.
     pub policy_loss: f32,
+    /// Mean value loss (before `vf_coef`).
     pub value_loss: f32,
+    /// Mean entropy of the policy.
     pub entropy: f32,
+    /// Approximate KL divergence between the rollout's and the updated policy.
     pub approx_kl: f32,
+    /// Fraction of samples whose ratio was clipped.
     pub clip_frac: f32,
+    /// Fraction of samples whose gradient clipping did not cut, under the configured loss kind.
     pub unclipped_sample_frac: f32,
+    /// Fraction of active elements whose gradient clipping did not cut, under the same.
     pub unclipped_element_frac: f32,
     /// Unclipped fractions under each loss kind (same eps, w, dual clip).
     #[serde(deserialize_with = "by_kind_map_or_pairs")]
     pub unclipped_by_kind: BTreeMap<LossKind, Unclipped>,
+    /// Fraction clipped per sub-action, `[n_sub]`.
     pub clip_frac_per_sub: Vec<f32>,
     /// NaN when the returns have no variance.
     #[serde(with = "crate::nan_as_null")]
     pub explained_variance: f32,
+    /// Gradient norm before clipping, averaged over the minibatches.
     pub grad_norm: f32,
+    /// Learning rate of the update (after annealing).
     pub lr: f64,
     /// The loss's `w` in this update (it moves with `loss.w_final`); absent from checkpoints
     /// written before schedules existed.
@@ -75,21 +87,31 @@ fn by_kind_map_or_pairs<'de, D: Deserializer<'de>>(
 /// beside them, and what the front end measured (steps per second, wall time).
 #[derive(Serialize)]
 pub struct MetricsLine<'a> {
+    /// Environment steps observed in training mode.
     pub global_step: u64,
+    /// PPO updates run.
     pub update: u64,
+    /// The configured loss kind's name.
     pub loss_kind: &'static str,
+    /// Mean return of the episodes that ended during the latest rollout (NaN before any).
     #[serde(with = "crate::nan_as_null")]
     pub episodic_return_mean: f32,
+    /// Mean length, in steps, of the same episodes.
     #[serde(with = "crate::nan_as_null")]
     pub episodic_length_mean: f32,
+    /// Episodes ended.
     pub episodes: u64,
+    /// The latest update's statistics, flattened into the line.
     #[serde(flatten)]
     pub last_update: &'a UpdateStats,
+    /// Environment steps per second, as the front end measured.
     pub sps: f64,
+    /// Seconds of wall time since the run started.
     pub time_s: f64,
 }
 
 impl<'a> MetricsLine<'a> {
+    /// The line of `stats` under `loss_kind`, with the front end's `sps` and `time_s`.
     pub fn new(stats: &'a Stats, loss_kind: LossKind, sps: f64, time_s: f64) -> Self {
         MetricsLine {
             global_step: stats.global_step,

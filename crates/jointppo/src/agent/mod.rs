@@ -92,18 +92,22 @@ impl Agent {
         })
     }
 
+    /// The configuration the agent was built from.
     pub fn config(&self) -> &Config {
         &self.cfg
     }
 
+    /// Length of one observation.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
     }
 
+    /// The action space the agent acts in.
     pub fn action_space(&self) -> &ActionSpace {
         &self.space
     }
 
+    /// Monitoring counters and the latest update's statistics.
     pub fn stats(&self) -> &Stats {
         &self.state.stats
     }
@@ -127,6 +131,7 @@ impl Agent {
         self.training = training;
     }
 
+    /// Whether the agent is in training mode (see [`Agent::set_training`]).
     pub fn is_training(&self) -> bool {
         self.training
     }
@@ -387,6 +392,7 @@ impl Agent {
         Ok(checkpoint::write(path, arrays, metadata)?)
     }
 
+    /// Writes a checkpoint to `path` that [`Agent::load`] resumes from.
     pub fn save(&self, path: &Path) -> Result<()> {
         self.save_with(path, &HashMap::new())
     }
@@ -490,6 +496,7 @@ impl Agent {
         Ok((agent, ckpt.metadata))
     }
 
+    /// Reads a checkpoint written by [`Agent::save`] and resumes the agent it holds.
     pub fn load(path: &Path) -> Result<Agent> {
         Ok(Self::load_with(path)?.0)
     }

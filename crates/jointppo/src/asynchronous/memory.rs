@@ -11,6 +11,7 @@ use super::segment::Segment;
 use super::store::{Entry, ExperienceStore};
 use crate::error::Result;
 
+/// The in-process store: a bounded queue of segments and the latest parameters.
 pub struct MemoryStore {
     queue: Mutex<VecDeque<(String, Segment)>>,
     changed: Condvar,

@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::normalize::ObsNormalizer;
 use crate::policy::Policy;
 
+/// The container format of published parameters.
 pub const PARAMS_FORMAT: &str = "jointppo-params";
 
 /// Encodes `policy`'s parameters and the observation statistics as version `version`.
@@ -40,10 +41,15 @@ pub fn encode(
 
 /// Parameters as a sampler receives them.
 pub struct Published {
+    /// Version of the parameters (one per trainer update).
     pub version: u64,
+    /// Fingerprint of the trainer's config (see [`super::fingerprint`]).
     pub fingerprint: String,
+    /// The trainer's run id.
     pub run: String,
+    /// The observation statistics to normalise with (none without normalisation).
     pub obs_norm: Option<ObsNormalizer>,
+    /// The policy's parameter tensors.
     pub tensors: Checkpoint,
 }
 

@@ -56,6 +56,7 @@ impl Default for StoreOptions {
     }
 }
 
+/// The Redis store: experience as a stream, parameters as a versioned value.
 pub struct RedisStore {
     /// The URL without its password, for messages.
     url: String,

@@ -27,6 +27,7 @@ enum Refresh {
     Unusable(Error),
 }
 
+/// A sampler: its environments, its policy copy and the store it pushes to.
 pub struct Sampler {
     id: String,
     cfg: Config,

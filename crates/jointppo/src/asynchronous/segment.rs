@@ -12,8 +12,10 @@ use std::path::Path;
 use crate::checkpoint::{self, Array};
 use crate::error::{Error, Result};
 
+/// The container format of a segment on the wire.
 pub const SEGMENT_FORMAT: &str = "jointppo-segment";
 
+/// `steps` consecutive steps of one sampler's `n_envs` environments, time-major.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Segment {
     /// Which sampler produced it (unique per sampler process or thread).
@@ -29,19 +31,25 @@ pub struct Segment {
     pub version: u64,
     /// Fingerprint of the config it was produced under (see [`super::fingerprint`]).
     pub fingerprint: String,
+    /// Number of environments the sampler steps.
     pub n_envs: usize,
+    /// Steps in the segment.
     pub steps: usize,
     /// `[steps, n_envs, obs_dim]`, raw.
     pub obs: Vec<f32>,
     /// `[steps, n_envs, n_sub]`.
     pub actions: Vec<f32>,
+    /// `[steps, n_envs, n_sub]`: the behaviour policy's log-probability of each sub-action.
     pub logp: Vec<f32>,
+    /// `[steps, n_envs, n_sub]`: whether each sub-action took part.
     pub active: Vec<bool>,
     /// `[steps, n_envs, n_logits]` (empty for continuous actions).
     pub head_masks: Vec<bool>,
     /// `[steps, n_envs]`, raw.
     pub rewards: Vec<f32>,
+    /// `[steps, n_envs]`: the episode reached a terminal state.
     pub terminated: Vec<bool>,
+    /// `[steps, n_envs]`: the time limit cut the episode.
     pub truncated: Vec<bool>,
     /// The final observation of each truncated step, in (step, env) order.
     pub final_obs: Vec<f32>,
@@ -49,6 +57,7 @@ pub struct Segment {
     pub next_obs: Vec<f32>,
     /// Undiscounted returns and lengths of the episodes that ended in this segment.
     pub episode_returns: Vec<f32>,
+    /// Lengths, in steps, of the same episodes.
     pub episode_lengths: Vec<f32>,
     /// The sampler's environment steps per second while it collected this segment.
     pub samples_per_s: f32,
@@ -61,8 +70,11 @@ pub struct Shape {
     pub steps: usize,
     /// `num_envs`.
     pub n_envs: usize,
+    /// Length of one observation.
     pub obs_dim: usize,
+    /// Sub-actions per action.
     pub n_sub: usize,
+    /// Mask entries per step and environment (0 for continuous actions).
     pub n_logits: usize,
     /// Choices of each discrete head (empty for continuous actions): actions are checked to be
     /// one of them.

@@ -30,6 +30,7 @@ pub enum DropReason {
 }
 
 impl DropReason {
+    /// The reason's name, as the accounting and the logs key it.
     pub fn name(self) -> &'static str {
         match self {
             DropReason::Stale => "stale",
@@ -46,7 +47,9 @@ impl DropReason {
 
 /// One pulled entry: its store id, and the segment or why it cannot be used.
 pub struct Entry {
+    /// The entry's id in the store (what acknowledging takes).
     pub id: String,
+    /// The decoded segment, or why it was dropped and a note naming the entry.
     pub segment: std::result::Result<Segment, (DropReason, String)>,
 }
 
@@ -77,6 +80,7 @@ pub trait ExperienceStore: Send + Sync {
     fn request_stop(&self) -> Result<()>;
     /// Withdraws a stop request (a trainer starting or resuming a run).
     fn clear_stop(&self) -> Result<()>;
+    /// Whether a stop was requested.
     fn stop_requested(&self) -> Result<bool>;
     /// Entries accepted and not yet pulled (samplers wait while it is at capacity).
     fn backlog(&self) -> Result<usize>;
@@ -90,6 +94,7 @@ pub trait ExperienceStore: Send + Sync {
     fn live_samplers(&self) -> Result<usize>;
     /// The run the store belongs to (set by the trainer that started it).
     fn run_id(&self) -> Result<Option<String>>;
+    /// Names the run the store belongs to.
     fn set_run_id(&self, run: &str) -> Result<()>;
     /// Whether the store holds anything of a run: a run id, parameters or experience.
     fn holds_state(&self) -> Result<bool>;

@@ -23,12 +23,16 @@ use crate::error::{Error, Result};
 /// Where every pulled entry went. `received == trained + sum(dropped)` once acknowledged.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Accounting {
+    /// Entries pulled.
     pub received: u64,
+    /// Entries trained on.
     pub trained: u64,
+    /// Entries dropped, by [`super::store::DropReason`] name.
     pub dropped: BTreeMap<String, u64>,
 }
 
 impl Accounting {
+    /// Entries dropped, whatever the reason.
     pub fn dropped_total(&self) -> u64 {
         self.dropped.values().sum()
     }
@@ -41,12 +45,15 @@ pub struct AsyncUpdate {
     pub version: u64,
     /// Policy lag (versions) of the segments trained on.
     pub lag_min: u64,
+    /// Mean policy lag (versions).
     pub lag_mean: f64,
+    /// Largest policy lag (versions).
     pub lag_max: u64,
     /// Segments trained on in this update.
     pub segments: usize,
     /// Entries pulled in this update, and the totals so far.
     pub received: u64,
+    /// Totals of the run so far.
     pub accounting: Accounting,
     /// Each sampler's reported environment steps per second (latest segment).
     pub samples_per_s_by_sampler: BTreeMap<String, f32>,
@@ -64,6 +71,7 @@ const LAST_SEQ_KEY: &str = "async_last_seq";
 /// How often the trainer checks the published parameters while it waits for experience.
 const PARAMS_CHECK: Duration = Duration::from_secs(2);
 
+/// The asynchronous trainer: its agent, the store it pulls from and its accounting.
 pub struct Trainer {
     agent: Agent,
     store: Arc<dyn ExperienceStore>,
@@ -240,14 +248,17 @@ impl Trainer {
         &self.run
     }
 
+    /// The agent being trained.
     pub fn agent(&self) -> &Agent {
         &self.agent
     }
 
+    /// The agent, ending the trainer.
     pub fn into_agent(self) -> Agent {
         self.agent
     }
 
+    /// Where every pulled entry went so far.
     pub fn accounting(&self) -> &Accounting {
         &self.accounting
     }

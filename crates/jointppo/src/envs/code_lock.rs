@@ -19,6 +19,7 @@ use crate::space::{ActionSpace, DiscreteSpace, HeadCondition};
 
 const KINDS: usize = 3;
 
+/// The `code-lock` environment (see the module's documentation).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CodeLock {
     entities: usize,
@@ -33,6 +34,7 @@ pub struct CodeLock {
 }
 
 impl CodeLock {
+    /// `entities` slots, `args` argument choices, episodes of `max_steps`, seeded by `seed`.
     pub fn new(entities: usize, args: usize, max_steps: usize, seed: u64) -> Self {
         CodeLock {
             entities,

@@ -12,6 +12,7 @@ use crate::error::Result;
 use crate::rng::Rng;
 use crate::space::ActionSpace;
 
+/// The `coupled-reach` environment (see the module's documentation).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CoupledReach {
     dim: usize,
@@ -22,6 +23,7 @@ pub struct CoupledReach {
 }
 
 impl CoupledReach {
+    /// `dim` action dimensions, episodes of `max_steps`, seeded by `seed`.
     pub fn new(dim: usize, max_steps: usize, seed: u64) -> Self {
         CoupledReach {
             dim,

@@ -18,7 +18,9 @@ use crate::space::ActionSpace;
 /// What one environment step returns.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Step {
+    /// The observation after the step.
     pub obs: Vec<f32>,
+    /// The step's reward.
     pub reward: f32,
     /// The episode reached a terminal state (no future reward).
     pub terminated: bool,
@@ -28,7 +30,9 @@ pub struct Step {
 
 /// A single environment with its own random stream.
 pub trait Env: Send {
+    /// Length of one observation.
     fn obs_dim(&self) -> usize;
+    /// The action space the environment takes.
     fn action_space(&self) -> ActionSpace;
     /// Starts an episode and returns its first observation.
     fn reset(&mut self) -> Vec<f32>;
@@ -47,7 +51,9 @@ pub trait Env: Send {
 /// builds its own (the CLI: MuJoCo) and gives the agent their spaces as `obs_dim` and `action`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EnvConfig {
+    /// The environment id (a built-in one, or a front end's such as `Hopper-v4`).
     pub id: String,
+    /// The table's other keys: the environment's options.
     #[serde(flatten)]
     pub options: serde_json::Map<String, serde_json::Value>,
 }
@@ -85,18 +91,23 @@ impl EnvConfig {
 pub enum Builtin {
     /// Continuous: reach a target through a fixed coupling of the action dimensions.
     CoupledReach {
+        /// Action dimensions (`K`).
         #[serde(default = "d_dim")]
         dim: usize,
+        /// Steps after which an episode is truncated.
         #[serde(default = "d_len")]
         max_episode_steps: usize,
     },
     /// Discrete, masked, autoregressive: pick an entity, an operation legal for it, and an
     /// argument that only matters for one operation.
     CodeLock {
+        /// Entity slots per observation (`E`).
         #[serde(default = "d_entities")]
         entities: usize,
+        /// Choices of the argument head (`A`).
         #[serde(default = "d_args")]
         args: usize,
+        /// Steps after which an episode is truncated.
         #[serde(default = "d_len")]
         max_episode_steps: usize,
     },
@@ -174,11 +185,15 @@ impl Builtin {
 /// Environments stepped in lockstep with auto-reset: the built-in [`VecEnv`], or a front
 /// end's (MuJoCo, Java). Samplers, evaluation and the CLI's loop drive them through this.
 pub trait EnvBatch: Send {
+    /// Number of environments.
     fn len(&self) -> usize;
+    /// True when there are no environments.
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
+    /// Starts an episode in every environment; `[len, obs_dim]`.
     fn reset(&mut self) -> Vec<f32>;
+    /// The masks of every environment's current state, row-major (empty for continuous actions).
     fn masks(&self) -> Vec<bool>;
     /// One step of every environment; fails on actions the environments cannot take.
     fn step(&mut self, actions: &[f32]) -> Result<VecStep>;
@@ -211,8 +226,11 @@ pub struct VecEnv {
 pub struct VecStep {
     /// Next observations (of the new episode where one ended).
     pub obs: Vec<f32>,
+    /// `[N]` rewards.
     pub rewards: Vec<f32>,
+    /// `[N]`: the episode reached a terminal state.
     pub terminated: Vec<bool>,
+    /// `[N]`: the time limit cut the episode.
     pub truncated: Vec<bool>,
     /// The last observation of each ended episode (the row is zeros where none ended).
     pub final_obs: Vec<f32>,
@@ -249,22 +267,27 @@ impl VecEnv {
         }
     }
 
+    /// Number of environments.
     pub fn len(&self) -> usize {
         self.envs.len()
     }
 
+    /// True when there are no environments.
     pub fn is_empty(&self) -> bool {
         self.envs.is_empty()
     }
 
+    /// Starts an episode in every environment; `[n, obs_dim]`.
     pub fn reset(&mut self) -> Vec<f32> {
         self.envs.iter_mut().flat_map(|e| e.reset()).collect()
     }
 
+    /// The masks of every environment's current state, row-major (empty for continuous actions).
     pub fn masks(&self) -> Vec<bool> {
         self.envs.iter().flat_map(|e| e.masks()).collect()
     }
 
+    /// Steps every environment with its row of `actions` (`[n, n_sub]`), resetting ended ones.
     pub fn step(&mut self, actions: &[f32]) -> VecStep {
         let mut out = VecStep {
             final_obs: vec![0.0; self.envs.len() * self.obs_dim],
@@ -290,6 +313,7 @@ impl VecEnv {
         serde_json::Value::Array(self.envs.iter().map(|e| e.state()).collect())
     }
 
+    /// Restores the states saved by [`VecEnv::state`].
     pub fn restore(&mut self, state: &serde_json::Value) -> Result<()> {
         let states = state
             .as_array()

@@ -8,7 +8,9 @@ use crate::error::{check_finite, check_len, Error, Result};
 /// One batch of log-probabilities and advantages, borrowed from the caller.
 #[derive(Clone, Copy, Debug)]
 pub struct LossBatch<'a> {
+    /// Samples in the batch (`B`).
     pub batch: usize,
+    /// Sub-actions per sample (`K`).
     pub n_sub: usize,
     /// Log-probabilities of the taken sub-actions under the policy being trained.
     pub new_logp: &'a [f32],

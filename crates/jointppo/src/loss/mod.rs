@@ -59,6 +59,7 @@ pub enum Reduction {
 /// Everything that defines a policy loss.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LossConfig {
+    /// Which joint-action loss.
     pub kind: LossKind,
     /// Weight of the compound term in mix-ratio and mix-loss, in `[0, 1]`.
     pub w: f32,
@@ -67,6 +68,7 @@ pub struct LossConfig {
     pub clip_eps: f32,
     /// Dual-clip constant `c > 1`, or `None` for off.
     pub dual_clip: Option<f32>,
+    /// How a sample's sub-action terms are combined.
     pub reduction: Reduction,
 }
 
@@ -123,15 +125,20 @@ impl LossConfig {
 /// The numbers of a [`LossConfig`] that have a range.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LossField {
+    /// `w`, the compound term's weight.
     W,
+    /// `clip_eps`, PPO's clipping range.
     ClipEps,
+    /// `dual_clip`, the dual-clip constant.
     DualClip,
 }
 
 /// A [`LossConfig`] number outside its range, and why.
 #[derive(Clone, Debug, PartialEq)]
 pub struct OutOfRange {
+    /// The number out of range.
     pub field: LossField,
+    /// Its range, and the value given.
     pub reason: String,
 }
 
@@ -139,7 +146,9 @@ pub struct OutOfRange {
 /// by clipping, under one loss kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Unclipped {
+    /// Fraction of samples whose gradient is not cut.
     pub sample_frac: f32,
+    /// Fraction of active elements whose gradient is not cut.
     pub element_frac: f32,
 }
 

@@ -10,9 +10,13 @@ use super::{LossConfig, LossKind, Reduction};
 /// `[batch, n_sub]` log-probabilities, `[batch]` advantages and an optional `[batch, n_sub]`
 /// 0/1 float mask of active sub-actions.
 pub struct LossTensors<'a> {
+    /// `[batch, n_sub]` log-probabilities under the policy being trained.
     pub new_logp: &'a Tensor,
+    /// `[batch, n_sub]` behaviour log-probabilities.
     pub old_logp: &'a Tensor,
+    /// `[batch]` advantages.
     pub adv: &'a Tensor,
+    /// `[batch, n_sub]` 0/1 mask of active sub-actions (none: all active).
     pub active: Option<&'a Tensor>,
 }
 
