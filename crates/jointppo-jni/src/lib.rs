@@ -6,6 +6,8 @@
 //! cross by copy (`jointppo_bridge::java::arrays`).
 //! Asynchronous training runs the core's samplers over Java environments ([`async_training`]).
 
+#![warn(missing_docs)]
+
 mod async_training;
 mod error;
 mod natives;
