@@ -3,6 +3,8 @@
 //! run whole experiments; export a checkpoint's policy for the play-only library; upgrade an
 //! old file to the checksummed format.
 
+#![warn(missing_docs)]
+
 mod distributed;
 mod envs;
 mod experiment;
