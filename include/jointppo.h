@@ -127,24 +127,54 @@ typedef struct JpAgentInfo {
  * Statistics of one PPO update, averaged over its minibatches.
  */
 typedef struct JpUpdateStats {
+  /**
+   * Mean clipped surrogate loss (the policy term).
+   */
   float policy_loss;
+  /**
+   * Mean value loss (the critic term, before `vf_coef`).
+   */
   float value_loss;
+  /**
+   * Mean entropy of the policy's distribution.
+   */
   float entropy;
+  /**
+   * Approximate KL divergence between the rollout's and the updated policy.
+   */
   float approx_kl;
+  /**
+   * Fraction of samples whose ratio was clipped.
+   */
   float clip_frac;
   /**
    * Fractions of samples and elements whose gradient clipping did not cut, under the
    * configured loss kind.
    */
   float unclipped_sample_frac;
+  /**
+   * Fraction of elements (sub-actions) whose gradient clipping did not cut.
+   */
   float unclipped_element_frac;
   /**
    * The same under each loss kind, indexed by `JP_LOSS_*` (same eps, w and dual clip).
    */
   float unclipped_sample_frac_by_kind[4];
+  /**
+   * The element fractions under each loss kind, indexed by `JP_LOSS_*`.
+   */
   float unclipped_element_frac_by_kind[4];
+  /**
+   * Explained variance of the value predictions against the returns (1 is perfect).
+   */
   float explained_variance;
+  /**
+   * Gradient norm before clipping, averaged over the minibatches.
+   */
   float grad_norm;
+  /**
+   * Learning rate of the update (after annealing).
+   */
   double lr;
   /**
    * Epochs run (fewer than configured when `target_kl` stopped them).
@@ -173,6 +203,9 @@ typedef struct JpAgentStats {
    * any ended).
    */
   float episodic_return_mean;
+  /**
+   * Mean length, in steps, of the same episodes (NaN before any ended).
+   */
   float episodic_length_mean;
   /**
    * All zero until the first update.

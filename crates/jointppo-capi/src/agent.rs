@@ -36,20 +36,30 @@ pub struct AgentInfo {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct UpdateStats {
+    /// Mean clipped surrogate loss (the policy term).
     pub policy_loss: f32,
+    /// Mean value loss (the critic term, before `vf_coef`).
     pub value_loss: f32,
+    /// Mean entropy of the policy's distribution.
     pub entropy: f32,
+    /// Approximate KL divergence between the rollout's and the updated policy.
     pub approx_kl: f32,
+    /// Fraction of samples whose ratio was clipped.
     pub clip_frac: f32,
     /// Fractions of samples and elements whose gradient clipping did not cut, under the
     /// configured loss kind.
     pub unclipped_sample_frac: f32,
+    /// Fraction of elements (sub-actions) whose gradient clipping did not cut.
     pub unclipped_element_frac: f32,
     /// The same under each loss kind, indexed by `JP_LOSS_*` (same eps, w and dual clip).
     pub unclipped_sample_frac_by_kind: [f32; 4],
+    /// The element fractions under each loss kind, indexed by `JP_LOSS_*`.
     pub unclipped_element_frac_by_kind: [f32; 4],
+    /// Explained variance of the value predictions against the returns (1 is perfect).
     pub explained_variance: f32,
+    /// Gradient norm before clipping, averaged over the minibatches.
     pub grad_norm: f32,
+    /// Learning rate of the update (after annealing).
     pub lr: f64,
     /// Epochs run (fewer than configured when `target_kl` stopped them).
     pub epochs: u64,
@@ -68,6 +78,7 @@ pub struct AgentStats {
     /// Mean return and length of the episodes that ended during the latest rollout (NaN before
     /// any ended).
     pub episodic_return_mean: f32,
+    /// Mean length, in steps, of the same episodes (NaN before any ended).
     pub episodic_length_mean: f32,
     /// All zero until the first update.
     pub last_update: UpdateStats,

@@ -24,6 +24,7 @@ pub fn from_core(e: jointppo::Error) -> Error {
 
 /// A core result as the C ABI's: `core_call().c()?`.
 pub trait CoreResult<T> {
+    /// The result with a core error mapped to its C status code and message.
     fn c(self) -> Result<T>;
 }
 

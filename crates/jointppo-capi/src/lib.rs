@@ -12,6 +12,8 @@
 //! and enum-like integers are checked before use; nothing is written to an output on failure;
 //! a panic is caught and reported as `JP_ERR_INTERNAL`, never unwound into C.
 
+#![warn(missing_docs)]
+
 // The play-only crate's items (declared by `jointppo_policy.h`), then in the order
 // `jointppo.h` declares them (cbindgen follows the source): the loss kernel, then the agent.
 pub use jointppo_policy_capi::*;
