@@ -19,17 +19,23 @@ pub fn memory_limit(configured: u64, physical: Option<f64>) -> (f64, String) {
     }
     match physical {
         Some(total) => (
-            total / 2.0,
+            default_limit(physical),
             format!(
                 "half of this machine's {}; set memory_limit_mb to change it",
                 human(total)
             ),
         ),
         None => (
-            8.0 * 1024.0 * MIB,
+            default_limit(physical),
             "the default where physical memory is unknown; set memory_limit_mb".into(),
         ),
     }
+}
+
+/// The memory limit where none is configured: half of `physical` memory, or 8 GiB where it is
+/// unknown, in bytes.
+pub fn default_limit(physical: Option<f64>) -> f64 {
+    physical.map_or(8.0 * 1024.0 * MIB, |total| total / 2.0)
 }
 
 const MIB: f64 = 1024.0 * 1024.0;

@@ -437,7 +437,7 @@ impl Policy {
             mask: self.meta.action.mask_len() / space.heads[0],
         };
         let needed = per_cell.bytes_to_act(channels) * height as f64 * width as f64;
-        let limit = memory::physical_memory().map_or(8.0 * (1u64 << 30) as f64, |m| m / 2.0);
+        let limit = memory::default_limit(memory::physical_memory());
         if needed > limit {
             return Err(Error::arg(
                 "map size",
