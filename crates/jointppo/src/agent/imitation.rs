@@ -56,27 +56,17 @@ impl Agent {
             _ => f64::INFINITY,
         };
         let n_logits = space.n_logits();
-        // Rows of one minibatch, as the tensors evaluate takes.
+        let chosen: Vec<f32> = given.actions.iter().map(|&a| a as f32).collect();
+        // One minibatch's rows, as the tensors evaluate takes.
         let loss_of = |agent: &Agent, rows: &[usize]| {
-            let pick = |data: &[f32], width: usize| -> Vec<f32> {
-                rows.iter()
-                    .flat_map(|&r| data[r * width..(r + 1) * width].iter().copied())
-                    .collect()
-            };
-            let pick_bool = |data: &[bool], width: usize| -> Vec<bool> {
-                rows.iter()
-                    .flat_map(|&r| data[r * width..(r + 1) * width].iter().copied())
-                    .collect()
-            };
-            let chosen: Vec<f32> = pick(
-                &given.actions.iter().map(|&a| a as f32).collect::<Vec<_>>(),
-                k,
-            );
-            let active = bool_2d(&pick_bool(&given.active, k), k).to_kind(Kind::Float);
+            let active = bool_2d(&gather(&given.active, k, rows), k).to_kind(Kind::Float);
             let (logp, _, _) = agent.policy.evaluate(
-                &tensor_2d(&pick(&obs, agent.obs_dim), agent.obs_dim),
-                &tensor_2d(&chosen, k),
-                Some(&bool_2d(&pick_bool(&given.head_masks, n_logits), n_logits)),
+                &tensor_2d(&gather(&obs, agent.obs_dim, rows), agent.obs_dim),
+                &tensor_2d(&gather(&chosen, k, rows), k),
+                Some(&bool_2d(
+                    &gather(&given.head_masks, n_logits, rows),
+                    n_logits,
+                )),
                 &active,
             );
             -(logp * active).sum(Kind::Float) / rows.len() as f64
@@ -104,4 +94,11 @@ impl Agent {
         let all: Vec<usize> = (0..rows).collect();
         Ok(loss_of(self, &all).double_value(&[]) as f32)
     }
+}
+
+/// The rows `rows` of row-major `data` whose rows are `width` long, one after another.
+fn gather<T: Copy>(data: &[T], width: usize, rows: &[usize]) -> Vec<T> {
+    rows.iter()
+        .flat_map(|&r| data[r * width..(r + 1) * width].iter().copied())
+        .collect()
 }
