@@ -38,6 +38,35 @@ public final class ActionMasks {
         }
     }
 
+    /** {@code player}'s units with no action assigned in {@code gs}, in the engine's order. */
+    public static java.util.Set<rts.units.Unit> freeUnits(rts.GameState gs, int player) {
+        java.util.Set<rts.units.Unit> free = new java.util.LinkedHashSet<>();
+        for (rts.units.Unit u : gs.getPhysicalGameState().getUnits()) {
+            if (u.getPlayer() == player && gs.getActionAssignment(u) == null) {
+                free.add(u);
+            }
+        }
+        return free;
+    }
+
+    /**
+     * Each of {@code units}' {@link #UNIT_MASK}-entry masks of valid actions in {@code gs}, as
+     * the engine gives them (attacks within a {@code radius x radius} window), board as it is.
+     */
+    public static int[][] unitMasks(java.util.Collection<rts.units.Unit> units, rts.GameState gs,
+            rts.units.UnitTypeTable utt, int radius) {
+        return units.stream().map(u -> {
+            int[] m = new int[UNIT_MASK];
+            rts.UnitAction.getValidActionArray(u, gs, utt, m, radius, 0);
+            return m;
+        }).toArray(int[][]::new);
+    }
+
+    /** The board cells ({@code y * width + x}) of {@code units}, in their order. */
+    public static int[] cellsOf(java.util.Collection<rts.units.Unit> units, int width) {
+        return units.stream().mapToInt(u -> u.getY() * width + u.getX()).toArray();
+    }
+
     /** The free cells ({@code y * w + x}, ascending) of a location mask {@code [h][w]}. */
     public static int[] freeCells(int[][] locationMask) {
         int w = locationMask[0].length;

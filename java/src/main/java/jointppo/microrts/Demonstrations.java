@@ -2,7 +2,6 @@ package jointppo.microrts;
 
 import java.nio.file.Path;
 import java.util.ArrayList;
-import java.util.LinkedHashSet;
 import java.util.List;
 import java.util.Set;
 
@@ -69,23 +68,13 @@ public final class Demonstrations {
         int w = gs.getPhysicalGameState().getWidth();
         int cells = w * gs.getPhysicalGameState().getHeight();
         int radius = utt.getMaxAttackRange() * 2 + 1;
-        Set<Unit> free = new LinkedHashSet<>();
-        for (Unit u : gs.getPhysicalGameState().getUnits()) {
-            if (u.getPlayer() == player && gs.getActionAssignment(u) == null) {
-                free.add(u);
-            }
-        }
+        Set<Unit> free = ActionMasks.freeUnits(gs, player);
         if (free.isEmpty()) {
             return;
         }
-        int[] freeCells = free.stream().mapToInt(u -> u.getY() * w + u.getX()).toArray();
-        int[][] unitMasks = free.stream().map(u -> {
-            int[] m = new int[ActionMasks.UNIT_MASK];
-            UnitAction.getValidActionArray(u, gs, utt, m, radius, 0);
-            return m;
-        }).toArray(int[][]::new);
         boolean[] mask = new boolean[maskLen];
-        ActionMasks.write(mask, 0, cells, freeCells, unitMasks, seat);
+        ActionMasks.write(mask, 0, cells, ActionMasks.cellsOf(free, w), ActionMasks.unitMasks(free, gs, utt, radius),
+                seat);
         float[] seen = new float[obsDim];
         ObservationEncoder.encode(gs.getMatrixObservation(player), seat, seen, 0);
         for (Pair<Unit, UnitAction> ua : issued.getActions()) {

@@ -9,7 +9,6 @@ import java.nio.file.StandardCopyOption;
 import java.util.ArrayList;
 import java.util.Arrays;
 import java.util.HashMap;
-import java.util.LinkedHashSet;
 import java.util.List;
 import java.util.Map;
 import java.util.Optional;
@@ -232,12 +231,7 @@ public class JointPPOBot extends AI {
             acting.setTemperature(t);
         }
         int obsDim = acting.obsDim();
-        Set<Unit> free = new LinkedHashSet<>();
-        for (Unit u : gs.getPhysicalGameState().getUnits()) {
-            if (u.getPlayer() == player && gs.getActionAssignment(u) == null) {
-                free.add(u);
-            }
-        }
+        Set<Unit> free = ActionMasks.freeUnits(gs, player);
         List<int[]> chosen = new ArrayList<>();
         float[] obs = new float[obsDim];
         int maskLen = acting.maskLen();
@@ -246,15 +240,8 @@ public class JointPPOBot extends AI {
         while (!free.isEmpty()) {
             GameState seen = chosen.isEmpty() ? gs : afterOneCycle(gs, chosen, player);
             ObservationEncoder.encode(seen.getMatrixObservation(player), seat, obs, 0);
-            int[] freeCells = new int[free.size()];
-            int[][] unitMasks = new int[free.size()][];
-            int k = 0;
-            for (Unit u : free) {
-                freeCells[k] = u.getY() * w + u.getX();
-                unitMasks[k] = new int[ActionMasks.UNIT_MASK];
-                UnitAction.getValidActionArray(u, gs, utt, unitMasks[k], maxAttackRadius, 0);
-                k++;
-            }
+            int[] freeCells = ActionMasks.cellsOf(free, w);
+            int[][] unitMasks = ActionMasks.unitMasks(free, gs, utt, maxAttackRadius);
             if (free.size() > 1 && System.nanoTime() - start + passNanos > budgetNanos) {
                 // Out of time: every unit left chooses from one pass, each under a mask of its own.
                 boolean[] each = new boolean[free.size() * maskLen];
