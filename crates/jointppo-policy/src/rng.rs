@@ -1,17 +1,33 @@
-//! A small seedable random number generator (xoshiro256++) whose whole state is four `u64`s,
-//! so it can be saved in a checkpoint and a resumed run continues the same random stream.
+//! The random stream: `rand_xoshiro`'s xoshiro256++, whose whole state is four `u64`s, so it
+//! can be saved in a checkpoint (its serde form, `{"s": [..4 u64]}`) and a resumed run continues
+//! the same random stream; seeded by `rand`'s SplitMix64 expansion of a `u64`.
+//!
+//! The draws on top of it (`below`, `normal`, `shuffle`, `categorical`) are ours, not
+//! `rand_distr`'s or `rand`'s: theirs (Lemire's ranges, the ziggurat normal, weighted indices
+//! over a `Uniform`) consume the stream differently, so every seed's episodes, every test's
+//! numbers and every saved checkpoint's continuation would change. `uniform` is `rand`'s own
+//! `[0, 1)` double (53 bits), which is the same number ours always was.
 
+use rand::{Rng as _, RngCore, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 /// Deterministic random numbers for sampling actions, shuffling minibatches and environments.
 /// A saved state of all zeros (a stream that never leaves zero) is refused when read.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Deserialize)]
 #[serde(try_from = "SavedState")]
 pub struct Rng {
-    s: [u64; 4],
+    stream: Xoshiro256PlusPlus,
 }
 
-/// An [`Rng`]'s state as a file holds it, checked before it becomes one.
+/// Written as the stream alone (`{"s": [..]}`), as checkpoints have always held it.
+impl Serialize for Rng {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.stream.serialize(serializer)
+    }
+}
+
+/// An [`Rng`]'s state as a file holds it (xoshiro's serde form), checked before it becomes one.
 #[derive(Deserialize)]
 struct SavedState {
     s: [u64; 4],
@@ -28,23 +44,22 @@ impl TryFrom<SavedState> for Rng {
                     .into(),
             );
         }
-        Ok(Rng { s: saved.s })
+        // `from_seed` reads the four words back little-endian: the stream resumes at `s`.
+        let mut seed = [0u8; 32];
+        for (bytes, word) in seed.chunks_exact_mut(8).zip(saved.s) {
+            bytes.copy_from_slice(&word.to_le_bytes());
+        }
+        Ok(Rng {
+            stream: Xoshiro256PlusPlus::from_seed(seed),
+        })
     }
 }
 
 impl Rng {
     /// A generator whose stream is fixed by `seed` (expanded with SplitMix64).
     pub fn new(seed: u64) -> Self {
-        let mut z = seed;
-        let mut next = || {
-            z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut x = z;
-            x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            x ^ (x >> 31)
-        };
         Rng {
-            s: [next(), next(), next(), next()],
+            stream: Xoshiro256PlusPlus::seed_from_u64(seed),
         }
     }
 
@@ -55,21 +70,12 @@ impl Rng {
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        let s = &mut self.s;
-        let result = (s[0].wrapping_add(s[3])).rotate_left(23).wrapping_add(s[0]);
-        let t = s[1] << 17;
-        s[2] ^= s[0];
-        s[3] ^= s[1];
-        s[1] ^= s[2];
-        s[0] ^= s[3];
-        s[2] ^= t;
-        s[3] = s[3].rotate_left(45);
-        result
+        self.stream.next_u64()
     }
 
     /// Uniform in `[0, 1)` with 53 random bits.
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        self.stream.gen::<f64>()
     }
 
     /// Uniform integer in `0..n` (`n > 0`).
@@ -111,17 +117,48 @@ impl Rng {
     }
 }
 
-/// A random number (the standard library's per-process random hash keys, the clock and the
-/// process id), for run ids (asynchronous runs, CLI run directories) and sampler
-/// incarnations; not for cryptography.
+/// A random number from the operating system's entropy (through `rand`'s thread-local
+/// generator), for run ids (asynchronous runs, CLI run directories) and sampler incarnations.
 pub fn random_u64() -> u64 {
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    h.write_u128(now);
-    h.write_u32(std::process::id());
-    h.finish()
+    rand::random()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The stream and the saved state of seed 2026, as the hand-written xoshiro256++ this module
+    /// held before `rand_xoshiro` gave them (the reference numbers of the xoshiro paper's C code
+    /// with SplitMix64 seeding): seeds, tests and checkpoints continue bit for bit.
+    #[test]
+    fn seed_2026_gives_the_numbers_and_the_state_it_always_gave() {
+        let mut rng = Rng::new(2026);
+        let words = [rng.next_u64(), rng.next_u64(), rng.next_u64()];
+        assert_eq!(
+            words,
+            [
+                0x6d4f_f061_9c33_9b97,
+                0x9d34_f449_7825_b7a7,
+                0xb8d2_5ad9_6777_0acd
+            ]
+        );
+        assert_eq!(rng.uniform(), 0.8641163769559304);
+        let saved = serde_json::to_string(&rng).unwrap();
+        assert_eq!(
+            saved,
+            r#"{"s":[4049354770899406388,14587057624802770241,11206899316933760735,14363257846568170538]}"#
+        );
+    }
+
+    #[test]
+    fn a_saved_state_resumes_the_same_stream_and_all_zeros_is_refused() {
+        let mut rng = Rng::new(7);
+        rng.next_u64();
+        let mut resumed: Rng = serde_json::from_str(&serde_json::to_string(&rng).unwrap()).unwrap();
+        let ahead: Vec<u64> = (0..5).map(|_| rng.next_u64()).collect();
+        let again: Vec<u64> = (0..5).map(|_| resumed.next_u64()).collect();
+        assert_eq!(ahead, again);
+        let zeros = serde_json::from_str::<Rng>(r#"{"s":[0,0,0,0]}"#).unwrap_err();
+        assert!(zeros.to_string().contains("all zeros"), "{zeros}");
+    }
 }
