@@ -3,6 +3,7 @@ package jointppo.microrts;
 import java.nio.file.Path;
 import java.util.ArrayList;
 import java.util.List;
+import java.util.Random;
 import java.util.Set;
 
 import ai.core.AI;
@@ -21,6 +22,12 @@ import util.Pair;
  * the type's parameter). Every unit of a cycle is recorded against the cycle's state (the agent
  * in play sees the state after its earlier choices: close enough for a bootstrap). Actions the
  * agent's masks would not allow are left out, and counted.
+ *
+ * <p>The scripted bots and CoacAI are deterministic, so every game of one pairing is the same
+ * game: more games add no new states. With a {@code noise} above 0, each unit action the expert
+ * issues is, with that probability, replaced in play by one of the unit's legal actions drawn at
+ * random (the row still holds the expert's choice): the games part ways, and the rows include the
+ * states a learner's mistakes lead to, labelled with what the expert does there.
  */
 public final class Demonstrations {
     private final int obsDim;
@@ -41,12 +48,17 @@ public final class Demonstrations {
 
     /**
      * Adds {@code games} games of {@code expert} in {@code seat} against {@code opponent}, each
-     * at most {@code maxCycles} cycles; returns the rows they gave.
+     * at most {@code maxCycles} cycles, the expert's actions replaced in play with probability
+     * {@code noise} (drawn from {@code seed}); returns the rows they gave.
      */
     public int record(Path micrortsHome, UnitTypeTable utt, Opponent expert, Opponent opponent, Seat seat, int games,
-            int maxCycles) throws Exception {
+            int maxCycles, double noise, long seed) throws Exception {
+        if (!(noise >= 0 && noise <= 1)) {
+            throw new IllegalArgumentException("noise must be in [0, 1], got " + noise);
+        }
         int before = rows();
         int p = seat.player();
+        Random random = new Random(seed);
         for (int g = 0; g < games; g++) {
             GameState gs = new GameState(PhysicalGameState.load(micrortsHome.resolve(map.path()).toString(), utt), utt);
             AI[] bots = {expert.create(utt), opponent.create(utt)};
@@ -55,12 +67,28 @@ public final class Demonstrations {
                 PlayerAction mine = bots[0].getAction(p, gs);
                 PlayerAction theirs = bots[1].getAction(1 - p, gs);
                 add(gs, mine, p, seat, utt);
-                gs.issueSafe(mine);
+                gs.issueSafe(noise > 0 ? perturbed(mine, gs, noise, random) : mine);
                 gs.issueSafe(theirs);
                 over = gs.cycle();
             }
         }
         return rows() - before;
+    }
+
+    /** {@code issued} with each unit's action replaced, with probability {@code noise}, by a random legal one. */
+    private static PlayerAction perturbed(PlayerAction issued, GameState gs, double noise, Random random) {
+        PlayerAction played = new PlayerAction();
+        for (Pair<Unit, UnitAction> ua : issued.getActions()) {
+            UnitAction action = ua.m_b;
+            if (random.nextDouble() < noise) {
+                List<UnitAction> legal = ua.m_a.getUnitActions(gs);
+                if (!legal.isEmpty()) {
+                    action = legal.get(random.nextInt(legal.size()));
+                }
+            }
+            played.addUnitAction(ua.m_a, action);
+        }
+        return played;
     }
 
     /** The rows of one cycle: every unit action the expert issued to a free unit of its own. */

@@ -16,12 +16,14 @@ import rts.units.UnitTypeTable;
 public final class Imitate {
     static final String USAGE = """
             usage: Imitate --out FILE --expert coacai [--opponent coacai[,workerrush,...]] [--seat both|0|1]
-                           [--map 10x10] [--games 2] [--max-cycles N] [--epochs 10] [--minibatch 256]
+                           [--map 10x10] [--games 2] [--max-cycles N] [--noise 0] [--epochs 10] [--minibatch 256]
                            [--resume CKPT | --network mlp|cnn|gridnet --envs 24 --num-steps 256 --steps N --seed 1]
                            [--set key.path=value ...]
               --games per opponent and seat; --max-cycles defaults to the competition's limit for the map;
+              --noise: the probability that an expert's unit action is replaced in play by a random legal one
+              (its row keeps the expert's choice), so that games of deterministic bots part ways (drawn from --seed);
               the agent's learning rate and gradient clip are its config's (--set ppo.learning_rate=...)""";
-    static final Set<String> OPTIONS = Set.of("out", "expert", "opponent", "seat", "map", "games", "max-cycles",
+    static final Set<String> OPTIONS = Set.of("out", "expert", "opponent", "seat", "map", "games", "max-cycles", "noise",
             "epochs", "minibatch", "resume", "network", "envs", "num-steps", "steps", "seed", "loss", "w", "clip");
 
     private Imitate() {}
@@ -41,6 +43,8 @@ public final class Imitate {
         int maxCycles = cl.getInt("max-cycles", map.competitionCycles());
         int epochs = cl.getInt("epochs", 10);
         int minibatch = cl.getInt("minibatch", 256);
+        double noise = cl.getFloat("noise", 0f);
+        long seed = cl.getLong("seed", 1);
         if (games < 1 || maxCycles < 1) {
             throw new IllegalArgumentException("--games and --max-cycles must be at least 1");
         }
@@ -50,7 +54,7 @@ public final class Imitate {
         for (String name : cl.get("opponent", "coacai").split(",")) {
             Opponent opponent = Opponent.parse(name.trim());
             for (Seat seat : Seat.parse(cl.get("seat", "both"), "--seat")) {
-                int rows = d.record(home, utt, expert, opponent, seat, games, maxCycles);
+                int rows = d.record(home, utt, expert, opponent, seat, games, maxCycles, noise, seed++);
                 System.out.printf(Locale.ROOT, "%s as player %d against %s on %s: %d rows%n", expert.cliName(),
                         seat.player(), opponent.cliName(), map.name(), rows);
             }

@@ -1,10 +1,13 @@
 package jointppo.microrts;
 
 import static org.junit.jupiter.api.Assertions.assertEquals;
+import static org.junit.jupiter.api.Assertions.assertFalse;
+import static org.junit.jupiter.api.Assertions.assertThrows;
 import static org.junit.jupiter.api.Assertions.assertTrue;
 
 import java.nio.file.Files;
 import java.nio.file.Path;
+import java.util.Arrays;
 import java.util.Set;
 
 import org.junit.jupiter.api.Test;
@@ -16,7 +19,7 @@ import rts.units.UnitTypeTable;
 /**
  * Behaviour cloning from a scripted bot's games: its actions, in the agent's encoding and seat,
  * are legal under the agent's masks; the agent learns them (the loss falls) and the checkpoint
- * goes on training with Train --resume.
+ * goes on training with Train --resume; noise in play makes a deterministic pairing's games differ.
  */
 class ImitateTest {
     @Test
@@ -24,7 +27,7 @@ class ImitateTest {
         GameMap map = GameMap.BASES_WORKERS_8X8;
         Demonstrations d = new Demonstrations(map);
         int rows = d.record(MicrortsHome.locate(), new UnitTypeTable(), Opponent.parse("workerrush"), Opponent.PASSIVE,
-                Seat.PLAYER_1, 1, 150);
+                Seat.PLAYER_1, 1, 150, 0, 1);
         assertEquals(rows, d.rows());
         assertTrue(d.rows() > 20, d.rows() + " rows");
         assertEquals(0, d.skipped(), "a worker rush does nothing the masks forbid");
@@ -43,5 +46,28 @@ class ImitateTest {
                 "--map", "8x8", "--steps", "64", "--max-steps", "50", "--opponent", "passive"}, Train.OPTIONS, Set.of()),
                 out);
         assertTrue(Files.isRegularFile(out.resolve("final.safetensors")));
+    }
+
+    @Test
+    void noiseMakesTheGamesOfDeterministicBotsPartWaysAndKeepsTheExpertsLabels() throws Exception {
+        GameMap map = GameMap.BASES_WORKERS_8X8;
+        UnitTypeTable utt = new UnitTypeTable();
+        Opponent expert = Opponent.parse("workerrush");
+        Demonstrations plain = new Demonstrations(map);
+        plain.record(MicrortsHome.locate(), utt, expert, Opponent.parse("lightrush"), Seat.PLAYER_0, 2, 300, 0, 1);
+        assertEquals(0, plain.rows() % 2, "two noiseless games of two scripted bots are one game twice");
+        int half = plain.rows() / 2;
+        float[] obs = plain.obs();
+        int dim = obs.length / plain.rows();
+        assertTrue(Arrays.equals(obs, 0, half * dim, obs, half * dim, 2 * half * dim));
+
+        Demonstrations noisy = new Demonstrations(map);
+        noisy.record(MicrortsHome.locate(), utt, expert, Opponent.parse("lightrush"), Seat.PLAYER_0, 2, 300, 0.3, 1);
+        assertTrue(noisy.rows() > 20, noisy.rows() + " rows");
+        assertFalse(Arrays.equals(plain.obs(), noisy.obs()), "noise changes the states the expert meets");
+        assertEquals(0, noisy.skipped(), "the rows hold the expert's own (legal) choices, not the random ones");
+        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                () -> noisy.record(MicrortsHome.locate(), utt, expert, Opponent.PASSIVE, Seat.PLAYER_0, 1, 10, 1.5, 1));
+        assertTrue(e.getMessage().contains("noise"), e.getMessage());
     }
 }
