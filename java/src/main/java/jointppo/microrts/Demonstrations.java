@@ -10,6 +10,7 @@ import ai.core.AI;
 import rts.GameState;
 import rts.PhysicalGameState;
 import rts.PlayerAction;
+import rts.ResourceUsage;
 import rts.UnitAction;
 import rts.units.Unit;
 import rts.units.UnitTypeTable;
@@ -75,18 +76,35 @@ public final class Demonstrations {
         return rows() - before;
     }
 
-    /** {@code issued} with each unit's action replaced, with probability {@code noise}, by a random legal one. */
+    /**
+     * {@code issued} with each unit's action replaced, with probability {@code noise}, by a random
+     * legal one; a random one that would clash with what is already claimed (resources, cells, by
+     * ongoing actions or earlier units) gives way to the expert's, and an expert's that then
+     * clashes to a one-cycle wait.
+     */
     private static PlayerAction perturbed(PlayerAction issued, GameState gs, double noise, Random random) {
+        PhysicalGameState pgs = gs.getPhysicalGameState();
+        ResourceUsage claimed = gs.getResourceUsage().clone();
         PlayerAction played = new PlayerAction();
         for (Pair<Unit, UnitAction> ua : issued.getActions()) {
+            Unit u = ua.m_a;
             UnitAction action = ua.m_b;
             if (random.nextDouble() < noise) {
-                List<UnitAction> legal = ua.m_a.getUnitActions(gs);
+                List<UnitAction> legal = u.getUnitActions(gs);
                 if (!legal.isEmpty()) {
                     action = legal.get(random.nextInt(legal.size()));
                 }
             }
-            played.addUnitAction(ua.m_a, action);
+            for (UnitAction fallback : new UnitAction[] {ua.m_b, new UnitAction(UnitAction.TYPE_NONE, 1)}) {
+                if (action.resourceUsage(u, pgs).consistentWith(claimed, gs)) {
+                    break;
+                }
+                action = fallback;
+            }
+            ResourceUsage needs = action.resourceUsage(u, pgs);
+            claimed.merge(needs);
+            played.addUnitAction(u, action);
+            played.getResourceUsage().merge(needs);
         }
         return played;
     }
