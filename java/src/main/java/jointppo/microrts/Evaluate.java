@@ -22,9 +22,11 @@ import rts.units.UnitTypeTable;
  */
 public final class Evaluate {
     static final String USAGE = """
-            usage: Evaluate --checkpoint FILE [--opponent coacai] [--games 50] [--side 0|1|both]
+            usage: Evaluate --checkpoint FILE | --shipped [--opponent coacai] [--games 50] [--side 0|1|both]
                             [--map 10x10] [--max-cycles N] [--temperature %s | --greedy] [--seed 0]
                             [--stall 300:3 | --stall off] [--census CYCLES]
+              --shipped plays the bot as a tournament builds it by name (the committed or jar's
+              model, its size-free fallback and its specialists on the maps they were trained for);
               --games is per seat; --temperature T samples from softmax(logits / T) (the
               default is every JointPPOBot's; 1: as in training; --greedy, or 0: the most
               likely actions); --seed starts the bot's random
@@ -51,8 +53,12 @@ public final class Evaluate {
     /** The main's body: bad arguments, a checkpoint that cannot be read or cannot play the map among them, throw. */
     static void run(String[] args) throws Exception {
         CommandLine cl = new CommandLine(args, Set.of("checkpoint", "opponent", "games", "map", "max-cycles",
-                "side", "temperature", "seed", "census", "stall"), Set.of("greedy"));
-        Path checkpoint = Path.of(cl.required("checkpoint"));
+                "side", "temperature", "seed", "census", "stall"), Set.of("greedy", "shipped"));
+        if (cl.has("shipped") == cl.has("checkpoint")) {
+            throw new IllegalArgumentException("give one of --checkpoint FILE and --shipped");
+        }
+        boolean shipped = cl.has("shipped");
+        Path checkpoint = shipped ? JointPPOBot.defaultModel() : Path.of(cl.required("checkpoint"));
         Opponent opponent = Opponent.parse(cl.get("opponent", "coacai"));
         GameMap map = GameMap.parse(cl.get("map", "10x10"));
         List<Seat> seats = Seat.parse(cl.get("side", "0"), "--side");
@@ -68,7 +74,7 @@ public final class Evaluate {
         float temperature = cl.has("greedy") ? 0f : cl.getFloat("temperature", JointPPOBot.DEFAULT_TEMPERATURE);
         StallBreak stall = StallBreak.parse(cl.get("stall", StallBreak.DEFAULT.text()), "--stall");
         UnitTypeTable utt = new UnitTypeTable();
-        JointPPOBot bot = loadBot(utt, checkpoint, temperature, stall);
+        JointPPOBot bot = loadBot(utt, checkpoint, temperature, stall, shipped ? Specialists.shipped() : Specialists.NONE);
         List<Long> nanos = new ArrayList<>();
         try {
             bot.prepareFor(map.height(), map.width());
@@ -108,9 +114,10 @@ public final class Evaluate {
     }
 
     /** The bot of {@code checkpoint}, or why it cannot be read (missing, not a policy) as bad input. */
-    private static JointPPOBot loadBot(UnitTypeTable utt, Path checkpoint, float temperature, StallBreak stall) {
+    private static JointPPOBot loadBot(UnitTypeTable utt, Path checkpoint, float temperature, StallBreak stall,
+            Specialists specialists) {
         try {
-            return new JointPPOBot(utt, checkpoint, temperature, stall);
+            return new JointPPOBot(utt, checkpoint, temperature, stall, specialists);
         } catch (JointPpoException e) {
             throw new IllegalArgumentException("--checkpoint " + checkpoint + ": " + e.getMessage(), e);
         }

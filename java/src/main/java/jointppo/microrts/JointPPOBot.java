@@ -20,6 +20,7 @@ import jointppo.Action;
 import jointppo.BuildTree;
 import jointppo.Policy;
 import rts.GameState;
+import rts.PhysicalGameState;
 import rts.PlayerAction;
 import rts.ResourceUsage;
 import rts.UnitAction;
@@ -37,7 +38,8 @@ import util.Pair;
  * It plays either seat: player 1 sees the board turned as in training ({@link Seat}). A
  * gridnet model ({@code Train --network gridnet}) plays any map size; on a map size another
  * model was not trained on, the bot plays the size-free fallback gridnet it ships
- * ({@link #FALLBACK_MODEL}) and says so in its log, once per game.
+ * ({@link #FALLBACK_MODEL}); a bot built by name plays, on a map one of its {@link Specialists}
+ * was trained for, that specialist. It says which model plays in its log, once per game.
  *
  * <p>Built reflectively by tournaments with {@code (UnitTypeTable)}: the model then comes from
  * the system property {@code jointppo.bot.checkpoint}, else the model inside the bot jar
@@ -88,6 +90,16 @@ public class JointPPOBot extends AI {
     private final StallBreak stall;
     private final StallBreak.Watch stallWatch;
     private final Policy policy;
+    /** Models for the maps they were trained on, played there in place of {@link #policy}. */
+    private final Specialists specialists;
+    /** The specialists' policies loaded so far, by model file name. */
+    private final Map<String, Policy> specialistPolicies = new HashMap<>();
+    /** The map (the game's board object) {@link #specialist} was looked up for. */
+    private PhysicalGameState lookedUp;
+    /** The specialist playing the game on {@link #lookedUp}, if there is one. */
+    private Optional<Specialists.Specialist> specialist = Optional.empty();
+    /** The seed of {@link #seed}, which a specialist loaded later starts from too. */
+    private long seed;
     /** A gridnet for the map size being played, where that is not {@link #policy}'s own. */
     private Policy resized;
     /** The model {@link #resized} is of: {@link #checkpoint}, or the fallback model. */
@@ -102,8 +114,9 @@ public class JointPPOBot extends AI {
     /** What the last forward pass took (a pass that would end past the budget is not started). */
     private long passNanos;
 
+    /** The bot as tournaments build it: the shipped model, its fallback and its specialists. */
     public JointPPOBot(UnitTypeTable utt) {
-        this(utt, defaultModel(), defaultTemperature(), defaultStallBreak());
+        this(utt, defaultModel(), defaultTemperature(), defaultStallBreak(), Specialists.shipped());
     }
 
     /**
@@ -124,6 +137,11 @@ public class JointPPOBot extends AI {
 
     /** Plays {@code model} sampling at {@code temperature}, breaking stalls as {@code stall} says. */
     public JointPPOBot(UnitTypeTable utt, Path model, float temperature, StallBreak stall) {
+        this(utt, model, temperature, stall, Specialists.NONE);
+    }
+
+    /** As above, playing {@code specialists} on the maps they were trained for. */
+    public JointPPOBot(UnitTypeTable utt, Path model, float temperature, StallBreak stall, Specialists specialists) {
         if (!(temperature == 0 || (temperature >= 1e-4f && temperature <= 1e4f))) {
             throw new IllegalArgumentException(
                     "temperature must be 0 (the most likely actions) or between 1e-4 and 1e4, got " + temperature);
@@ -134,15 +152,18 @@ public class JointPPOBot extends AI {
         this.stall = stall;
         this.stallWatch = stall.watch();
         this.policy = Policy.load(model);
+        this.specialists = specialists;
         this.maxAttackRadius = utt.getMaxAttackRange() * 2 + 1;
     }
 
     /** Restarts the random stream the bot samples from (seed 0 after loading): same seed, same games. */
     public void seed(long seed) {
+        this.seed = seed;
         policy.seed(seed);
         if (resized != null) {
             resized.seed(seed);
         }
+        specialistPolicies.values().forEach(p -> p.seed(seed));
     }
 
     /** The temperature of a bot built by name: the system property, else {@link #DEFAULT_TEMPERATURE}. */
@@ -225,7 +246,7 @@ public class JointPPOBot extends AI {
         int w = gs.getPhysicalGameState().getWidth();
         int h = gs.getPhysicalGameState().getHeight();
         int cells = w * h;
-        Policy acting = policyFor(h, w);
+        Policy acting = policyFor(gs.getPhysicalGameState());
         float t = stallWatch.stalled(gs) ? stall.temperature() : temperature;
         if (t > 0) {
             acting.setTemperature(t);
@@ -287,6 +308,33 @@ public class JointPPOBot extends AI {
     }
 
     /**
+     * The policy for the map of {@code pgs}: its specialist where there is one (looked up once per
+     * game, by the board object; a partially observable game, which hides the other side's base,
+     * finds none), else {@link #policyFor(int, int)} by size.
+     */
+    private Policy policyFor(PhysicalGameState pgs) {
+        if (pgs != lookedUp && !specialists.isEmpty()) {
+            lookedUp = pgs;
+            specialist = specialists.forMap(MapFingerprint.of(pgs));
+        }
+        int h = pgs.getHeight();
+        int w = pgs.getWidth();
+        if (specialist.isPresent()) {
+            Specialists.Specialist s = specialist.get();
+            Policy p = specialistPolicies.computeIfAbsent(s.model(), m -> {
+                Policy loaded = Policy.load(Specialists.modelFile(s));
+                loaded.seed(seed);
+                return loaded;
+            });
+            if (p.obsDim() == ObservationEncoder.size(h, w)) {
+                announce(w + "x" + h + " with " + s.model() + " (the specialist for " + s.map() + ")");
+                return p;
+            }
+        }
+        return policyFor(h, w);
+    }
+
+    /**
      * The policy for an {@code h x w} map: the loaded one on its own map size; else (a gridnet)
      * the same weights for this size; else the size-free fallback model ({@link #FALLBACK_MODEL})
      * for this size. Kept for the next call; the choice is logged once per game.
@@ -327,6 +375,11 @@ public class JointPPOBot extends AI {
             fallback = Policy.load(file);
         }
         return fallback;
+    }
+
+    /** The model choice of the game being played, as the log gave it (null before its first cycle). */
+    String choice() {
+        return announced;
     }
 
     /** Writes which model plays the game to the log, once per game. */
@@ -388,7 +441,7 @@ public class JointPPOBot extends AI {
 
     @Override
     public AI clone() {
-        return new JointPPOBot(utt, checkpoint, temperature, stall);
+        return new JointPPOBot(utt, checkpoint, temperature, stall, specialists);
     }
 
     @Override
@@ -407,6 +460,7 @@ public class JointPPOBot extends AI {
                 p.close();
             }
         }
+        specialistPolicies.values().forEach(Policy::close);
     }
 
     @Override

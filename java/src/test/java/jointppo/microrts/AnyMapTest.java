@@ -25,7 +25,7 @@ import rts.units.UnitTypeTable;
  * The bot as a tournament builds it ({@code new JointPPOBot(utt)}, the default model) on every
  * map it may be given: each of the competition's eight public maps and a map it has never seen
  * (made here: 7x11, walls, two bases a player), from both seats, never throwing, each game
- * saying once which model plays it.
+ * saying once which model plays it (a specialist on its own map, else the fallback).
  */
 class AnyMapTest {
     /** Cycles per game: enough for every unit type to act, short enough for the suite. */
@@ -36,6 +36,7 @@ class AnyMapTest {
         List<GameMap> maps = new ArrayList<>(GameMap.COMPETITION);
         maps.add(GameMap.of(MicrortsHome.locate(), unseenMap(dir)));
         UnitTypeTable utt = new UnitTypeTable();
+        Specialists specialists = Specialists.shipped();
         for (GameMap map : maps) {
             for (Seat seat : Seat.values()) {
                 JointPPOBot bot = new JointPPOBot(utt);
@@ -52,9 +53,14 @@ class AnyMapTest {
                 String what = map.name() + " as " + seat;
                 assertEquals(-1, r.crashed(), what + ": " + r.crash());
                 String said = log.toString();
-                // The default model is the 10x10 one: every map here is played by the fallback.
-                assertTrue(said.contains("playing " + map.width() + "x" + map.height()
-                        + " with microrts-gridnet-10x10.safetensors (the size-free fallback"), what + ": " + said);
+                // The default model is the 10x10 one: every map here is played by its specialist
+                // where the committed index has one (models/specialists.txt), else by the fallback.
+                String size = map.width() + "x" + map.height();
+                String expected = specialists.forMap(MapFingerprint.of(PhysicalGameState.load(
+                        MicrortsHome.locate().resolve(map.path()).toString(), utt)))
+                        .map(s -> "playing " + size + " with " + s.model() + " (the specialist for " + s.map() + ")")
+                        .orElse("playing " + size + " with microrts-gridnet-10x10.safetensors (the size-free fallback");
+                assertTrue(said.contains(expected), what + ": " + said);
                 assertEquals(1, said.split("JointPPOBot: playing", -1).length - 1, what + ": said once: " + said);
                 List<Long> ours = r.getActionNanos().get(seat.player());
                 long max = ours.stream().mapToLong(Long::longValue).max().orElse(0);

@@ -33,6 +33,25 @@ class EvaluateTest {
     }
 
     @Test
+    void theShippedBotPlaysTheSpecialistOfTheMap() throws Exception {
+        PrintStream before = System.err;
+        ByteArrayOutputStream log = new ByteArrayOutputStream();
+        System.setErr(new PrintStream(log, true, StandardCharsets.UTF_8));
+        String out;
+        try {
+            out = printed(() -> Evaluate.run(new String[] {"--shipped", "--opponent", "passive", "--games", "1",
+                    "--map", "basesWorkers8x8A", "--max-cycles", "20"}));
+        } finally {
+            System.setErr(before);
+        }
+        assertTrue(out.contains("vs passive on maps/8x8/basesWorkers8x8A.xml as player 0, 1 games:"), out);
+        String said = log.toString(StandardCharsets.UTF_8);
+        assertTrue(said.contains("(the specialist for basesWorkers8x8A)"), said);
+        assertThrows(IllegalArgumentException.class, () -> Evaluate.run(new String[] {"--games", "1"}),
+                "neither --checkpoint nor --shipped");
+    }
+
+    @Test
     void aCheckpointThatCannotBeReadIsRefusedByName(@TempDir Path dir) throws Exception {
         Path missing = dir.resolve("missing.safetensors");
         IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
@@ -59,7 +78,7 @@ class EvaluateTest {
     void badOptionsAreRefused() {
         for (String[] bad : new String[][] {{"--games", "0"}, {"--side", "2"}, {"--temperature", "-1"},
                 {"--greedy", "--temperature", "1"}, {"--opponent", "nobody"}, {"--census", "-5"},
-                {"--stall", "300"}, {"--stall", "-1:3"}, {"--stall", "300:0"}}) {
+                {"--stall", "300"}, {"--stall", "-1:3"}, {"--stall", "300:0"}, {"--shipped"}}) {
             String[] args = new String[bad.length + 2];
             args[0] = "--checkpoint";
             args[1] = MODEL;

@@ -1,0 +1,117 @@
+package jointppo.microrts;
+
+import static org.junit.jupiter.api.Assertions.assertEquals;
+import static org.junit.jupiter.api.Assertions.assertNotEquals;
+import static org.junit.jupiter.api.Assertions.assertThrows;
+import static org.junit.jupiter.api.Assertions.assertTrue;
+
+import java.nio.file.Files;
+import java.nio.file.Path;
+import java.util.HashSet;
+import java.util.Set;
+
+import org.junit.jupiter.api.Test;
+
+import ai.abstraction.partialobservability.POWorkerRush;
+import jointppo.BuildTree;
+import rts.GameState;
+import rts.PhysicalGameState;
+import rts.PlayerAction;
+import rts.units.UnitTypeTable;
+
+/**
+ * Specialists: a map is known from inside a game by its fingerprint (size, walls, bases and
+ * resources), the same at every cycle and different for each competition map; the bot plays a
+ * map's specialist there and its own model or fallback elsewhere; a bad index is refused naming
+ * its line; the committed index names models that exist.
+ */
+class SpecialistsTest {
+    private static final UnitTypeTable UTT = new UnitTypeTable();
+
+    private static PhysicalGameState load(GameMap map) throws Exception {
+        return PhysicalGameState.load(MicrortsHome.locate().resolve(map.path()).toString(), UTT);
+    }
+
+    @Test
+    void everyCompetitionMapHasItsOwnFingerprintWhichAGameKeeps() throws Exception {
+        Set<String> seen = new HashSet<>();
+        for (GameMap map : GameMap.COMPETITION) {
+            // basesWorkers8x8A and 16x16A are 0.3.2's basesWorkers8x8 and 16x16 byte for byte.
+            assertTrue(seen.add(MapFingerprint.of(load(map))), map.name() + " shares its fingerprint");
+        }
+        GameMap map = GameMap.parse("basesWorkers16x16A");
+        String start = MapFingerprint.of(load(map));
+        assertEquals(start, MapFingerprint.of(load(map)));
+        GameState gs = new GameState(load(map), UTT);
+        POWorkerRush[] rushes = {new POWorkerRush(UTT), new POWorkerRush(UTT)};
+        for (int cycle = 0; cycle < 200; cycle++) {
+            for (int p = 0; p < 2; p++) {
+                PlayerAction pa = rushes[p].getAction(p, gs);
+                gs.issueSafe(pa);
+            }
+            gs.cycle();
+        }
+        assertEquals(start, MapFingerprint.of(gs.getPhysicalGameState()), "workers moving leave the map's fingerprint");
+        assertNotEquals(start, MapFingerprint.of(load(GameMap.parse("TwoBasesBarracks16x16"))));
+    }
+
+    @Test
+    void theBotPlaysTheSpecialistOnItsMapAndItsOwnModelsElsewhere() throws Exception {
+        GameMap special = GameMap.parse("basesWorkers8x8A");
+        Specialists one = Specialists.parse(MapFingerprint.of(load(special))
+                + " microrts-gridnet-8x8A.safetensors basesWorkers8x8A  # the transfer run\n", "test index");
+        Path model = BuildTree.root().orElseThrow().resolve(JointPPOBot.DEFAULT_MODEL);
+        for (Seat seat : Seat.values()) {
+            assertEquals(" with microrts-gridnet-8x8A.safetensors (the specialist for basesWorkers8x8A)",
+                    choiceOn(special, seat, new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, one)));
+            assertTrue(choiceOn(GameMap.parse("FourBasesWorkers8x8"), seat,
+                    new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, one)).contains("the size-free fallback"));
+            assertTrue(choiceOn(GameMap.parse("10x10"), seat,
+                    new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, one)).contains("(its own map size)"));
+            assertTrue(choiceOn(special, seat, new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, Specialists.NONE))
+                    .contains("the size-free fallback"), "a bot given no specialists plays none");
+        }
+    }
+
+    /** What the bot said plays a short game on {@code map}, after "playing WxH". */
+    private static String choiceOn(GameMap map, Seat seat, JointPPOBot bot) throws Exception {
+        try {
+            Match.Result r = Match.playFrom(seat, MicrortsHome.locate(), map, UTT, bot, new POWorkerRush(UTT), 30);
+            assertEquals(-1, r.crashed(), map.name() + ": " + r.crash());
+            String choice = bot.choice();
+            String size = map.width() + "x" + map.height();
+            assertTrue(choice.startsWith(size), choice);
+            return choice.substring(size.length());
+        } finally {
+            bot.close();
+        }
+    }
+
+    @Test
+    void aBadIndexIsRefusedNamingItsLine() {
+        IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
+                () -> Specialists.parse("# fine\n8x8-0123456789ab model.safetensors\n", "idx"));
+        assertTrue(e.getMessage().startsWith("idx line 2: expected `FINGERPRINT MODEL.safetensors MAP_NAME`"),
+                e.getMessage());
+        e = assertThrows(IllegalArgumentException.class, () -> Specialists.parse(
+                "8x8-0123456789ab a.safetensors m\n8x8-0123456789ab b.safetensors m\n", "idx"));
+        assertTrue(e.getMessage().contains("idx line 2: map m (8x8-0123456789ab) already has a specialist, a.safetensors"),
+                e.getMessage());
+        assertThrows(IllegalArgumentException.class,
+                () -> Specialists.parse("8x8-0123456789ab ../x.safetensors m\n", "idx"));
+    }
+
+    @Test
+    void theCommittedIndexNamesModelsThatExist() throws Exception {
+        Path root = BuildTree.root().orElseThrow();
+        Path index = root.resolve(Specialists.INDEX);
+        assertTrue(Files.isRegularFile(index), index + " is committed");
+        Specialists shipped = Specialists.parse(Files.readString(index), index.toString());
+        for (GameMap map : GameMap.COMPETITION) {
+            shipped.forMap(MapFingerprint.of(load(map))).ifPresent(s -> {
+                assertTrue(Files.isRegularFile(root.resolve("models").resolve(s.model())), s.model());
+                assertEquals(map.name(), s.map(), "the index names the map it was trained on");
+            });
+        }
+    }
+}
