@@ -10,10 +10,9 @@ use std::ffi::c_char;
 
 use jointppo::policy::ActOutput;
 use jointppo::{ActionSpace, LossKind};
+use jointppo_bridge::c::args;
+use jointppo_bridge::c::error::{guard, Error, Result};
 
-use crate::args;
-use crate::core_error::CoreResult;
-use crate::error::{guard, Error, Result};
 use crate::handle::{self, Agent};
 
 /// The shapes of an agent's inputs and outputs: what its buffers must hold.
@@ -166,9 +165,9 @@ pub unsafe extern "C" fn jp_agent_new(
         // SAFETY: the caller promises a NUL-terminated string.
         let text = unsafe { args::text("config_toml", config_toml) }?;
         args::out("agent_out", agent_out)?;
-        let cfg = jointppo::Config::from_toml_with_overrides(text, &[]).c()?;
+        let cfg = jointppo::Config::from_toml_with_overrides(text, &[])?;
         // SAFETY: `agent_out` is checked above.
-        unsafe { publish(jointppo::Agent::new(cfg).c()?, agent_out) }
+        unsafe { publish(jointppo::Agent::new(cfg)?, agent_out) }
     })
 }
 
@@ -189,7 +188,7 @@ pub unsafe extern "C" fn jp_agent_load(path: *const c_char, agent_out: *mut *mut
         let path = unsafe { args::path("path", path) }?;
         args::out("agent_out", agent_out)?;
         // SAFETY: `agent_out` is checked above.
-        unsafe { publish(jointppo::Agent::load(path).c()?, agent_out) }
+        unsafe { publish(jointppo::Agent::load(path)?, agent_out) }
     })
 }
 
@@ -315,7 +314,7 @@ unsafe fn act(
                 "rows",
                 false,
             )?;
-            let out = policy(a, obs, masks).c()?;
+            let out = policy(a, obs, masks)?;
             // SAFETY: checked above; the outputs are written after the inputs were last read.
             unsafe {
                 write_output("actions", arrays.actions, &out.actions)?;
@@ -471,8 +470,7 @@ pub unsafe extern "C" fn jp_agent_observe(
             args::out("updated_out", updated_out)?;
         }
         let updated = handle::with_agent(agent, |a| {
-            a.observe(rewards, terminated, truncated, next_obs, final_obs)
-                .c()
+            Ok(a.observe(rewards, terminated, truncated, next_obs, final_obs)?)
         })?;
         if !updated_out.is_null() {
             // SAFETY: checked non-NULL and aligned above.
@@ -509,7 +507,7 @@ pub unsafe extern "C" fn jp_agent_save(agent: *const Agent, path: *const c_char)
     guard("jp_agent_save", || {
         // SAFETY: the caller promises a NUL-terminated string.
         let path = unsafe { args::path("path", path) }?;
-        handle::with_agent(agent, |a| a.save(path).c())
+        handle::with_agent(agent, |a| Ok(a.save(path)?))
     })
 }
 

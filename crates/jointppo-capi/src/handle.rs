@@ -1,11 +1,10 @@
-//! `JpAgent*` handles, in the play-only C ABI's handle table over the shared registry
-//! (`jointppo_policy_capi::handle`): ids, never addresses, so a freed handle, a double free or
+//! `JpAgent*` handles, in the bridge's handle table over the shared registry
+//! (`jointppo_bridge::c::handle`): ids, never addresses, so a freed handle, a double free or
 //! a made-up value is `JP_ERR_INVALID_HANDLE` and never dereferenced; an agent whose call
 //! panicked is refused afterwards (`JP_ERR_INTERNAL`), but can be freed.
 
-use jointppo_policy_capi::handle::Handles;
-
-use crate::error::Result;
+use jointppo_bridge::c::error::Result;
+use jointppo_bridge::c::handle::Handles;
 
 /// A PPO agent, opaque to C: only ever seen as a `JpAgent*` handle.
 pub struct Agent {

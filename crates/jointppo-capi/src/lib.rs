@@ -8,9 +8,10 @@
 //! libtorch), re-exported here, for acting with a trained policy.
 //!
 //! The rules every function keeps: the status is the return value (`JP_OK` or a negative
-//! `JP_ERR_*` code, see [`error`]) with a message from `jp_last_error()`; pointers, sizes, flags
-//! and enum-like integers are checked before use; nothing is written to an output on failure;
-//! a panic is caught and reported as `JP_ERR_INTERNAL`, never unwound into C.
+//! `JP_ERR_*` code, see [`error`], the bridge's) with a message from `jp_last_error()`;
+//! pointers, sizes, flags and enum-like integers are checked before use; nothing is written to
+//! an output on failure; a panic is caught and reported as `JP_ERR_INTERNAL`, never unwound
+//! into C.
 
 #![warn(missing_docs)]
 
@@ -19,7 +20,6 @@
 pub use jointppo_policy_capi::*;
 pub use jointppo_policy_capi::{args, error};
 
-pub mod core_error;
 pub mod loss;
 
 pub mod agent;

@@ -2,13 +2,12 @@
 //! DESIGN.md section 1, its gradient with respect to the new log-probabilities, and the
 //! clipping statistics, computed by the same kernel the Rust learner is tested against.
 
+use jointppo::error::check_finite;
 use jointppo::loss::kernel::{self, LossBatch};
 use jointppo::loss::ClipStats;
 use jointppo::{LossKind, Reduction};
-
-use crate::args;
-use crate::core_error::CoreResult;
-use crate::error::{guard, Error, Result, JP_ERR_INVALID_CONFIG};
+use jointppo_bridge::c::args;
+use jointppo_bridge::c::error::{guard, Error, Result, JP_ERR_INVALID_CONFIG};
 
 /// `JpLossConfig.kind`: clip the compound ratio `exp(sum_i d_i)` (standard PPO on the whole
 /// action).
@@ -154,9 +153,9 @@ pub unsafe extern "C" fn jp_policy_loss(
         if !stats_out.is_null() {
             args::out("stats_out", stats_out)?;
         }
-        args::finite("new_logp", new_logp)?;
-        args::finite("old_logp", old_logp)?;
-        args::finite("adv", adv)?;
+        check_finite("new_logp", new_logp)?;
+        check_finite("old_logp", old_logp)?;
+        check_finite("adv", adv)?;
         let grad = if grad_new_logp.is_null() {
             None
         } else {
@@ -177,7 +176,7 @@ pub unsafe extern "C" fn jp_policy_loss(
             adv,
             active,
         };
-        let (loss, stats) = kernel::policy_loss(&cfg, &loss_batch, grad).c()?;
+        let (loss, stats) = kernel::policy_loss(&cfg, &loss_batch, grad)?;
         // SAFETY: checked non-NULL and aligned; written only now that nothing can fail.
         unsafe {
             loss_out.write(loss);

@@ -13,7 +13,7 @@ use jointppo::asynchronous::sampler::EnvBatch;
 use jointppo::envs::VecStep;
 use jointppo::{Agent, Config};
 
-use crate::error::{BridgeError, Result};
+use jointppo_bridge::java::error::{Error, Result};
 
 /// The first failure of a Java environment, to rethrow on the calling thread.
 type Failure = Arc<Mutex<Option<jni::errors::Error>>>;
@@ -153,8 +153,8 @@ pub fn train(
     factory: &JObject,
     listener: &JObject,
 ) -> Result<Agent> {
-    let vm = env.get_java_vm()?;
-    let factory = env.new_global_ref(factory)?;
+    let vm = env.get_java_vm().map_err(Error::Jni)?;
+    let factory = env.new_global_ref(factory).map_err(Error::Jni)?;
     let (obs_dim, space) = cfg.spaces()?;
     let (n, n_sub, mask_len) = (cfg.num_envs, space.n_sub(), space.mask_len());
     let failure = Failure::default();
@@ -215,13 +215,15 @@ pub fn train(
     match (trained, java_error, env_failure) {
         (Ok(trainer), _, _) => Ok(trainer.into_agent()),
         // The listener's own exception is still pending: let Java see that one.
-        (Err(_), Some(e), _) => Err(BridgeError::Jni(e)),
+        (Err(_), Some(e), _) => Err(Error::Jni(e)),
         // A sampler's Java exception, thrown again here, where the caller can catch it.
         (Err(_), None, Some(jni::errors::Error::CaughtJavaException { exception, .. })) => {
-            env.throw(&exception)?;
-            Err(BridgeError::Jni(jni::errors::Error::JavaException))
+            env.throw(&exception).map_err(Error::Jni)?;
+            Err(Error::Jni(jni::errors::Error::JavaException))
         }
-        (Err(e), None, Some(cause)) => Err(BridgeError::Sampler(format!("{e}: {cause}"))),
+        (Err(e), None, Some(cause)) => Err(Error::internal(format!(
+            "asynchronous training: {e}: {cause}"
+        ))),
         (Err(e), None, None) => Err(e.into()),
     }
 }

@@ -10,19 +10,14 @@ use jni::refs::Reference;
 use jni::sys::{jboolean, jfloat, jint, jlong};
 use jni::{Env, EnvUnowned};
 use jointppo::{Agent, Config};
+use jointppo_bridge::java::arrays;
+use jointppo_bridge::java::error::{call, Error, Result};
+use jointppo_bridge::java::handle::Handles;
 
 use crate::async_training;
-use crate::error::{BridgeError, Result};
-use crate::registry::{self, with_agent};
-use jointppo_bridge::java::{self, arrays};
 
-/// [`java::call`] with this library's errors.
-fn call<'local, T: Default>(
-    env: &mut EnvUnowned<'local>,
-    body: impl FnOnce(&mut Env<'local>) -> Result<T>,
-) -> T {
-    java::call(env, body)
-}
+/// Live agents behind Java handles; each call holds only its own agent's lock.
+static AGENTS: Handles<Agent> = Handles::new("agent");
 
 /// `long create(String configToml, String[] overrides)`: a new agent from a TOML config with
 /// `key.path=value` overrides applied.
@@ -37,7 +32,7 @@ pub extern "system" fn Java_jointppo_Native_create<'local>(
         let text = arrays::string(env, "configToml", &config_toml)?;
         let overrides = arrays::strings(env, "overrides", &overrides)?;
         let cfg = Config::from_toml_with_overrides(&text, &overrides)?;
-        registry::insert(Agent::new(cfg)?)
+        AGENTS.insert(Agent::new(cfg)?)
     })
 }
 
@@ -61,12 +56,12 @@ pub extern "system" fn Java_jointppo_Native_trainAsync<'local>(
             ("onUpdate", &on_update),
         ] {
             if object.is_null() {
-                return Err(BridgeError::argument(name, "is null"));
+                return Err(Error::argument(name, "is null"));
             }
         }
         let cfg = Config::from_toml_with_overrides(&text, &overrides)?;
         let agent = async_training::train(env, cfg, &envs_of_sampler, &on_update)?;
-        registry::insert(agent)
+        AGENTS.insert(agent)
     })
 }
 
@@ -82,7 +77,7 @@ pub extern "system" fn Java_jointppo_Native_load<'local>(
     call(&mut env, |env| {
         let path = arrays::string(env, "path", &path)?;
         let overrides = arrays::strings(env, "overrides", &overrides)?;
-        registry::insert(Agent::load_overriding(Path::new(&path), &overrides)?.0)
+        AGENTS.insert(Agent::load_overriding(Path::new(&path), &overrides)?.0)
     })
 }
 
@@ -94,10 +89,7 @@ pub extern "system" fn Java_jointppo_Native_save<'local>(
     handle: jlong,
     path: JString<'local>,
 ) {
-    call(&mut env, |env| {
-        let path = arrays::string(env, "path", &path)?;
-        with_agent(handle, |agent| Ok(agent.save(Path::new(&path))?))
-    })
+    call(&mut env, |env| write_file(env, handle, &path, Agent::save))
 }
 
 /// `void exportPolicy(long handle, String path)`: the agent's policy file (for `jointppo.Policy`).
@@ -109,9 +101,20 @@ pub extern "system" fn Java_jointppo_Native_exportPolicy<'local>(
     path: JString<'local>,
 ) {
     call(&mut env, |env| {
-        let path = arrays::string(env, "path", &path)?;
-        with_agent(handle, |agent| Ok(agent.export_policy(Path::new(&path))?))
+        write_file(env, handle, &path, Agent::export_policy)
     })
+}
+
+/// The body of both natives that write the agent to `path`: a checkpoint (`save`) or its
+/// policy file (`exportPolicy`).
+fn write_file<'local>(
+    env: &mut Env<'local>,
+    handle: jlong,
+    path: &JString<'local>,
+    write: fn(&Agent, &Path) -> jointppo::Result<()>,
+) -> Result<()> {
+    let path = arrays::string(env, "path", path)?;
+    AGENTS.with(handle, |agent| Ok(write(agent, Path::new(&path))?))
 }
 
 /// `void close(long handle)`: frees the agent; the handle is dead from then on.
@@ -121,7 +124,7 @@ pub extern "system" fn Java_jointppo_Native_close<'local>(
     _class: JClass<'local>,
     handle: jlong,
 ) {
-    call(&mut env, |_| registry::remove(handle))
+    call(&mut env, |_| AGENTS.remove(handle))
 }
 
 /// `int[] shape(long handle)`: `{num_envs, obs_dim, n_sub, mask_len}`.
@@ -132,7 +135,7 @@ pub extern "system" fn Java_jointppo_Native_shape<'local>(
     handle: jlong,
 ) -> JIntArray<'local> {
     call(&mut env, |env| {
-        let dims = with_agent(handle, |agent| {
+        let dims = AGENTS.with(handle, |agent| {
             let space = agent.action_space();
             Ok([
                 agent.config().num_envs,
@@ -143,11 +146,9 @@ pub extern "system" fn Java_jointppo_Native_shape<'local>(
         })?;
         let dims = dims
             .iter()
-            .map(|&d| jint::try_from(d).map_err(|_| BridgeError::argument("shape", "too large")))
+            .map(|&d| jint::try_from(d).map_err(|_| Error::argument("shape", "too large")))
             .collect::<Result<Vec<jint>>>()?;
-        let out = env.new_int_array(dims.len())?;
-        out.set_region(env, 0, &dims)?;
-        Ok(out)
+        arrays::ints(env, &dims)
     })
 }
 
@@ -172,7 +173,7 @@ pub extern "system" fn Java_jointppo_Native_act<'local>(
     call(&mut env, |env| {
         let obs = arrays::read(env, "obs", &obs)?;
         let masks = arrays::read(env, "masks", &masks)?;
-        let out = with_agent(handle, |agent| {
+        let out = AGENTS.with(handle, |agent| {
             // The outputs are checked first: a training agent records the step it acts, and a
             // copy that failed afterwards would leave it waiting for an observe.
             // (Observations that are not whole rows are the core's to refuse, before recording.)
@@ -191,7 +192,7 @@ pub extern "system" fn Java_jointppo_Native_act<'local>(
         })?;
         arrays::write(env, "actions", &actions_out, &out.actions)?;
         arrays::write(env, "logp", &logp_out, &out.logp)?;
-        Ok(arrays::write(env, "values", &values_out, &out.values)?)
+        arrays::write(env, "values", &values_out, &out.values)
     })
 }
 
@@ -216,7 +217,7 @@ pub extern "system" fn Java_jointppo_Native_observe<'local>(
         let truncated = arrays::read(env, "truncated", &truncated)?;
         let next_obs = arrays::read(env, "nextObs", &next_obs)?;
         let final_obs = arrays::read_optional(env, "finalObs", &final_obs)?;
-        with_agent(handle, |agent| {
+        AGENTS.with(handle, |agent| {
             Ok(agent.observe(
                 &rewards,
                 &terminated,
@@ -246,16 +247,9 @@ pub extern "system" fn Java_jointppo_Native_imitate<'local>(
         let obs = arrays::read(env, "obs", &obs)?;
         let masks = arrays::read(env, "masks", &masks)?;
         let actions = arrays::read(env, "actions", &actions)?;
-        let count = |name: &str, v: jint| {
-            usize::try_from(v).map_err(|_| {
-                BridgeError::Core(jointppo::Error::arg(
-                    name,
-                    format!("is {v}, must be at least 1"),
-                ))
-            })
-        };
-        let (epochs, minibatch) = (count("epochs", epochs)?, count("minibatch", minibatch)?);
-        with_agent(handle, |agent| {
+        let epochs = arrays::count("epochs", epochs)?;
+        let minibatch = arrays::count("minibatch", minibatch)?;
+        AGENTS.with(handle, |agent| {
             Ok(agent.imitate(&obs, &masks, &actions, epochs, minibatch)?)
         })
     })
@@ -270,7 +264,7 @@ pub extern "system" fn Java_jointppo_Native_setTraining<'local>(
     training: jboolean,
 ) {
     call(&mut env, |_| {
-        with_agent(handle, |agent| {
+        AGENTS.with(handle, |agent| {
             agent.set_training(training);
             Ok(())
         })
@@ -285,10 +279,10 @@ pub extern "system" fn Java_jointppo_Native_statsJson<'local>(
     handle: jlong,
 ) -> JString<'local> {
     call(&mut env, |env| {
-        let json = with_agent(handle, |agent| {
+        let json = AGENTS.with(handle, |agent| {
             serde_json::to_string(agent.stats())
-                .map_err(|e| BridgeError::Core(jointppo::Error::State(e.to_string())))
+                .map_err(|e| jointppo::Error::State(e.to_string()).into())
         })?;
-        Ok(env.new_string(json)?)
+        env.new_string(json).map_err(Error::Jni)
     })
 }

@@ -1,19 +1,20 @@
 //! The play-only C ABI of jointppo: a trained policy behind a `JpPolicy*` handle ([`policy`]),
 //! acting without libtorch. Built as `libjointppo_policy.so` / `.a` by `artifact/`; the full
 //! library (`jointppo-capi`, `libjointppo.so`) exports the same functions. Declared in
-//! `include/jointppo_policy.h`, which cbindgen writes from this crate (its `cbindgen.toml`);
-//! `include/jointppo.h` includes it.
+//! `include/jointppo_policy.h`, which cbindgen writes from this crate and the C half of
+//! `jointppo-bridge` (its `cbindgen.toml`); `include/jointppo.h` includes it.
 //!
-//! Also what the two C libraries share: the status codes, `jp_last_error` and the guard every
-//! entry point runs in ([`error`]), the checks of raw arguments ([`args`]) and handles over the
-//! bridge's registry ([`handle`]).
+//! What the two C libraries share, the status codes, the last error, the guard every entry
+//! point runs in ([`error`]) and the checks of raw arguments ([`args`]), is the bridge's
+//! (`jointppo_bridge::c`), re-exported for Rust callers; here are the entry points.
 
 #![warn(missing_docs)]
 
+use std::ffi::c_char;
+
+pub use jointppo_bridge::c::{args, error};
+
 // In the order the header declares them (cbindgen follows the source).
-pub mod args;
-pub mod error;
-pub mod handle;
 pub mod policy;
 
 pub use error::*;
@@ -34,4 +35,14 @@ pub const JP_ABI_VERSION: u32 = 3;
 #[no_mangle]
 pub extern "C" fn jp_abi_version() -> u32 {
     JP_ABI_VERSION
+}
+
+/// The message of the calling thread's latest failed `jp_*` call, naming the function and the
+/// argument; `""` when its latest call succeeded. Never NULL.
+///
+/// The text is owned by the library and stays valid until this thread's next `jp_*` call
+/// (other than `jp_last_error` and `jp_abi_version`). Thread-safe: each thread has its own.
+#[no_mangle]
+pub extern "C" fn jp_last_error() -> *const c_char {
+    error::last_error()
 }

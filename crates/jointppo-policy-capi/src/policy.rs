@@ -7,11 +7,9 @@
 
 use std::ffi::c_char;
 
+use jointppo_bridge::c::handle::Handles;
+use jointppo_bridge::c::{args, error::guard};
 use jointppo_policy::ActionSpace;
-
-use crate::args;
-use crate::error::guard;
-use crate::handle::Handles;
 
 /// A trained policy for acting, opaque to C: only ever seen as a `JpPolicy*` handle.
 pub struct Policy {

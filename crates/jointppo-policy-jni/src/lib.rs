@@ -1,80 +1,33 @@
-//! The play-only JNI library of jointppo: the native methods of `jointppo.Policy`
-//! (java/src/main/java/jointppo/Policy.java) over [`jointppo_policy::Policy`], without
-//! libtorch. Policies live in the bridge's registry and Java holds their handles; every native
-//! call catches panics and turns errors into the exceptions `jointppo.Agent` documents
-//! (`jointppo_bridge::java`): `IllegalArgumentException` for a bad argument,
-//! `IllegalStateException` for a closed handle, `JointPpoException` for the rest (files).
+//! The play-only JNI library of jointppo: the native methods of `jointppo.PolicyNative`
+//! (java/src/main/java/jointppo/PolicyNative.java, behind `jointppo.Policy`) over
+//! [`jointppo_policy::Policy`], without libtorch. Policies live behind the bridge's handles and
+//! Java holds their ids; every native call runs in the bridge's guard, which catches panics and
+//! throws errors as the exceptions `jointppo.Agent` documents (`jointppo_bridge::java`):
+//! `IllegalArgumentException` for a bad argument, `IllegalStateException` for a closed handle,
+//! `JointPpoException` for the rest (files).
 
 #![warn(missing_docs)]
 
 use std::path::Path;
 
 use jni::objects::{JBooleanArray, JClass, JFloatArray, JIntArray, JString};
-use jni::strings::JNIStr;
 use jni::sys::{jboolean, jfloat, jint, jlong};
 use jni::{Env, EnvUnowned};
-use jointppo_bridge::java::{
-    self, arrays, ArrayError, JavaError, ILLEGAL_ARGUMENT, ILLEGAL_STATE, JOINTPPO_EXCEPTION,
-};
-use jointppo_bridge::{HandleError, Registry};
+use jointppo_bridge::java::arrays;
+use jointppo_bridge::java::error::{call, Result};
+use jointppo_bridge::java::handle::Handles;
 use jointppo_policy::Policy;
 
-/// The error of a native call.
-#[derive(Debug, thiserror::Error)]
-enum Error {
-    /// The play-only library refused the call.
-    #[error(transparent)]
-    Policy(#[from] jointppo_policy::Error),
-    /// An argument is unusable before the library sees it (null, the wrong length).
-    #[error(transparent)]
-    Array(#[from] ArrayError),
-    /// The handle names no live policy (closed, or never created), or one a panic left unusable.
-    #[error("policy {0}")]
-    Handle(#[from] HandleError),
-}
-
-impl JavaError for Error {
-    fn exception_class(&self) -> &'static JNIStr {
-        use jointppo_policy::Error as P;
-        match self {
-            Error::Array(ArrayError::Argument { .. })
-            | Error::Policy(P::InvalidArgument { .. } | P::NonFinite { .. }) => ILLEGAL_ARGUMENT,
-            Error::Handle(_) => ILLEGAL_STATE,
-            Error::Policy(_) | Error::Array(ArrayError::Jni(_)) => JOINTPPO_EXCEPTION,
-        }
-    }
-}
-
-impl From<jni::errors::Error> for Error {
-    fn from(e: jni::errors::Error) -> Self {
-        Error::Array(ArrayError::Jni(e))
-    }
-}
-
-type Result<T> = std::result::Result<T, Error>;
-
-static POLICIES: Registry<Policy> = Registry::new();
-
-/// [`java::call`] with this library's errors.
-fn call<'local, T: Default>(
-    env: &mut EnvUnowned<'local>,
-    body: impl FnOnce(&mut Env<'local>) -> Result<T>,
-) -> T {
-    java::call(env, body)
-}
-
-fn with_policy<T>(handle: jlong, f: impl FnOnce(&mut Policy) -> Result<T>) -> Result<T> {
-    let id = u64::try_from(handle).map_err(|_| HandleError::NotLive(handle as u64))?;
-    POLICIES.with(id, f)
-}
+static POLICIES: Handles<Policy> = Handles::new("policy");
 
 /// A policy's size as a Java `int`: a size no Java array can hold is refused, never clamped.
 fn java_size(name: &str, size: usize) -> Result<i32> {
     i32::try_from(size).map_err(|_| {
-        Error::Policy(jointppo_policy::Error::arg(
+        jointppo_policy::Error::arg(
             name,
             format!("is {size}, more than a Java array holds ({})", i32::MAX),
-        ))
+        )
+        .into()
     })
 }
 
@@ -91,13 +44,12 @@ fn java_shape(p: &Policy) -> Result<[i32; 3]> {
 /// sizes (see [`java_size`]).
 fn register(policy: Policy) -> Result<jlong> {
     java_shape(&policy)?;
-    let id = POLICIES.insert(policy)?;
-    Ok(i64::try_from(id).map_err(|_| HandleError::Exhausted)?)
+    POLICIES.insert(policy)
 }
 
 /// `long load(String path)`: a policy from a policy file or a checkpoint.
 #[unsafe(no_mangle)]
-pub extern "system" fn Java_jointppo_Policy_load<'local>(
+pub extern "system" fn Java_jointppo_PolicyNative_load<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
     path: JString<'local>,
@@ -111,7 +63,7 @@ pub extern "system" fn Java_jointppo_Policy_load<'local>(
 /// `long forMap(long handle, int height, int width)`: a new policy, the same gridnet for a map
 /// of that size.
 #[unsafe(no_mangle)]
-pub extern "system" fn Java_jointppo_Policy_forMap<'local>(
+pub extern "system" fn Java_jointppo_PolicyNative_forMap<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
     handle: jlong,
@@ -119,57 +71,47 @@ pub extern "system" fn Java_jointppo_Policy_forMap<'local>(
     width: jint,
 ) -> jlong {
     call(&mut env, |_| {
-        let side = |name: &str, v: jint| {
-            usize::try_from(v).map_err(|_| {
-                Error::Policy(jointppo_policy::Error::arg(
-                    name,
-                    format!("is {v}, must be at least 1"),
-                ))
-            })
-        };
-        let (height, width) = (side("height", height)?, side("width", width)?);
-        register(with_policy(handle, |p| Ok(p.for_map(height, width)?))?)
+        let (height, width) = (
+            arrays::count("height", height)?,
+            arrays::count("width", width)?,
+        );
+        register(POLICIES.with(handle, |p| Ok(p.for_map(height, width)?))?)
     })
 }
 
 /// `void close(long handle)`: frees the policy; the handle is dead from then on.
 #[unsafe(no_mangle)]
-pub extern "system" fn Java_jointppo_Policy_close<'local>(
+pub extern "system" fn Java_jointppo_PolicyNative_close<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
     handle: jlong,
 ) {
-    call(&mut env, |_| {
-        let id = u64::try_from(handle).map_err(|_| HandleError::NotLive(handle as u64))?;
-        Ok(POLICIES.remove(id)?)
-    })
+    call(&mut env, |_| POLICIES.remove(handle))
 }
 
 /// `int[] shape(long handle)`: `{obs_dim, n_sub, mask_len}`.
 #[unsafe(no_mangle)]
-pub extern "system" fn Java_jointppo_Policy_shape<'local>(
+pub extern "system" fn Java_jointppo_PolicyNative_shape<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
     handle: jlong,
 ) -> JIntArray<'local> {
     call(&mut env, |env| {
-        let dims = with_policy(handle, |p| java_shape(p))?;
-        let out = env.new_int_array(dims.len())?;
-        out.set_region(env, 0, &dims)?;
-        Ok(out)
+        let dims = POLICIES.with(handle, |p| java_shape(p))?;
+        arrays::ints(env, &dims)
     })
 }
 
 /// `void seed(long handle, long seed)`: restarts the random stream sampling draws from.
 #[unsafe(no_mangle)]
-pub extern "system" fn Java_jointppo_Policy_seed<'local>(
+pub extern "system" fn Java_jointppo_PolicyNative_seed<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
     handle: jlong,
     seed: jlong,
 ) {
     call(&mut env, |_| {
-        with_policy(handle, |p| {
+        POLICIES.with(handle, |p| {
             p.seed(seed as u64);
             Ok(())
         })
@@ -178,21 +120,21 @@ pub extern "system" fn Java_jointppo_Policy_seed<'local>(
 
 /// `void setTemperature(long handle, float t)`: the temperature sampling divides logits by.
 #[unsafe(no_mangle)]
-pub extern "system" fn Java_jointppo_Policy_setTemperature<'local>(
+pub extern "system" fn Java_jointppo_PolicyNative_setTemperature<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
     handle: jlong,
     temperature: jfloat,
 ) {
     call(&mut env, |_| {
-        with_policy(handle, |p| Ok(p.set_temperature(temperature)?))
+        POLICIES.with(handle, |p| Ok(p.set_temperature(temperature)?))
     })
 }
 
 /// `void act(long handle, float[] obs, boolean[] masks, boolean greedy, float[] actions)`:
 /// acts on `obs.length / obs_dim` rows; `actions` must hold `rows * n_sub`.
 #[unsafe(no_mangle)]
-pub extern "system" fn Java_jointppo_Policy_act<'local>(
+pub extern "system" fn Java_jointppo_PolicyNative_act<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
     handle: jlong,
@@ -210,7 +152,7 @@ pub extern "system" fn Java_jointppo_Policy_act<'local>(
 /// one observation, `masks.length / mask_len` mask rows, one forward pass; `actions` must hold
 /// `rows * n_sub`.
 #[unsafe(no_mangle)]
-pub extern "system" fn Java_jointppo_Policy_actEachMask<'local>(
+pub extern "system" fn Java_jointppo_PolicyNative_actEachMask<'local>(
     mut env: EnvUnowned<'local>,
     _class: JClass<'local>,
     handle: jlong,
@@ -238,7 +180,7 @@ fn act_into<'local>(
 ) -> Result<()> {
     let obs = arrays::read(env, "obs", obs)?;
     let masks = arrays::read(env, "masks", masks)?;
-    let chosen = with_policy(handle, |p| {
+    let chosen = POLICIES.with(handle, |p| {
         let (values, per_row) = if each_mask {
             (masks.len(), p.mask_len())
         } else {
@@ -253,5 +195,5 @@ fn act_into<'local>(
             (false, false) => p.act(&obs, &masks)?,
         })
     })?;
-    Ok(arrays::write(env, "actions", actions, &chosen)?)
+    arrays::write(env, "actions", actions, &chosen)
 }

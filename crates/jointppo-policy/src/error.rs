@@ -1,7 +1,10 @@
-//! The play-only library's error: every public entry point says what was wrong and where. The
-//! core's `jointppo::Error` has a variant for each of these and converts from it.
+//! The play-only library's error: every public entry point says what was wrong and where, and
+//! of what [`ErrorKind`] it is (which the bridges turn into a C code or a Java exception). The
+//! core's `jointppo::Error` wraps it in one variant and adds its own.
 
 use std::path::PathBuf;
+
+use jointppo_error::{ErrorKind, HasKind};
 
 /// Errors returned by the play-only library.
 #[derive(Debug, thiserror::Error)]
@@ -81,6 +84,19 @@ impl Error {
     }
 }
 
+impl HasKind for Error {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            Error::InvalidArgument { .. } => ErrorKind::InvalidArgument,
+            Error::NonFinite { .. } => ErrorKind::NonFinite,
+            Error::Config { .. } => ErrorKind::Config,
+            // Either is a file that cannot be used: the bridges report both alike.
+            Error::Checkpoint { .. } | Error::PolicyFile { .. } => ErrorKind::Checkpoint,
+            Error::Io { .. } => ErrorKind::Io,
+        }
+    }
+}
+
 /// Checks that every value of `values` is finite, naming the first offender.
 pub fn check_finite(name: &str, values: &[f32]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {
@@ -103,14 +119,4 @@ pub fn check_len<T>(name: &str, values: &[T], expected: usize) -> Result<()> {
             format!("has {} elements, expected {expected}", values.len()),
         ))
     }
-}
-
-/// The message of a caught panic's payload (the bridges report panics with it; the agent
-/// reports an update that panicked with it).
-pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> &str {
-    payload
-        .downcast_ref::<&str>()
-        .copied()
-        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
-        .unwrap_or("(no message)")
 }

@@ -297,10 +297,7 @@ impl RolloutBuffer {
         }
         loaded
             .validate_for(space)
-            .map_err(|reason| Error::Checkpoint {
-                path: path.to_path_buf(),
-                reason,
-            })?;
+            .map_err(|reason| Error::checkpoint(path, reason))?;
         *self = loaded;
         Ok(())
     }

@@ -1,45 +1,20 @@
-//! The library's error type: every public entry point says what was wrong and where.
+//! The library's error type: every public entry point says what was wrong and where, and of what
+//! [`ErrorKind`] it is. What the play-only library reports (arguments, configs, files) is its
+//! error, wrapped; the store, the state and libtorch are the core's own.
 
 use std::path::PathBuf;
+
+pub use jointppo_error::panic_message;
+use jointppo_error::{ErrorKind, HasKind};
 
 /// Errors returned by the jointppo library.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// An argument of a public call is unusable (wrong shape or length, not finite, out of range).
-    #[error("invalid argument `{name}`: {reason}")]
-    InvalidArgument {
-        /// The argument's name.
-        name: String,
-        /// What is wrong with it.
-        reason: String,
-    },
-    /// A floating-point input holds NaN or an infinity: `name` is the argument, `index` the
-    /// first offending element.
-    #[error("invalid argument `{name}`: element {index} is {value} (values must be finite)")]
-    NonFinite {
-        /// The argument's name.
-        name: String,
-        /// Index of the first non-finite element.
-        index: usize,
-        /// Its value.
-        value: f32,
-    },
-    /// A configuration value is missing, of the wrong type or out of range; `path` is its key path.
-    #[error("config error at `{path}`: {reason}")]
-    Config {
-        /// The key path of the value.
-        path: String,
-        /// What is wrong with it.
-        reason: String,
-    },
-    /// A checkpoint file could not be read or does not match what is loading it.
-    #[error("checkpoint {path}: {reason}")]
-    Checkpoint {
-        /// The checkpoint file.
-        path: PathBuf,
-        /// What is wrong with it.
-        reason: String,
-    },
+    /// An error of a kind the play-only library reports too: an unusable argument
+    /// (`InvalidArgument`, `NonFinite`), a config value (`Config`), a checkpoint (`Checkpoint`;
+    /// a play-only `PolicyFile` error arrives as one) or an I/O failure (`Io`).
+    #[error(transparent)]
+    Policy(jointppo_policy::Error),
     /// The experience store (e.g. Redis) could not be used.
     #[error("experience store {store}: {reason}")]
     Store {
@@ -51,15 +26,6 @@ pub enum Error {
     /// A call that is not allowed in the object's current state.
     #[error("invalid state: {0}")]
     State(String),
-    /// An I/O failure, with the file it concerned.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file the I/O concerned.
-        path: PathBuf,
-        /// The underlying I/O error.
-        #[source]
-        source: std::io::Error,
-    },
     /// libtorch reported an error.
     #[error("torch: {0}")]
     Torch(#[from] tch::TchError),
@@ -69,34 +35,44 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
-    /// An [`Error::InvalidArgument`] for argument `name`.
+    /// An invalid argument `name`.
     pub fn arg(name: impl Into<String>, reason: impl Into<String>) -> Self {
-        Error::InvalidArgument {
-            name: name.into(),
-            reason: reason.into(),
-        }
+        jointppo_policy::Error::arg(name, reason).into()
     }
 
-    /// An [`Error::Config`] at key path `path`.
+    /// A config error at key path `path`.
     pub fn config(path: impl Into<String>, reason: impl Into<String>) -> Self {
-        Error::Config {
+        jointppo_policy::Error::config(path, reason).into()
+    }
+
+    /// A checkpoint `path` that cannot be used.
+    pub fn checkpoint(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        jointppo_policy::Error::Checkpoint {
             path: path.into(),
             reason: reason.into(),
         }
+        .into()
     }
 }
 
 impl From<jointppo_policy::Error> for Error {
+    /// The play-only library's error; a policy file the core reads is one of its checkpoints.
     fn from(e: jointppo_policy::Error) -> Self {
         use jointppo_policy::Error as P;
-        match e {
-            P::InvalidArgument { name, reason } => Error::InvalidArgument { name, reason },
-            P::NonFinite { name, index, value } => Error::NonFinite { name, index, value },
-            P::Config { path, reason } => Error::Config { path, reason },
-            P::Checkpoint { path, reason } | P::PolicyFile { path, reason } => {
-                Error::Checkpoint { path, reason }
-            }
-            P::Io { path, source } => Error::Io { path, source },
+        Error::Policy(match e {
+            P::PolicyFile { path, reason } => P::Checkpoint { path, reason },
+            e => e,
+        })
+    }
+}
+
+impl HasKind for Error {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            Error::Policy(e) => e.kind(),
+            Error::Store { .. } => ErrorKind::Store,
+            Error::State(_) => ErrorKind::State,
+            Error::Torch(_) => ErrorKind::Internal,
         }
     }
 }
@@ -110,5 +86,3 @@ pub fn check_finite(name: &str, values: &[f32]) -> Result<()> {
 pub fn check_len<T>(name: &str, values: &[T], expected: usize) -> Result<()> {
     Ok(jointppo_policy::error::check_len(name, values, expected)?)
 }
-
-pub use jointppo_policy::error::panic_message;

@@ -139,10 +139,7 @@ impl Policy {
             source.copy_into(&name, &t)?;
         }
         self.weights_changed();
-        check_log_std(&self.log_std).map_err(|reason| Error::Checkpoint {
-            path: source.path.clone(),
-            reason,
-        })
+        check_log_std(&self.log_std).map_err(|reason| Error::checkpoint(&source.path, reason))
     }
 
     /// Acts on row-major observations (already normalised). Samples with `rng`, or acts

@@ -13,7 +13,7 @@ id = "coupled-reach"
 fn err(doc: &str, overrides: &[&str]) -> (String, String) {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     match Config::from_toml_with_overrides(doc, &overrides) {
-        Err(Error::Config { path, reason }) => (path, reason),
+        Err(Error::Policy(jointppo_policy::Error::Config { path, reason })) => (path, reason),
         other => panic!("expected a config error, got {other:?}"),
     }
 }

@@ -190,7 +190,13 @@ fn hostile_checkpoints_are_refused_naming_what_is_wrong() {
             Ok(_) => panic!("{case}: accepted"),
             Err(e) => e,
         };
-        assert!(matches!(err, Error::Checkpoint { .. }), "{case}: {err:?}");
+        assert!(
+            matches!(
+                err,
+                Error::Policy(jointppo_policy::Error::Checkpoint { .. })
+            ),
+            "{case}: {err:?}"
+        );
         assert!(err.to_string().contains(fragment), "{case}: {err}");
     }
     // The unedited rewrite loads (the edits, not the rewriting, were refused).

@@ -1,15 +1,19 @@
-//! Copying Java arrays and strings in and out, with a null check that names the argument.
-//! Lengths are the library's business: it checks them and says what it expected.
+//! Java arguments in and out: arrays and strings copied, with a null check that names the
+//! argument, and counts. Lengths are the library's business: it checks them and says what it
+//! expected.
 
-use jni::objects::{JFloatArray, JObject, JObjectArray, JPrimitiveArray, JString, TypeArray};
+use jni::objects::{
+    JFloatArray, JIntArray, JObject, JObjectArray, JPrimitiveArray, JString, TypeArray,
+};
 use jni::refs::Reference;
+use jni::sys::jint;
 use jni::Env;
 
-use super::{ArrayError, Result};
+use super::error::{Error, Result};
 
 fn non_null(name: &'static str, value: &JObject<'_>) -> Result<()> {
     if value.is_null() {
-        Err(ArrayError::argument(name, "is null"))
+        Err(Error::argument(name, "is null"))
     } else {
         Ok(())
     }
@@ -22,8 +26,8 @@ pub fn read<T: TypeArray + Default + Clone>(
     array: &JPrimitiveArray<'_, T>,
 ) -> Result<Vec<T>> {
     non_null(name, array)?;
-    let mut buf = vec![T::default(); array.len(env)?];
-    array.get_region(env, 0, &mut buf)?;
+    let mut buf = vec![T::default(); array.len(env).map_err(Error::Jni)?];
+    array.get_region(env, 0, &mut buf).map_err(Error::Jni)?;
     Ok(buf)
 }
 
@@ -48,9 +52,9 @@ pub fn check_output<T: TypeArray>(
     expected: usize,
 ) -> Result<()> {
     non_null(name, out)?;
-    let len = out.len(env)?;
+    let len = out.len(env).map_err(Error::Jni)?;
     if len != expected {
-        return Err(ArrayError::argument(
+        return Err(Error::argument(
             name,
             format!("has {len} elements, expected {expected}"),
         ));
@@ -66,14 +70,13 @@ pub fn write<T: TypeArray>(
     values: &[T],
 ) -> Result<()> {
     check_output(env, name, out, values.len())?;
-    out.set_region(env, 0, values)?;
-    Ok(())
+    out.set_region(env, 0, values).map_err(Error::Jni)
 }
 
 /// A Java `String` argument.
 pub fn string(env: &Env<'_>, name: &'static str, value: &JString<'_>) -> Result<String> {
     non_null(name, value)?;
-    Ok(value.try_to_string(env)?)
+    value.try_to_string(env).map_err(Error::Jni)
 }
 
 /// A Java `String[]` argument (no null elements).
@@ -83,10 +86,24 @@ pub fn strings(
     values: &JObjectArray<'_, JString<'_>>,
 ) -> Result<Vec<String>> {
     non_null(name, values)?;
-    (0..values.len(env)?)
+    (0..values.len(env).map_err(Error::Jni)?)
         .map(|i| {
-            let s = values.get_element(env, i)?;
+            let s = values.get_element(env, i).map_err(Error::Jni)?;
             string(env, name, &s)
         })
         .collect()
+}
+
+/// A new Java `int[]` holding `values` (a shape, say).
+pub fn ints<'local>(env: &mut Env<'local>, values: &[i32]) -> Result<JIntArray<'local>> {
+    let out = env.new_int_array(values.len()).map_err(Error::Jni)?;
+    out.set_region(env, 0, values).map_err(Error::Jni)?;
+    Ok(out)
+}
+
+/// A Java `int` count or size as a `usize`; a negative one is refused (zero, where it is
+/// unusable, is the library's to refuse).
+pub fn count(name: &'static str, value: jint) -> Result<usize> {
+    usize::try_from(value)
+        .map_err(|_| Error::argument(name, format!("is {value}, must be at least 1")))
 }

@@ -447,14 +447,9 @@ impl Agent {
             saved.with_overrides(overrides)?
         };
         let state: AgentState = ckpt.meta_json("state")?;
-        let mut agent = Agent::new(cfg).map_err(|e| Error::Checkpoint {
-            path: path.to_path_buf(),
-            reason: format!("its config is not usable: {e}"),
-        })?;
-        let bad = |reason: String| Error::Checkpoint {
-            path: path.to_path_buf(),
-            reason,
-        };
+        let mut agent = Agent::new(cfg)
+            .map_err(|e| Error::checkpoint(path, format!("its config is not usable: {e}")))?;
+        let bad = |reason: String| Error::checkpoint(path, reason);
         state.validate(&agent.cfg, agent.obs_dim).map_err(bad)?;
         agent.policy.load_parameters(&ckpt)?;
         // (`copy_into` checks shapes and finiteness.)

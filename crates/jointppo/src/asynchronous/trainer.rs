@@ -206,10 +206,8 @@ impl Trainer {
             path: &Path,
         ) -> Result<T> {
             match meta.get(key) {
-                Some(s) => serde_json::from_str(s).map_err(|e| Error::Checkpoint {
-                    path: path.to_path_buf(),
-                    reason: format!("`{key}` is unreadable: {e}"),
-                }),
+                Some(s) => serde_json::from_str(s)
+                    .map_err(|e| Error::checkpoint(path, format!("`{key}` is unreadable: {e}"))),
                 None => Ok(T::default()),
             }
         }

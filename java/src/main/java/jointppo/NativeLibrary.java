@@ -18,8 +18,8 @@ import java.util.Locale;
 
 /**
  * Loads a native library of jointppo once: {@link #JNI} (libjointppo_jni.so, behind
- * {@link Native}) or {@link #POLICY} (libjointppo_policy_jni.so, the play-only runtime). The
- * first of these that gives one is loaded:
+ * {@link Native}) or {@link #POLICY} (libjointppo_policy_jni.so, the play-only runtime, behind
+ * {@link PolicyNative}). The first of these that gives one is loaded:
  *
  * <ol>
  *   <li>the file named by the library's system property ({@code jointppo.library.path},
@@ -47,7 +47,7 @@ final class NativeLibrary {
     /** libjointppo_jni.so: the full library (training, libtorch), behind {@link Native}. */
     static final NativeLibrary JNI =
             new NativeLibrary("jointppo_jni", PROPERTY, "jointppo-jni");
-    /** libjointppo_policy_jni.so: the play-only runtime (no libtorch), behind Policy. */
+    /** libjointppo_policy_jni.so: the play-only runtime (no libtorch), behind {@link PolicyNative}. */
     static final NativeLibrary POLICY =
             new NativeLibrary("jointppo_policy_jni", POLICY_PROPERTY, "jointppo-policy-jni");
 

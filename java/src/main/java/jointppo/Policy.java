@@ -28,10 +28,6 @@ import java.nio.file.Path;
  * (calls are serialised); different policies act in parallel.
  */
 public final class Policy implements AutoCloseable {
-    static {
-        NativeLibrary.ensurePolicyLoaded();
-    }
-
     private final long handle;
     private final int obsDim;
     private final int numSubActions;
@@ -43,8 +39,8 @@ public final class Policy implements AutoCloseable {
 
     private Policy(long handle) {
         this.handle = handle;
-        this.release = CLEANER.register(this, () -> close(handle));
-        int[] shape = shape(handle);
+        this.release = CLEANER.register(this, () -> PolicyNative.close(handle));
+        int[] shape = PolicyNative.shape(handle);
         this.obsDim = shape[0];
         this.numSubActions = shape[1];
         this.maskLen = shape[2];
@@ -55,7 +51,7 @@ public final class Policy implements AutoCloseable {
         if (file == null) {
             throw new IllegalArgumentException("invalid argument `file`: is null");
         }
-        return new Policy(load(file.toString()));
+        return new Policy(PolicyNative.load(file.toString()));
     }
 
     /**
@@ -67,7 +63,7 @@ public final class Policy implements AutoCloseable {
      * memory, or its sizes exceed what a Java array holds).
      */
     public Policy forMap(int height, int width) {
-        return new Policy(forMap(handle, height, width));
+        return new Policy(PolicyNative.forMap(handle, height, width));
     }
 
     /** Samples actions for {@code obs.length / obsDim} rows (with as many masks). */
@@ -85,7 +81,7 @@ public final class Policy implements AutoCloseable {
         boolean wholeRows = obs != null && obs.length > 0 && obs.length % obsDim == 0;
         int rows = wholeRows ? obs.length / obsDim : 1;
         float[] actions = new float[rows * numSubActions];
-        act(handle, obs, masks, greedy, actions);
+        PolicyNative.act(handle, obs, masks, greedy, actions);
         return new Action(actions, new float[0], new float[0], numSubActions);
     }
 
@@ -100,13 +96,13 @@ public final class Policy implements AutoCloseable {
         boolean wholeRows = masks != null && maskLen > 0 && masks.length > 0 && masks.length % maskLen == 0;
         int rows = wholeRows ? masks.length / maskLen : 1;
         float[] actions = new float[rows * numSubActions];
-        actEachMask(handle, obs, masks, greedy, actions);
+        PolicyNative.actEachMask(handle, obs, masks, greedy, actions);
         return new Action(actions, new float[0], new float[0], numSubActions);
     }
 
     /** Restarts the random stream {@link #act} samples from: same seed, same calls, same actions. */
     public void seed(long seed) {
-        seed(handle, seed);
+        PolicyNative.seed(handle, seed);
     }
 
     /**
@@ -116,7 +112,7 @@ public final class Policy implements AutoCloseable {
      * where sampling is computed exactly (else {@link IllegalArgumentException}).
      */
     public void setTemperature(float t) {
-        setTemperature(handle, t);
+        PolicyNative.setTemperature(handle, t);
     }
 
     public int obsDim() {
@@ -136,23 +132,4 @@ public final class Policy implements AutoCloseable {
     public void close() {
         release.clean();
     }
-
-    // The natives of crates/jointppo-policy-jni; handles are registry ids.
-    private static native long load(String path);
-
-    private static native long forMap(long handle, int height, int width);
-
-    private static native void close(long handle);
-
-    /** {obs_dim, n_sub, mask_len}. */
-    private static native int[] shape(long handle);
-
-    private static native void seed(long handle, long seed);
-
-    private static native void setTemperature(long handle, float t);
-
-    private static native void act(long handle, float[] obs, boolean[] masks, boolean greedy, float[] actions);
-
-    private static native void actEachMask(long handle, float[] obs, boolean[] masks, boolean greedy,
-            float[] actions);
 }

@@ -9,7 +9,7 @@ use std::mem::size_of;
 use std::ops::Range;
 use std::path::Path;
 
-use crate::error::{Error, Result, JP_ERR_NULL_POINTER, JP_ERR_SIZE_OVERFLOW, JP_ERR_ZERO_SIZE};
+use super::error::{Error, Result, JP_ERR_NULL_POINTER, JP_ERR_SIZE_OVERFLOW, JP_ERR_ZERO_SIZE};
 
 /// [`JP_ERR_NULL_POINTER`] for argument `name`.
 pub fn null(name: &str) -> Error {
@@ -82,10 +82,10 @@ pub unsafe fn slice<'a, T>(name: &str, ptr: *const T, len: usize) -> Result<&'a 
     Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
 }
 
-/// Like [`slice`], but NULL means "not given" whatever `len` is.
+/// Like [`slice()`], but NULL means "not given" whatever `len` is.
 ///
 /// # Safety
-/// As for [`slice`].
+/// As for [`slice()`].
 pub unsafe fn optional_slice<'a, T>(
     name: &str,
     ptr: *const T,
@@ -116,7 +116,7 @@ pub unsafe fn slice_mut<'a, T>(name: &str, ptr: *mut T, len: usize) -> Result<&'
 /// are no valid `bool`, and more likely a caller's mistake (a wrong buffer) than a truth value.
 ///
 /// # Safety
-/// As for [`slice`].
+/// As for [`slice()`].
 pub unsafe fn flags<'a>(name: &str, ptr: *const u8, len: usize) -> Result<&'a [bool]> {
     // SAFETY: forwarded from the caller.
     let bytes = unsafe { slice(name, ptr, len) }?;
@@ -134,7 +134,7 @@ pub unsafe fn flags<'a>(name: &str, ptr: *const u8, len: usize) -> Result<&'a [b
 /// Like [`flags`], but NULL means "not given".
 ///
 /// # Safety
-/// As for [`slice`].
+/// As for [`slice()`].
 pub unsafe fn optional_flags<'a>(
     name: &str,
     ptr: *const u8,
@@ -204,11 +204,6 @@ pub unsafe fn path<'a>(name: &str, ptr: *const c_char) -> Result<&'a Path> {
     // SAFETY: forwarded from the caller.
     let s = unsafe { c_str(name, ptr) }?;
     Ok(Path::new(std::ffi::OsStr::from_bytes(s.to_bytes())))
-}
-
-/// Checks that `values` are finite, as [`JP_ERR_NON_FINITE`] (the core's own check).
-pub fn finite(name: &str, values: &[f32]) -> Result<()> {
-    Ok(jointppo_policy::error::check_finite(name, values)?)
 }
 
 /// The bytes an array occupies, for [`disjoint`].

@@ -1,13 +1,12 @@
-//! Status codes, the thread-local last error, and the guard that every entry point runs its body
-//! in, so that neither a Rust error nor a panic crosses the C boundary unreported. Shared by the
-//! play-only library and the full one (`jointppo-capi` re-exports this module and maps the
-//! core's errors with its `from_core`), so both report through one `jp_last_error`.
+//! Status codes, the one table from an error's kind to its code, the thread-local last error,
+//! and the guard that every entry point runs its body in, so that neither a Rust error nor a
+//! panic crosses the C boundary unreported.
 
 use std::cell::RefCell;
 use std::ffi::{c_char, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use jointppo_policy::error::panic_message;
+use jointppo_error::{panic_message, ErrorKind, HasKind};
 
 /// Success.
 pub const JP_OK: i32 = 0;
@@ -66,17 +65,25 @@ impl Error {
     }
 }
 
-impl From<jointppo_policy::Error> for Error {
-    fn from(e: jointppo_policy::Error) -> Self {
-        use jointppo_policy::Error as E;
-        let code = match &e {
-            E::InvalidArgument { .. } => JP_ERR_INVALID_ARGUMENT,
-            E::NonFinite { .. } => JP_ERR_NON_FINITE,
-            E::Config { .. } => JP_ERR_INVALID_CONFIG,
-            E::Checkpoint { .. } | E::PolicyFile { .. } => JP_ERR_CHECKPOINT,
-            E::Io { .. } => JP_ERR_IO,
-        };
-        Error::new(code, e.to_string())
+/// The status code of an error of `kind`, for every library error that reaches C.
+pub const fn code(kind: ErrorKind) -> i32 {
+    match kind {
+        ErrorKind::InvalidArgument => JP_ERR_INVALID_ARGUMENT,
+        ErrorKind::NonFinite => JP_ERR_NON_FINITE,
+        ErrorKind::Config => JP_ERR_INVALID_CONFIG,
+        ErrorKind::Checkpoint => JP_ERR_CHECKPOINT,
+        ErrorKind::Io => JP_ERR_IO,
+        ErrorKind::State => JP_ERR_INVALID_STATE,
+        // The store has no code of its own (yet): no C function reaches it today.
+        ErrorKind::Store | ErrorKind::Internal => JP_ERR_INTERNAL,
+    }
+}
+
+/// A library's error (`jointppo_policy::Error`, `jointppo::Error`): its kind's code and its
+/// message, so that `?` in an entry point reports it.
+impl<E: HasKind> From<E> for Error {
+    fn from(e: E) -> Self {
+        Error::new(code(e.kind()), e.to_string())
     }
 }
 
@@ -93,10 +100,10 @@ fn set_last_error(message: Option<String>) {
 }
 
 /// Runs the body of the C function `function`: returns [`JP_OK`], or the error's code with the
-/// message stored for [`jp_last_error`]. A panic becomes [`JP_ERR_INTERNAL`].
+/// message stored for [`last_error`] (`jp_last_error`). A panic becomes [`JP_ERR_INTERNAL`].
 pub fn guard(function: &str, body: impl FnOnce() -> Result<()>) -> i32 {
     // AssertUnwindSafe: the state a body can leave half-updated when it panics is an agent, and
-    // its lock is then poisoned; the registries refuse poisoned objects (`jointppo_bridge::Registry`).
+    // its lock is then poisoned; the registries refuse poisoned objects ([`crate::Registry`]).
     let outcome = catch_unwind(AssertUnwindSafe(body)).unwrap_or_else(|payload| {
         Err(Error::new(
             JP_ERR_INTERNAL,
@@ -118,13 +125,9 @@ pub fn guard(function: &str, body: impl FnOnce() -> Result<()>) -> i32 {
     }
 }
 
-/// The message of the calling thread's latest failed `jp_*` call, naming the function and the
-/// argument; `""` when its latest call succeeded. Never NULL.
-///
-/// The text is owned by the library and stays valid until this thread's next `jp_*` call
-/// (other than `jp_last_error` and `jp_abi_version`). Thread-safe: each thread has its own.
-#[no_mangle]
-pub extern "C" fn jp_last_error() -> *const c_char {
+/// The message of the calling thread's latest failed call, for `jp_last_error` (whose
+/// declaration says what C may rely on): `""` after a successful one, never NULL.
+pub fn last_error() -> *const c_char {
     LAST_ERROR
         .try_with(|slot| slot.borrow().as_ref().map(|m| m.as_ptr()))
         .ok()

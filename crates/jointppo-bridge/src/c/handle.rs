@@ -1,4 +1,4 @@
-//! Handles for C: ids issued by the shared registry (`jointppo_bridge::Registry`), never
+//! Handles for C: ids issued by the shared registry ([`Registry`]), never
 //! addresses, so a freed handle, a double free or a made-up value is `JP_ERR_INVALID_HANDLE`
 //! and never dereferenced. (The one thing not detected is a made-up value that happens to
 //! equal the id of a live object: that is then a valid handle to that object.) An object whose
@@ -6,10 +6,9 @@
 
 use std::marker::PhantomData;
 
-use jointppo_bridge::{HandleError, Registry};
-
-use crate::args;
-use crate::error::{Error, Result, JP_ERR_INTERNAL, JP_ERR_INVALID_HANDLE};
+use super::args;
+use super::error::{Error, Result, JP_ERR_INTERNAL, JP_ERR_INVALID_HANDLE};
+use crate::registry::{HandleError, Registry};
 
 /// Live objects of type `T`, seen from C as `H*` (an opaque type); `what` names them in errors.
 pub struct Handles<T, H> {
