@@ -12,8 +12,25 @@ use jointppo::policy::ActOutput;
 use jointppo::{ActionSpace, LossKind};
 use jointppo_bridge::c::args;
 use jointppo_bridge::c::error::{guard, Error, Result};
+use jointppo_bridge::c::handle::Handles;
 
-use crate::handle::{self, Agent};
+/// A PPO agent, opaque to C: only ever seen as a `JpAgent*` handle.
+pub struct Agent {
+    _opaque: [u8; 0],
+}
+
+/// Live agents behind `JpAgent*` handles: ids, never addresses, so a freed handle, a double
+/// free or a made-up value is `JP_ERR_INVALID_HANDLE` and never dereferenced; an agent whose
+/// call panicked is refused afterwards (`JP_ERR_INTERNAL`), but can be freed.
+static AGENTS: Handles<jointppo::Agent, Agent> = Handles::new("agent");
+
+/// Runs `f` on the agent of `handle`, holding its lock: calls on one agent are serialised.
+pub fn with_agent<R>(
+    handle: *const Agent,
+    f: impl FnOnce(&mut jointppo::Agent) -> Result<R>,
+) -> Result<R> {
+    AGENTS.with(handle, f)
+}
 
 /// The shapes of an agent's inputs and outputs: what its buffers must hold.
 #[repr(C)]
@@ -137,7 +154,7 @@ impl From<&jointppo::Stats> for AgentStats {
 /// # Safety
 /// `agent_out` must have passed [`args::out`].
 unsafe fn publish(agent: jointppo::Agent, agent_out: *mut *mut Agent) -> Result<()> {
-    let handle = handle::insert(agent)?;
+    let handle = AGENTS.insert(agent)?;
     // SAFETY: checked non-NULL and aligned by the caller.
     unsafe { agent_out.write(handle) };
     Ok(())
@@ -201,7 +218,7 @@ pub extern "C" fn jp_agent_free(agent: *mut Agent) -> i32 {
         if agent.is_null() {
             return Ok(());
         }
-        handle::remove(agent)
+        AGENTS.remove(agent)
     })
 }
 
@@ -214,7 +231,7 @@ pub extern "C" fn jp_agent_free(agent: *mut Agent) -> i32 {
 pub unsafe extern "C" fn jp_agent_info(agent: *const Agent, info_out: *mut AgentInfo) -> i32 {
     guard("jp_agent_info", || {
         args::out("info_out", info_out)?;
-        let info = handle::with_agent(agent, |a| Ok(AgentInfo::from(&*a)))?;
+        let info = with_agent(agent, |a| Ok(AgentInfo::from(&*a)))?;
         // SAFETY: checked non-NULL and aligned above.
         unsafe { info_out.write(info) };
         Ok(())
@@ -283,7 +300,7 @@ unsafe fn act(
         // SAFETY: the caller promises arrays of these lengths.
         let obs = unsafe { args::slice("obs", arrays.obs, arrays.obs_len) }?;
         let masks = unsafe { args::flags("masks", arrays.masks, arrays.masks_len) }?;
-        handle::with_agent(agent, |a| {
+        with_agent(agent, |a| {
             let info = AgentInfo::from(&*a);
             let rows = arrays.rows;
             args::rows_len("obs", arrays.obs_len, rows, info.obs_dim, "obs_dim")?;
@@ -469,7 +486,7 @@ pub unsafe extern "C" fn jp_agent_observe(
         if !updated_out.is_null() {
             args::out("updated_out", updated_out)?;
         }
-        let updated = handle::with_agent(agent, |a| {
+        let updated = with_agent(agent, |a| {
             Ok(a.observe(rewards, terminated, truncated, next_obs, final_obs)?)
         })?;
         if !updated_out.is_null() {
@@ -487,7 +504,7 @@ pub unsafe extern "C" fn jp_agent_observe(
 pub extern "C" fn jp_agent_set_training(agent: *mut Agent, training: i32) -> i32 {
     guard("jp_agent_set_training", || {
         let training = args::flag("training", training)?;
-        handle::with_agent(agent, |a| {
+        with_agent(agent, |a| {
             a.set_training(training);
             Ok(())
         })
@@ -507,7 +524,7 @@ pub unsafe extern "C" fn jp_agent_save(agent: *const Agent, path: *const c_char)
     guard("jp_agent_save", || {
         // SAFETY: the caller promises a NUL-terminated string.
         let path = unsafe { args::path("path", path) }?;
-        handle::with_agent(agent, |a| Ok(a.save(path)?))
+        with_agent(agent, |a| Ok(a.save(path)?))
     })
 }
 
@@ -520,7 +537,7 @@ pub unsafe extern "C" fn jp_agent_save(agent: *const Agent, path: *const c_char)
 pub unsafe extern "C" fn jp_agent_stats(agent: *const Agent, stats_out: *mut AgentStats) -> i32 {
     guard("jp_agent_stats", || {
         args::out("stats_out", stats_out)?;
-        let stats = handle::with_agent(agent, |a| Ok(AgentStats::from(a.stats())))?;
+        let stats = with_agent(agent, |a| Ok(AgentStats::from(a.stats())))?;
         // SAFETY: checked non-NULL and aligned above.
         unsafe { stats_out.write(stats) };
         Ok(())

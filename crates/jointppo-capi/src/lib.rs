@@ -23,8 +23,6 @@ pub use jointppo_policy_capi::{args, error};
 pub mod loss;
 
 pub mod agent;
-pub mod handle;
 
 pub use agent::*;
-pub use handle::Agent;
 pub use loss::*;

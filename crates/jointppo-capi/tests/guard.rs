@@ -5,7 +5,6 @@ use std::ffi::{CStr, CString};
 use std::ptr;
 
 use jointppo_capi::error::guard;
-use jointppo_capi::handle::with_agent;
 use jointppo_capi::*;
 
 fn last_error() -> String {
