@@ -134,3 +134,50 @@ pub fn last_error() -> *const c_char {
         .flatten()
         .unwrap_or(c"".as_ptr())
 }
+
+#[cfg(test)]
+mod tests {
+    use std::ffi::CStr;
+
+    use super::*;
+
+    /// A library error of any kind.
+    struct Refused(ErrorKind);
+
+    impl std::fmt::Display for Refused {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "refused as {:?}", self.0)
+        }
+    }
+
+    impl HasKind for Refused {
+        fn kind(&self) -> ErrorKind {
+            self.0
+        }
+    }
+
+    #[test]
+    fn a_library_error_reaches_c_as_its_kinds_code_with_its_message() {
+        for (kind, expected) in [
+            (ErrorKind::InvalidArgument, JP_ERR_INVALID_ARGUMENT),
+            (ErrorKind::NonFinite, JP_ERR_NON_FINITE),
+            (ErrorKind::Config, JP_ERR_INVALID_CONFIG),
+            (ErrorKind::Checkpoint, JP_ERR_CHECKPOINT),
+            (ErrorKind::Io, JP_ERR_IO),
+            (ErrorKind::Store, JP_ERR_INTERNAL),
+            (ErrorKind::State, JP_ERR_INVALID_STATE),
+            (ErrorKind::Internal, JP_ERR_INTERNAL),
+        ] {
+            assert_eq!(guard("jp_test", || Err(Refused(kind).into())), expected);
+            // SAFETY: `last_error` never returns NULL, and the text lives until the next call.
+            let message = unsafe { CStr::from_ptr(last_error()) };
+            assert_eq!(
+                message.to_str(),
+                Ok(format!("jp_test: refused as {kind:?}").as_str())
+            );
+        }
+        assert_eq!(guard("jp_test", || Ok(())), JP_OK);
+        // SAFETY: as above.
+        assert_eq!(unsafe { CStr::from_ptr(last_error()) }, c"");
+    }
+}
