@@ -160,8 +160,22 @@ class JointPPOBotTest {
         // Greedy bots on a board where nothing happens: one never breaks stalls, the other after 5 cycles.
         UnitTypeTable utt = new UnitTypeTable();
         Path ckpt = untrainedCheckpoint(dir);
-        JointPPOBot steady = new JointPPOBot(utt, ckpt, 0f, StallBreak.OFF);
-        JointPPOBot breaking = new JointPPOBot(utt, ckpt, 0f, new StallBreak(5, 1000f));
+        // Without a budget: on a busy machine a cycle past it plays the rest in one pass, whose
+        // choices differ from the per-unit passes' and would count as a second choice.
+        String budget = System.getProperty(JointPPOBot.BUDGET_PROPERTY);
+        System.setProperty(JointPPOBot.BUDGET_PROPERTY, "1e9");
+        JointPPOBot steady;
+        JointPPOBot breaking;
+        try {
+            steady = new JointPPOBot(utt, ckpt, 0f, StallBreak.OFF);
+            breaking = new JointPPOBot(utt, ckpt, 0f, new StallBreak(5, 1000f));
+        } finally {
+            if (budget == null) {
+                System.clearProperty(JointPPOBot.BUDGET_PROPERTY);
+            } else {
+                System.setProperty(JointPPOBot.BUDGET_PROPERTY, budget);
+            }
+        }
         try {
             GameState gs = new GameState(PhysicalGameState.load(
                     MicrortsHome.locate().resolve(MAP.path()).toString(), utt), utt);
