@@ -3,11 +3,11 @@
 //! step batch (64 x 6). Throughput is in (sample, sub-action) elements per second.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use jointppo::rng::Rng;
 use jointppo_capi::{
     jp_policy_loss, LossConfig, LossStats, JP_LOSS_COMPOUND, JP_LOSS_MIX_LOSS, JP_LOSS_MIX_RATIO,
     JP_LOSS_SUB_ACTION, JP_OK,
 };
+use jointppo_policy::rng::Rng;
 
 fn uniform(rng: &mut Rng, n: usize, lo: f32, hi: f32) -> Vec<f32> {
     (0..n)

@@ -8,7 +8,7 @@
 
 use std::ffi::c_char;
 
-use jointppo::policy::ActOutput;
+use jointppo::torch::policy::ActOutput;
 use jointppo::{ActionSpace, LossKind};
 
 use crate::args;

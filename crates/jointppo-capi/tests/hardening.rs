@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use std::ptr;
 
 use common::{assert_fails, c_path, info, last_error, new_agent, ok, stats};
-use jointppo::checkpoint::{self, Array};
 use jointppo_capi::*;
+use jointppo_policy::container::{self, Array};
 
 /// A discrete agent (heads 3 and 2, not autoregressive) of rollouts of 2 x 4 steps.
 const DISCRETE: &str = r#"
@@ -262,13 +262,13 @@ fn rewrite(
     edit: impl FnOnce(&mut HashMap<String, String>, &mut Vec<(String, Vec<usize>, Vec<f32>)>),
 ) {
     let bytes = std::fs::read(source).unwrap();
-    let format = checkpoint::format_of(&bytes, source).unwrap().unwrap();
-    let ckpt = checkpoint::from_bytes(&bytes, &format, source).unwrap();
+    let format = container::format_of(&bytes, source).unwrap().unwrap();
+    let ckpt = container::from_bytes(&bytes, &format, source).unwrap();
     let mut meta = ckpt.metadata.clone();
     for key in [
-        checkpoint::FORMAT_KEY,
-        checkpoint::VERSION_KEY,
-        checkpoint::CHECKSUM_KEY,
+        container::FORMAT_KEY,
+        container::VERSION_KEY,
+        container::CHECKSUM_KEY,
     ] {
         meta.remove(key);
     }
@@ -292,12 +292,12 @@ fn rewrite(
         }
     }
     edit(&mut meta, &mut f32s);
-    let mut arrays = checkpoint::f32_arrays(&f32s);
+    let mut arrays = container::f32_arrays(&f32s);
     for (name, shape, data) in &bools {
         let shape = shape.clone();
         arrays.push((name.clone(), Array::Bool { shape, data }));
     }
-    let mut written = checkpoint::to_bytes(out, &format, arrays, meta).unwrap();
+    let mut written = container::to_bytes(out, &format, arrays, meta).unwrap();
     if let Some(version) = version {
         written = relabelled(&written, version);
     }
@@ -309,8 +309,8 @@ fn relabelled(bytes: &[u8], version: &str) -> Vec<u8> {
     let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
     let mut header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
     let meta = header["__metadata__"].as_object_mut().unwrap();
-    meta.insert(checkpoint::VERSION_KEY.into(), version.into());
-    meta.remove(checkpoint::CHECKSUM_KEY);
+    meta.insert(container::VERSION_KEY.into(), version.into());
+    meta.remove(container::CHECKSUM_KEY);
     let mut text = header.to_string().into_bytes();
     while !text.len().is_multiple_of(8) {
         text.push(b' ');
@@ -407,7 +407,7 @@ fn float_classes() -> Vec<f32> {
         -1.0,
         -f32::MAX,
     ];
-    let mut rng = jointppo::rng::Rng::new(31);
+    let mut rng = jointppo_policy::rng::Rng::new(31);
     values.extend((0..40).map(|_| f32::from_bits(rng.next_u64() as u32)));
     values
 }
@@ -424,7 +424,7 @@ fn sampling_at_any_temperature_never_gives_a_masked_choice_or_an_infinite_action
     ok(rc);
     let (rc, c) = load_policy(&c_file);
     ok(rc);
-    let mut rng = jointppo::rng::Rng::new(3);
+    let mut rng = jointppo_policy::rng::Rng::new(3);
     let (mut taken, mut refused) = (0, 0);
     for t in float_classes() {
         let rc = jp_policy_set_temperature(d, t);
@@ -523,14 +523,14 @@ fn a_version_1_file_loads_only_after_an_upgrade() {
     // The explicit opt-in: rewritten as version 2, it loads in both.
     let upgraded = temp("upgraded.safetensors");
     assert_eq!(
-        checkpoint::upgrade(&old, &upgraded).unwrap(),
-        checkpoint::FORMAT
+        container::upgrade(&old, &upgraded).unwrap(),
+        container::FORMAT
     );
     let (rc, loaded) = load_agent(&upgraded);
     ok(rc);
     let (rc, policy) = load_policy(&upgraded);
     ok(rc);
-    assert!(checkpoint::upgrade(&upgraded, &old)
+    assert!(container::upgrade(&upgraded, &old)
         .unwrap_err()
         .to_string()
         .contains("already"));

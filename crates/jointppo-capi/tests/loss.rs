@@ -7,8 +7,8 @@ use std::ptr;
 
 use jointppo::loss::kernel::{self, LossBatch};
 use jointppo::loss::tensor::{self, LossTensors};
-use jointppo::rng::Rng;
 use jointppo_capi::*;
+use jointppo_policy::rng::Rng;
 
 /// The arguments of one call, owned; `run` passes pointers to them, after `edit` has had its way.
 struct Call {

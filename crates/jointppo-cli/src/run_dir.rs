@@ -48,7 +48,7 @@ pub fn new_run_dir(out: &Path, cfg: &Config) -> Result<String> {
     let path = out.join(CONFIG);
     std::fs::write(&path, toml_of(cfg)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    let id = format!("{:016x}", jointppo::rng::random_u64());
+    let id = format!("{:016x}", jointppo_policy::rng::random_u64());
     let path = out.join(RUN_ID);
     std::fs::write(&path, format!("{id}\n"))
         .with_context(|| format!("cannot write {}", path.display()))?;
@@ -232,7 +232,7 @@ fn truncate_metrics(dir: &Path, updates: u64) -> Result<()> {
         })
         .map(|l| format!("{l}\n"))
         .collect();
-    jointppo::checkpoint::replace_file(&path, kept.as_bytes())
+    jointppo_policy::container::replace_file(&path, kept.as_bytes())
         .with_context(|| format!("cannot rewrite {}", path.display()))
 }
 

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use jointppo::checkpoint;
+use jointppo_policy::container;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -18,12 +18,12 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<()> {
     let out = args.out.as_ref().unwrap_or(&args.file);
-    let format = checkpoint::upgrade(&args.file, out)
+    let format = container::upgrade(&args.file, out)
         .with_context(|| format!("cannot upgrade {}", args.file.display()))?;
     println!(
         "wrote {} (a `{format}`, format version {}, with its checksum)",
         out.display(),
-        checkpoint::VERSION
+        container::VERSION
     );
     Ok(())
 }

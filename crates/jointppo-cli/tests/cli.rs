@@ -100,8 +100,8 @@ fn a_stopped_and_resumed_run_ends_where_a_straight_run_does() {
     assert!(!pieces.join("final.safetensors").exists());
     let resumed = jointppo(&["train", "--quiet", "--resume", pieces.to_str().unwrap()]);
     assert!(resumed.status.success(), "{}", text(&resumed));
-    let a = jointppo::checkpoint::read(&straight.join("final.safetensors")).unwrap();
-    let b = jointppo::checkpoint::read(&pieces.join("final.safetensors")).unwrap();
+    let a = jointppo_policy::container::read(&straight.join("final.safetensors")).unwrap();
+    let b = jointppo_policy::container::read(&pieces.join("final.safetensors")).unwrap();
     assert_eq!(a.arrays.len(), b.arrays.len());
     for (name, array) in &a.arrays {
         assert_eq!(array.bytes, b.arrays[name].bytes, "tensor {name} differs");

@@ -130,7 +130,7 @@ fn config_toml_is_the_resolved_config() {
     let written = std::fs::read_to_string(dir.join("config.toml")).unwrap();
     assert!(!written.contains("not representable"), "{written}");
     let reread = jointppo::Config::from_toml_with_overrides(&written, &[]).unwrap();
-    let ckpt = jointppo::checkpoint::read(&dir.join("checkpoint.safetensors")).unwrap();
+    let ckpt = jointppo_policy::container::read(&dir.join("checkpoint.safetensors")).unwrap();
     let resolved: jointppo::Config = ckpt.meta_json("config").unwrap();
     assert_eq!(reread, resolved);
     std::fs::remove_dir_all(dir).unwrap();

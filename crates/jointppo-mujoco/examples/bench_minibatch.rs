@@ -22,11 +22,11 @@ use std::rc::Rc;
 
 use bench_support::{random_actions, thread_cpu_seconds};
 use jointppo::mlp_grad::{OutputGrads, Tape};
-use jointppo::network::{Activation, NetworkConfig};
-use jointppo::policy::Policy;
-use jointppo::rng::Rng;
-use jointppo::tensors::to_vec;
+use jointppo::torch::tensors::to_vec;
+use jointppo::torch::TorchPolicy;
 use jointppo_mujoco::{EnvSpec, Options};
+use jointppo_policy::network::{Activation, NetworkConfig};
+use jointppo_policy::rng::Rng;
 use mujoco_rs::prelude::{MjData, MjModel};
 
 /// CleanRL's rollout length, and the minibatches of one update (10 epochs of 32) and their rows.
@@ -49,7 +49,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         hidden: vec![64, 64],
         activation: Activation::Tanh,
     };
-    let policy = Policy::new(obs_dim, space, &network, 1);
+    let policy = TorchPolicy::new(obs_dim, space, &network, 1);
     let layout = policy
         .plain_backward()
         .ok_or("the plain backward is off (JOINTPPO_BACKWARD=libtorch?)")?;

@@ -5,8 +5,8 @@
 use std::sync::Arc;
 
 use jointppo::envs::{Env, Step};
-use jointppo::rng::Rng;
 use jointppo::ActionSpace;
+use jointppo_policy::rng::Rng;
 use mujoco_rs::prelude::{MjData, MjModel, MjtState};
 use serde::{Deserialize, Serialize};
 

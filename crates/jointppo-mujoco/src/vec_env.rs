@@ -18,8 +18,8 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use jointppo::envs::VecStep;
-use jointppo::rng::Rng;
 use jointppo::ActionSpace;
+use jointppo_policy::rng::Rng;
 
 use crate::error::{Error, Result};
 use crate::mujoco_env::{to_f32, MujocoEnv, StepF64};

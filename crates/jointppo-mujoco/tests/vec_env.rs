@@ -2,8 +2,8 @@
 //! auto-reset convention, action clipping, errors, and state/restore.
 
 use jointppo::envs::VecStep;
-use jointppo::rng::Rng;
 use jointppo_mujoco::{EnvSpec, Options, VecEnv};
+use jointppo_policy::rng::Rng;
 
 const N: usize = 5;
 

@@ -2,7 +2,7 @@
 //! published parameters): `.safetensors` (loadable from PyTorch with
 //! `safetensors.torch.load_file`) whose metadata carries the format, its version and JSON
 //! entries (a checkpoint: the config and the agent's non-tensor state), and a checksum over
-//! all of it, checked on load. The core re-exports this as `jointppo::checkpoint`. A file is written to a temporary file of its own
+//! all of it, checked on load. The core reads and writes its checkpoints with it. A file is written to a temporary file of its own
 //! beside the target (created exclusively, so concurrent saves never share one), synced, then
 //! renamed over the target: a save that fails or is killed never leaves a torn file, a failed
 //! one leaves no temporary file, and a killed one's is removed by the next save or load of the

@@ -1,7 +1,7 @@
 //! The action distributions on row-major slices, for acting: the diagonal Gaussian and the
 //! masked multi-categorical with autoregressive entity masks; sampling uses [`Rng`] so a seed
 //! fixes it. Their differentiable tensor forms, for training, are in the core
-//! (`jointppo::distributions`).
+//! (`jointppo::torch::distributions`).
 
 use crate::error::{Error, Result};
 use crate::rng::Rng;

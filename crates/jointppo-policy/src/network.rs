@@ -1,6 +1,6 @@
 //! The network architectures a policy may have (the config's `[network]` table): the MLP of
 //! continuous-control PPO, the Gym-microRTS CNN and the map-size-free gridnet. The libtorch
-//! networks are in the core (`jointppo::network`); the plain-Rust forward passes for acting
+//! networks are in the core (`jointppo::torch::network`); the plain-Rust forward passes for acting
 //! are [`crate::plain_mlp`], [`crate::cnn`] and [`crate::gridnet`].
 
 use serde::{Deserialize, Serialize};

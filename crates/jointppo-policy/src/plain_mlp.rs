@@ -3,7 +3,7 @@
 //! dispatch, and acting is once per environment step. The core keeps a copy of its training
 //! weights in one (refreshed whenever they change) and a policy file's MLP is one; both match
 //! the libtorch forward within 1e-5 (the core's tests/plain_mlp.rs and tests/policy_file.rs).
-//! The layout of an MLP in the optimiser's flat buffer is the core's (`jointppo::plain_mlp`).
+//! The layout of an MLP in the optimiser's flat buffer is the core's (`jointppo::mlp_layout`).
 
 use crate::cnn::{bias_relu, matmul};
 use crate::network::Activation;

@@ -7,10 +7,10 @@
 
 use std::path::Path;
 
-use crate::checkpoint::{Array, Checkpoint};
 use crate::error::{Error, Result};
-use crate::policy::ActOutput;
-use crate::space::{first_invalid_choice, ActionSpace};
+use crate::torch::policy::ActOutput;
+use jointppo_policy::container::{Array, Checkpoint};
+use jointppo_policy::space::{first_invalid_choice, ActionSpace};
 
 /// One rollout of `T` steps of `N` environments, time-major, as the update reads it.
 #[derive(Clone, Debug, Default, PartialEq)]

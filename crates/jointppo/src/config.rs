@@ -8,8 +8,8 @@ use crate::envs::{EnvConfig, BUILTIN_IDS};
 use crate::error::{Error, Result};
 use crate::limits::{self, MemoryEstimate};
 use crate::loss::{LossConfig, LossField, LossKind, Reduction};
-use crate::network::NetworkConfig;
-use crate::space::ActionSpace;
+use jointppo_policy::network::NetworkConfig;
+use jointppo_policy::space::ActionSpace;
 
 /// A whole agent (and, for the CLI, the environment it trains on).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

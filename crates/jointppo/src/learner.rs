@@ -10,9 +10,9 @@ use crate::loss::{LossConfig, LossKind, Unclipped};
 use crate::mlp_grad::Tape;
 use crate::objective::{minibatch_objective, plain_gradient, Coefficients, Minibatch};
 use crate::optim::Adam;
-use crate::policy::Policy;
-use crate::rng::Rng;
 use crate::stats::UpdateStats;
+use crate::torch::TorchPolicy;
+use jointppo_policy::rng::Rng;
 
 /// Sums of per-minibatch statistics.
 #[derive(Default)]
@@ -128,7 +128,7 @@ fn explained_variance(values: &[f32], returns: &[f32]) -> f32 {
 pub fn update(
     cfg: &Config,
     schedule: &Schedule,
-    policy: &Policy,
+    policy: &TorchPolicy,
     adam: &mut Adam,
     buffer: &RolloutBuffer,
     last_values: &[f32],

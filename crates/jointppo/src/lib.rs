@@ -9,32 +9,24 @@ pub mod agent;
 pub mod asynchronous;
 pub mod budget;
 pub mod buffer;
-pub mod checkpoint;
 pub mod config;
-pub mod distributions;
 pub mod envs;
 pub mod episodes;
 pub mod error;
 pub mod evaluate;
 pub mod gae;
-pub mod gridnet;
 pub mod learner;
 pub mod limits;
 pub mod loss;
 pub mod mlp_grad;
-pub mod network;
+pub mod mlp_layout;
 pub mod objective;
 pub mod optim;
-pub mod plain_mlp;
-pub mod policy;
 mod small_gemm;
 pub mod stats;
-pub mod tensors;
+pub mod torch;
 
 pub use agent::Agent;
-pub(crate) use jointppo_policy::widest;
-/// The modules the play-only library (`jointppo-policy`) owns, under their old names.
-pub use jointppo_policy::{normalize, rng, space};
 
 /// Serde for `f32` statistics that may be NaN ("not measured yet"): NaN is written as JSON
 /// `null`, which JSON can hold, and read back as NaN.
@@ -55,6 +47,7 @@ mod nan_as_null {
 }
 pub use config::Config;
 pub use error::{Error, Result};
+/// The action space [`Agent::action_space`] hands out (the play-only crate defines it).
+pub use jointppo_policy::space::ActionSpace;
 pub use loss::{LossConfig, LossKind, Reduction};
-pub use space::ActionSpace;
 pub use stats::{Stats, UpdateStats};

@@ -4,8 +4,8 @@
 //! libtorch's thread count. A config past them is refused with the estimate, instead of the
 //! process dying in an allocator or in libgomp.
 
-use crate::network::{NetworkConfig, GRIDNET_CRITIC_HIDDEN};
-use crate::space::ActionSpace;
+use jointppo_policy::network::{NetworkConfig, GRIDNET_CRITIC_HIDDEN};
+use jointppo_policy::space::ActionSpace;
 
 /// Bytes an agent needs, by what needs them (estimates, as `f64` so that absurd configs do not
 /// overflow the arithmetic).

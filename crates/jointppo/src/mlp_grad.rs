@@ -5,9 +5,10 @@
 //! product (`small_gemm`) each way.
 //! tests/objective.rs holds the gradient to libtorch's autograd within 1e-5.
 
-use crate::network::Activation;
-use crate::plain_mlp::{activate, Layer, MlpLayout};
+use crate::mlp_layout::MlpLayout;
 use crate::small_gemm::{Mat, Products};
+use jointppo_policy::network::Activation;
+use jointppo_policy::plain_mlp::{activate, Layer};
 
 /// What one minibatch's forward keeps for its backward: each layer's output, row-major
 /// (after the activation, except the last layer's); and the backward's scratch. One tape serves

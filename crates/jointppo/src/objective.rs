@@ -13,15 +13,16 @@
 
 use tch::{Kind, Tensor};
 
-use crate::distributions::{categorical_entropy, categorical_log_prob, LN_2PI};
 use crate::error::Result;
 use crate::loss::kernel::{self, LossBatch};
 use crate::loss::{ClipStats, LossConfig};
 use crate::mlp_grad::{OutputGrads, Tape};
-use crate::plain_mlp::MlpLayout;
-use crate::policy::Policy;
-use crate::space::ActionSpace;
-use crate::tensors::{bool_2d, tensor_2d, to_vec};
+use crate::mlp_layout::MlpLayout;
+use crate::torch::distributions::{categorical_entropy, categorical_log_prob};
+use crate::torch::tensors::{bool_2d, tensor_2d, to_vec};
+use crate::torch::TorchPolicy;
+use jointppo_policy::distributions::LN_2PI;
+use jointppo_policy::space::ActionSpace;
 
 /// One minibatch, row-major, gathered from the rollout.
 pub struct Minibatch<'a> {
@@ -211,7 +212,7 @@ fn weighted_sum(t: &Tensor, g: &[f32]) -> Tensor {
 /// The objective of one minibatch under loss `loss` and coefficients `coef`, for libtorch to
 /// backpropagate.
 pub fn minibatch_objective(
-    policy: &Policy,
+    policy: &TorchPolicy,
     loss: &LossConfig,
     coef: Coefficients,
     mb: &Minibatch,

@@ -8,7 +8,7 @@
 
 use tch::{Kind, Tensor};
 
-use crate::widest;
+use jointppo_policy::widest;
 
 /// Adam over a fixed, ordered list of parameters.
 pub struct Adam {

@@ -17,7 +17,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn weights(path: &std::path::Path) -> Vec<(String, Vec<u8>)> {
-    let ckpt = jointppo::checkpoint::read(path).unwrap();
+    let ckpt = jointppo_policy::container::read(path).unwrap();
     let mut w: Vec<(String, Vec<u8>)> =
         ckpt.arrays.into_iter().map(|(k, v)| (k, v.bytes)).collect();
     w.sort();
@@ -347,7 +347,7 @@ fn the_microrts_cnn_policy_acts_legally_and_trains() {
     let mut agent = Agent::new(cfg).unwrap();
     let (d, m) = (agent.obs_dim(), agent.action_space().mask_len());
     assert_eq!((d, m), (2700, 100 * 79));
-    let mut rng = jointppo::rng::Rng::new(4);
+    let mut rng = jointppo_policy::rng::Rng::new(4);
     for _ in 0..5 {
         let obs: Vec<f32> = (0..2 * d)
             .map(|_| (rng.uniform() < 0.1) as u8 as f32)

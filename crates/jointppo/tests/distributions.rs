@@ -2,13 +2,13 @@
 //! masks and conditional heads, logits per entity, entropies over legal entries only,
 //! Gaussian densities.
 
-use jointppo::distributions::{
-    categorical_entropy, categorical_log_prob, categorical_log_prob_rows, categorical_sample,
-    gaussian_entropy, gaussian_log_prob, head_logits,
+use jointppo::torch::distributions::{
+    categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob, head_logits,
 };
-use jointppo::rng::Rng;
-use jointppo::space::{DiscreteSpace, HeadCondition};
-use jointppo::tensors::{bool_2d, tensor_2d};
+use jointppo::torch::tensors::{bool_2d, tensor_2d};
+use jointppo_policy::distributions::{categorical_log_prob_rows, categorical_sample};
+use jointppo_policy::rng::Rng;
+use jointppo_policy::space::{DiscreteSpace, HeadCondition};
 use tch::{Kind, Tensor};
 
 fn space() -> DiscreteSpace {

@@ -11,10 +11,10 @@ use std::path::Path;
 use std::time::Instant;
 
 use common::{config, step, Parts};
-use jointppo::checkpoint;
 use jointppo::envs::VecEnv;
-use jointppo::rng::Rng;
 use jointppo::{Agent, Config};
+use jointppo_policy::container;
+use jointppo_policy::rng::Rng;
 
 /// Acts and observes until one update ran (at most `num_steps` steps: a loaded agent may be
 /// mid-rollout), on environments built from the agent's config. An error is a clean outcome.
@@ -122,7 +122,7 @@ fn numeric_leaves(value: &serde_json::Value, at: String, out: &mut Vec<String>) 
 
 /// Rewrites `ckpt` with one hostile change to its state JSON or to one tensor element, with a
 /// consistent checksum, so that the loader's validation (not the checksum) is what meets it.
-fn structured_mutation(ckpt: &checkpoint::Checkpoint, rng: &mut Rng, out: &Path) -> String {
+fn structured_mutation(ckpt: &container::Checkpoint, rng: &mut Rng, out: &Path) -> String {
     let mut parts = Parts::of(ckpt);
     let what = if rng.uniform() < 0.5 {
         let key = ["state", "config"][rng.below(2)];
@@ -162,7 +162,7 @@ fn hostile_checkpoints_are_refused_or_give_a_working_agent() {
     ] {
         let good = good_checkpoint(&dir, name, extra);
         let bytes = std::fs::read(&good).unwrap();
-        let ckpt = checkpoint::read(&good).unwrap();
+        let ckpt = container::read(&good).unwrap();
         let bad = dir.join("bad.safetensors");
         for i in 0..300 {
             // Bytes: flips, truncation, garbage appended, a forged header length.
@@ -326,7 +326,11 @@ fn hostile_numbers_in_every_numeric_config_key_are_refused_or_train() {
 
 /// Whether `actions` (one row) are legal under `mask` (one row) of `space`: a choice whose mask
 /// entry is false is only the 0 of a head that takes no part (no legal entry, or a gated head).
-fn legal_row(space: &jointppo::space::DiscreteSpace, mask: &[bool], actions: &[f32]) -> bool {
+fn legal_row(
+    space: &jointppo_policy::space::DiscreteSpace,
+    mask: &[bool],
+    actions: &[f32],
+) -> bool {
     let offsets = space.offsets();
     let entity = actions[0] as usize;
     (0..space.heads.len()).all(|h| {
@@ -386,7 +390,7 @@ fn hostile_policy_files_temperatures_and_masks_never_give_an_illegal_or_infinite
         let good = dir.join(format!("{name}.policy.safetensors"));
         agent.export_policy(&good).unwrap();
         let bytes = std::fs::read(&good).unwrap();
-        let parts = Parts::of(&checkpoint::from_bytes(&bytes, policy::FORMAT, &good).unwrap());
+        let parts = Parts::of(&container::from_bytes(&bytes, policy::FORMAT, &good).unwrap());
         let bad = dir.join("bad.policy.safetensors");
         for i in 0..1000 {
             // The file: a bit flip, a truncation, or one hostile value (the policy JSON, a

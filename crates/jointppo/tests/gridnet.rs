@@ -3,10 +3,11 @@
 //! same logits and the same parameter gradients, on maps its decoder crops and on one it fills,
 //! square or not, with chosen cells at the corners and edges.
 
-use jointppo::distributions::head_logits;
-use jointppo::network::{ActorCritic, NetworkConfig};
-use jointppo::rng::Rng;
-use jointppo::space::DiscreteSpace;
+use jointppo::torch::distributions::head_logits;
+use jointppo::torch::network::ActorCritic;
+use jointppo_policy::network::NetworkConfig;
+use jointppo_policy::rng::Rng;
+use jointppo_policy::space::DiscreteSpace;
 use tch::{nn, Device, Kind, Tensor};
 
 fn grads(vs: &nn::VarStore) -> Vec<(String, Vec<f32>)> {

@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use common::{config, run, Parts};
-use jointppo::checkpoint;
 use jointppo::envs::VecEnv;
 use jointppo::{Agent, Config, Error};
+use jointppo_policy::container;
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("jointppo-hard-{}-{name}", std::process::id()));
@@ -109,7 +109,7 @@ fn rewrite(
     out: &Path,
     edit: impl FnOnce(&mut serde_json::Value, &mut Vec<(String, Vec<usize>, Vec<f32>)>),
 ) {
-    let mut parts = Parts::of(&checkpoint::read(path).unwrap());
+    let mut parts = Parts::of(&container::read(path).unwrap());
     let mut state: serde_json::Value = serde_json::from_str(&parts.metadata["state"]).unwrap();
     edit(&mut state, &mut parts.f32s);
     parts.metadata.insert("state".into(), state.to_string());

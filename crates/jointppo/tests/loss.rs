@@ -5,7 +5,7 @@
 use jointppo::loss::kernel::{policy_loss, LossBatch};
 use jointppo::loss::tensor::{self, LossTensors};
 use jointppo::loss::{LossConfig, LossKind, Reduction};
-use jointppo::rng::Rng;
+use jointppo_policy::rng::Rng;
 use tch::{Kind, Tensor};
 
 fn cfg(kind: LossKind, w: f32) -> LossConfig {

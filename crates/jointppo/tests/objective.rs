@@ -6,16 +6,21 @@
 
 use jointppo::loss::tensor::{policy_loss, LossTensors};
 use jointppo::mlp_grad::Tape;
-use jointppo::network::{Activation, NetworkConfig};
 use jointppo::objective::{minibatch_objective, plain_gradient, Coefficients, Minibatch};
-use jointppo::policy::Policy;
-use jointppo::rng::Rng;
-use jointppo::tensors::{bool_2d, tensor_2d, to_vec};
+use jointppo::torch::tensors::{bool_2d, tensor_2d, to_vec};
+use jointppo::torch::TorchPolicy;
 use jointppo::{ActionSpace, Config, LossConfig, LossKind};
+use jointppo_policy::network::{Activation, NetworkConfig};
+use jointppo_policy::rng::Rng;
 use tch::{Kind, Tensor};
 
 /// The loss of DESIGN.md, written out with tensors.
-fn textbook_loss(policy: &Policy, loss: &LossConfig, coef: Coefficients, mb: &Minibatch) -> Tensor {
+fn textbook_loss(
+    policy: &TorchPolicy,
+    loss: &LossConfig,
+    coef: Coefficients,
+    mb: &Minibatch,
+) -> Tensor {
     let k = policy.space.n_sub();
     let continuous = matches!(policy.space, ActionSpace::Continuous { .. });
     let active = bool_2d(mb.active, k).to_kind(Kind::Float);
@@ -51,7 +56,7 @@ fn textbook_loss(policy: &Policy, loss: &LossConfig, coef: Coefficients, mb: &Mi
     pg - entropy.mean(Kind::Float) * coef.ent_coef + v_loss * coef.vf_coef
 }
 
-fn gradients(policy: &Policy, objective: Tensor) -> Vec<(String, Vec<f32>)> {
+fn gradients(policy: &TorchPolicy, objective: Tensor) -> Vec<(String, Vec<f32>)> {
     for (_, p) in policy.named_parameters() {
         let mut g = p.grad();
         if g.defined() {
@@ -79,7 +84,7 @@ struct Experience {
     head_masks: Vec<bool>,
 }
 
-fn experience(policy: &Policy, masks: &[bool], batch: usize, rng: &mut Rng) -> Experience {
+fn experience(policy: &TorchPolicy, masks: &[bool], batch: usize, rng: &mut Rng) -> Experience {
     let obs: Vec<f32> = (0..batch * policy.obs_dim)
         .map(|_| rng.normal() as f32)
         .collect();
@@ -102,7 +107,7 @@ fn experience(policy: &Policy, masks: &[bool], batch: usize, rng: &mut Rng) -> E
 }
 
 /// Checks every loss kind; returns how many cases the plain-Rust backward was checked in.
-fn check(policy: &Policy, masks: &[bool], what: &str) -> usize {
+fn check(policy: &TorchPolicy, masks: &[bool], what: &str) -> usize {
     let mut rng = Rng::new(3);
     let batch = 64;
     let e = experience(policy, masks, batch, &mut rng);
@@ -201,7 +206,7 @@ fn the_objective_has_the_textbook_gradient() {
         (&tanh, "gaussian tanh 64-64"),
         (&relu, "gaussian relu 32-17-9"),
     ] {
-        let gaussian = Policy::new(7, ActionSpace::Continuous { dim: 3 }, network, 5);
+        let gaussian = TorchPolicy::new(7, ActionSpace::Continuous { dim: 3 }, network, 5);
         assert_eq!(
             check(&gaussian, &[], what),
             8,
@@ -225,6 +230,6 @@ fn the_objective_has_the_textbook_gradient() {
     let masks: Vec<bool> = (0..batch * discrete.mask_len())
         .map(|i| i % 5 == 0 || rng.uniform() < 0.6)
         .collect();
-    let categorical = Policy::new(obs_dim, space, &tanh, 5);
+    let categorical = TorchPolicy::new(obs_dim, space, &tanh, 5);
     check(&categorical, &masks, "categorical");
 }

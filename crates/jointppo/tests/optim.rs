@@ -2,7 +2,7 @@
 //! through the parameters' own tensors (which the optimiser moves into one buffer).
 
 use jointppo::optim::Adam;
-use jointppo::tensors::to_vec;
+use jointppo::torch::tensors::to_vec;
 use tch::{Kind, Tensor};
 
 #[test]

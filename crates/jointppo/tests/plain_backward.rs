@@ -5,8 +5,8 @@ mod common;
 
 use common::{config, run};
 use jointppo::envs::VecEnv;
-use jointppo::policy::BACKWARD_VAR;
-use jointppo::tensors::to_vec;
+use jointppo::torch::policy::BACKWARD_VAR;
+use jointppo::torch::tensors::to_vec;
 use jointppo::Agent;
 
 /// Whether the policy backpropagated in plain Rust, and its parameters after the first update.

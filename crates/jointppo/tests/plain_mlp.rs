@@ -5,10 +5,10 @@
 mod common;
 
 use common::{config, run};
-use jointppo::distributions::{categorical_log_prob, gaussian_log_prob};
 use jointppo::envs::VecEnv;
-use jointppo::policy::Policy;
-use jointppo::tensors::{bool_2d, tensor_2d, to_vec};
+use jointppo::torch::distributions::{categorical_log_prob, gaussian_log_prob};
+use jointppo::torch::tensors::{bool_2d, tensor_2d, to_vec};
+use jointppo::torch::TorchPolicy;
 use jointppo::{ActionSpace, Agent, Config};
 use tch::{Kind, Tensor};
 
@@ -34,7 +34,7 @@ fn trained(cfg: Config) -> (Agent, Vec<f32>, Vec<bool>) {
 }
 
 /// Acting through the plain copy gives what the tch forward and distributions give.
-fn check_policy(policy: &Policy, obs: &[f32], masks: &[bool], what: &str) {
+fn check_policy(policy: &TorchPolicy, obs: &[f32], masks: &[bool], what: &str) {
     let (plain_out, plain_values) = policy.forward(obs);
     let (tch_out, tch_values) = policy.forward_tch(obs);
     assert_close(&format!("{what} outputs"), &plain_out, &tch_out);
@@ -45,7 +45,7 @@ fn check_policy(policy: &Policy, obs: &[f32], masks: &[bool], what: &str) {
         &tch_values,
     );
 
-    let mut rng = jointppo::rng::Rng::new(7);
+    let mut rng = jointppo_policy::rng::Rng::new(7);
     let act = policy.act(obs, masks, Some(&mut rng)).unwrap();
     let k = policy.space.n_sub();
     let out_t = tensor_2d(&tch_out, policy.space.n_outputs());
@@ -144,12 +144,12 @@ fn plain_tanh_is_within_5e_7() {
         f32::NEG_INFINITY,
     ]);
     let mut y = x.clone();
-    jointppo::plain_mlp::tanh_in_place(&mut y);
+    jointppo_policy::plain_mlp::tanh_in_place(&mut y);
     for (&x, &y) in x.iter().zip(&y) {
         let err = (y as f64 - (x as f64).tanh()).abs();
         assert!(err <= 5e-7, "tanh({x}) = {y}, off by {err}");
     }
     let mut nan = [f32::NAN];
-    jointppo::plain_mlp::tanh_in_place(&mut nan);
+    jointppo_policy::plain_mlp::tanh_in_place(&mut nan);
     assert!(nan[0].is_nan());
 }

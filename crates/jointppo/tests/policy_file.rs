@@ -14,9 +14,9 @@ use std::path::{Path, PathBuf};
 
 use common::{config, run};
 use jointppo::envs::VecEnv;
-use jointppo::rng::Rng;
-use jointppo::space::DiscreteSpace;
 use jointppo::{ActionSpace, Agent, Config};
+use jointppo_policy::rng::Rng;
+use jointppo_policy::space::DiscreteSpace;
 use jointppo_policy::Policy;
 
 fn tmp(name: &str) -> PathBuf {
@@ -339,7 +339,7 @@ fn a_gridnet_trained_on_one_map_size_plays_others() {
     let (agent, _) = trained(gridnet(10));
     let ckpt_file = tmp("gridnet-10.ckpt.safetensors");
     agent.save(&ckpt_file).unwrap();
-    let ckpt = jointppo::checkpoint::read(&ckpt_file).unwrap();
+    let ckpt = jointppo_policy::container::read(&ckpt_file).unwrap();
     let file = tmp("gridnet-10.policy.safetensors");
     agent.export_policy(&file).unwrap();
     let trained_on_10 = Policy::load(&file).unwrap();
@@ -351,7 +351,7 @@ fn a_gridnet_trained_on_one_map_size_plays_others() {
         let network = cfg.network.clone();
         // libtorch with the 10x10 agent's weights, on this map.
         let mut reference =
-            jointppo::policy::Policy::new(cfg.obs_dim.unwrap(), action.clone(), &network, 1);
+            jointppo::torch::TorchPolicy::new(cfg.obs_dim.unwrap(), action.clone(), &network, 1);
         reference.load_parameters(&ckpt).unwrap();
         let mut play = trained_on_10.for_map(side, side).unwrap();
         assert_eq!(play.obs_dim(), 27 * side * side);
@@ -545,10 +545,10 @@ fn rewritten(
     name: &str,
     edit: impl FnOnce(&mut Vec<(String, Vec<usize>, Vec<f32>)>, &mut serde_json::Value),
 ) -> PathBuf {
-    use jointppo::checkpoint;
+    use jointppo_policy::container;
     use jointppo_policy::policy::{FORMAT, META_KEY};
     let bytes = std::fs::read(good).unwrap();
-    let ckpt = checkpoint::from_bytes(&bytes, FORMAT, good).unwrap();
+    let ckpt = container::from_bytes(&bytes, FORMAT, good).unwrap();
     let mut arrays: Vec<(String, Vec<usize>, Vec<f32>)> = ckpt
         .arrays
         .iter()
@@ -560,7 +560,7 @@ fn rewritten(
     let metadata = std::collections::HashMap::from([(META_KEY.to_string(), meta.to_string())]);
     let out = tmp(name);
     let bytes =
-        checkpoint::to_bytes(&out, FORMAT, checkpoint::f32_arrays(&arrays), metadata).unwrap();
+        container::to_bytes(&out, FORMAT, container::f32_arrays(&arrays), metadata).unwrap();
     std::fs::write(&out, bytes).unwrap();
     out
 }

@@ -3,7 +3,7 @@
 //! the stratified bootstrap over tasks and performance profiles. The resampling is seeded, so a
 //! report redrawn from the same runs shows the same intervals.
 
-use jointppo::rng::Rng;
+use jointppo_policy::rng::Rng;
 
 /// Resamples behind each interval (rliable's default for its performance profiles).
 const REPS: usize = 2000;

@@ -443,7 +443,7 @@ pub fn assert_every_drop_warned(trainer: &Output, acc: &serde_json::Value) {
 
 /// The trainer's final accounting, from its checkpoint.
 pub fn accounting(out: &Path) -> serde_json::Value {
-    let ckpt = jointppo::checkpoint::read(&out.join("final.safetensors")).unwrap();
+    let ckpt = jointppo_policy::container::read(&out.join("final.safetensors")).unwrap();
     serde_json::from_str(&ckpt.metadata["async_accounting"]).unwrap()
 }
 

@@ -1,7 +1,7 @@
 //! What the benchmark examples share: CPU-time clocks (other programs on a shared machine then
 //! count against neither side of a comparison) and uniform random actions.
 
-use jointppo::rng::Rng;
+use jointppo_policy::rng::Rng;
 
 /// Seconds of CPU time this thread has used.
 pub fn thread_cpu_seconds() -> f64 {

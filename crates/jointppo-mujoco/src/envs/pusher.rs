@@ -12,7 +12,7 @@
 //! option for this; `reset_noise_scale = 0` (ours) starts from the model's initial state
 //! instead, the cylinder at its initial position.
 
-use jointppo::rng::Rng;
+use jointppo_policy::rng::Rng;
 use mujoco_rs::prelude::MjModel;
 
 use super::reacher::norm;

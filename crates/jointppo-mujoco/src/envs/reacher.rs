@@ -19,7 +19,7 @@ use crate::mujoco_env::{
     add_uniform, jitter_velocities, uniform_point, Data, Progress, Task, VelocityNoise,
 };
 use crate::options::Options;
-use jointppo::rng::Rng;
+use jointppo_policy::rng::Rng;
 
 pub(crate) const V4: Registration = Registration {
     id: "Reacher-v4",

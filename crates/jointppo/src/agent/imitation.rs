@@ -7,9 +7,9 @@ use tch::Kind;
 
 use super::Agent;
 use crate::error::{check_len, Error, Result};
-use crate::space::ActionSpace;
-use crate::tensors::{bool_2d, tensor_2d};
+use crate::torch::tensors::{bool_2d, tensor_2d};
 use jointppo_policy::distributions::given_sample;
+use jointppo_policy::space::ActionSpace;
 
 impl Agent {
     /// Trains the actor to choose `actions` (`[rows, n_sub]`, whole numbers, each legal under

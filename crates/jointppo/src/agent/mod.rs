@@ -16,25 +16,26 @@ use state::AgentState;
 
 use crate::budget::{self, Clock};
 use crate::buffer::RolloutBuffer;
-use crate::checkpoint::{self, f32_arrays, CopyInto};
 use crate::config::Config;
 use crate::episodes::EpisodeTracker;
 use crate::error::{check_finite, check_len, panic_message, Error, Result};
 use crate::learner::{update, Schedule};
-use crate::normalize::{normalised, ObsNormalizer, RewardScaler};
 use crate::optim::Adam;
-use crate::policy::{ActOutput, Policy};
-use crate::rng::Rng;
-use crate::space::ActionSpace;
 use crate::stats::Stats;
-use crate::tensors::{shape_of, to_vec};
+use crate::torch::policy::{ActOutput, TorchPolicy};
+use crate::torch::tensors::CopyInto;
+use crate::torch::tensors::{shape_of, to_vec};
+use jointppo_policy::container::{self, f32_arrays};
+use jointppo_policy::normalize::{normalised, ObsNormalizer, RewardScaler};
+use jointppo_policy::rng::Rng;
+use jointppo_policy::space::ActionSpace;
 
 /// A PPO agent over `num_envs` environments.
 pub struct Agent {
     cfg: Config,
     obs_dim: usize,
     space: ActionSpace,
-    policy: Policy,
+    policy: TorchPolicy,
     adam: Adam,
     buffer: RolloutBuffer,
     state: AgentState,
@@ -51,7 +52,7 @@ impl Agent {
             tch::set_num_threads(cfg.torch_threads as i32);
         }
         let (obs_dim, space) = cfg.spaces()?;
-        let policy = Policy::new(obs_dim, space.clone(), &cfg.network, cfg.seed);
+        let policy = TorchPolicy::new(obs_dim, space.clone(), &cfg.network, cfg.seed);
         let params = policy
             .named_parameters()
             .into_iter()
@@ -350,7 +351,7 @@ impl Agent {
     }
 
     /// The policy, e.g. to publish its parameters to samplers.
-    pub fn policy(&self) -> &Policy {
+    pub fn policy(&self) -> &TorchPolicy {
         &self.policy
     }
 
@@ -389,7 +390,7 @@ impl Agent {
             ..self.state.clone()
         };
         metadata.insert("state".into(), serde_json::to_string(&state).map_err(json)?);
-        Ok(checkpoint::write(path, arrays, metadata)?)
+        Ok(container::write(path, arrays, metadata)?)
     }
 
     /// Writes a checkpoint to `path` that [`Agent::load`] resumes from.
@@ -438,7 +439,7 @@ impl Agent {
         path: &Path,
         overrides: &[String],
     ) -> Result<(Agent, HashMap<String, String>)> {
-        let ckpt = checkpoint::read(path)?;
+        let ckpt = container::read(path)?;
         let saved: Config = ckpt.meta_json("config")?;
         let saved_obs_dim = saved.spaces().map(|(d, _)| d).unwrap_or_default();
         let cfg = if overrides.is_empty() {

@@ -7,9 +7,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
 use crate::episodes::EpisodeTracker;
-use crate::normalize::{positive, validate_obs_norm, ObsNormalizer, RewardScaler};
-use crate::rng::Rng;
 use crate::stats::Stats;
+use jointppo_policy::normalize::{positive, validate_obs_norm, ObsNormalizer, RewardScaler};
+use jointppo_policy::rng::Rng;
 
 /// Everything besides tensors that a checkpoint must restore.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -11,7 +11,7 @@ use super::trainer::{AsyncUpdate, Trainer};
 use crate::agent::Agent;
 use crate::config::Config;
 use crate::error::Result;
-use crate::rng::Rng;
+use jointppo_policy::rng::Rng;
 
 /// Trains `cfg` with `cfg.asynchronous.samplers` sampler threads, sampler `i` stepping the
 /// environments `make_envs(i)`; `on_update` sees every update. Returns the trainer at the end

@@ -6,17 +6,17 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use crate::checkpoint::{self, f32_arrays, Checkpoint};
 use crate::error::{Error, Result};
-use crate::normalize::ObsNormalizer;
-use crate::policy::Policy;
+use crate::torch::TorchPolicy;
+use jointppo_policy::container::{self, f32_arrays, Checkpoint};
+use jointppo_policy::normalize::ObsNormalizer;
 
 /// The container format of published parameters.
 pub const PARAMS_FORMAT: &str = "jointppo-params";
 
 /// Encodes `policy`'s parameters and the observation statistics as version `version`.
 pub fn encode(
-    policy: &Policy,
+    policy: &TorchPolicy,
     obs_norm: Option<&ObsNormalizer>,
     version: u64,
     fingerprint: &str,
@@ -31,7 +31,7 @@ pub fn encode(
         ("run".to_string(), run.to_string()),
         ("obs_norm".to_string(), obs_norm),
     ]);
-    Ok(checkpoint::to_bytes(
+    Ok(container::to_bytes(
         Path::new("parameters"),
         PARAMS_FORMAT,
         f32_arrays(&owned),
@@ -55,7 +55,7 @@ pub struct Published {
 
 /// Decodes the wire form; `origin` names the source in errors.
 pub fn decode(bytes: &[u8], origin: &str) -> Result<Published> {
-    let tensors = checkpoint::from_bytes(bytes, PARAMS_FORMAT, Path::new(origin))?;
+    let tensors = container::from_bytes(bytes, PARAMS_FORMAT, Path::new(origin))?;
     let version = tensors
         .meta("version")?
         .parse()

@@ -8,7 +8,7 @@ use super::params::PublishedStats;
 use super::segment::Segment;
 use crate::agent::Agent;
 use crate::error::{Error, Result};
-use crate::normalize::normalised;
+use jointppo_policy::normalize::normalised;
 
 /// Runs one PPO update of `agent` on `segments`: equal lengths, already checked against the
 /// agent's shapes ([`Segment::validate`]); `acted_with` holds the statistics of the versions

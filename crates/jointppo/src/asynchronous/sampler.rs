@@ -10,9 +10,9 @@ use super::store::ExperienceStore;
 use crate::config::Config;
 use crate::episodes::EpisodeTracker;
 use crate::error::{Error, Result};
-use crate::normalize::{normalised, ObsNormalizer};
-use crate::policy::Policy;
-use crate::rng::Rng;
+use crate::torch::TorchPolicy;
+use jointppo_policy::normalize::{normalised, ObsNormalizer};
+use jointppo_policy::rng::Rng;
 
 pub use crate::envs::EnvBatch;
 
@@ -32,7 +32,7 @@ pub struct Sampler {
     id: String,
     cfg: Config,
     fingerprint: String,
-    policy: Policy,
+    policy: TorchPolicy,
     obs_norm: Option<ObsNormalizer>,
     version: Option<u64>,
     envs: Box<dyn EnvBatch>,
@@ -65,7 +65,7 @@ impl Sampler {
             ));
         }
         let fingerprint = super::fingerprint(&cfg)?;
-        let policy = Policy::new(obs_dim, action, &cfg.network, cfg.seed);
+        let policy = TorchPolicy::new(obs_dim, action, &cfg.network, cfg.seed);
         let obs = envs.reset();
         Ok(Sampler {
             episodes: EpisodeTracker::new(cfg.num_envs),
@@ -79,7 +79,7 @@ impl Sampler {
             obs,
             rng: Rng::new(seed),
             seq: 0,
-            incarnation: crate::rng::random_u64(),
+            incarnation: jointppo_policy::rng::random_u64(),
             run: String::new(),
             previous_push: None,
         })

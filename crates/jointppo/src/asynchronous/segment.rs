@@ -9,8 +9,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use crate::checkpoint::{self, Array};
 use crate::error::{Error, Result};
+use jointppo_policy::container::{self, Array};
 
 /// The container format of a segment on the wire.
 pub const SEGMENT_FORMAT: &str = "jointppo-segment";
@@ -86,8 +86,8 @@ impl Shape {
     pub fn of(cfg: &crate::config::Config) -> Result<Shape> {
         let (obs_dim, action) = cfg.spaces()?;
         let heads = match &action {
-            crate::space::ActionSpace::Discrete(d) => d.heads.clone(),
-            crate::space::ActionSpace::Continuous { .. } => Vec::new(),
+            jointppo_policy::space::ActionSpace::Discrete(d) => d.heads.clone(),
+            jointppo_policy::space::ActionSpace::Continuous { .. } => Vec::new(),
         };
         Ok(Shape {
             steps: cfg.asynchronous.segment_len,
@@ -205,7 +205,8 @@ impl Segment {
             ));
         }
         if !shape.heads.is_empty() {
-            if let Some((i, a, h)) = crate::space::first_invalid_choice(&shape.heads, &self.actions)
+            if let Some((i, a, h)) =
+                jointppo_policy::space::first_invalid_choice(&shape.heads, &self.actions)
             {
                 return Err(Error::arg(
                     format!("segment.actions[{i}]"),
@@ -277,7 +278,7 @@ impl Segment {
             ("n_envs".to_string(), self.n_envs.to_string()),
             ("steps".to_string(), self.steps.to_string()),
         ]);
-        Ok(checkpoint::to_bytes(
+        Ok(container::to_bytes(
             Path::new("segment"),
             SEGMENT_FORMAT,
             arrays,
@@ -288,7 +289,7 @@ impl Segment {
     /// Parses the wire form; `origin` names the entry in errors. Lengths are checked by
     /// [`Segment::validate`] afterwards, against the receiver's shape.
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Segment> {
-        let c = checkpoint::from_bytes(bytes, SEGMENT_FORMAT, Path::new(origin))?;
+        let c = container::from_bytes(bytes, SEGMENT_FORMAT, Path::new(origin))?;
         let number = |key: &str| -> Result<u64> {
             c.meta(key)?
                 .parse()

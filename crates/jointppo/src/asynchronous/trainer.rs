@@ -117,7 +117,7 @@ impl Trainer {
         store: Arc<dyn ExperienceStore>,
         checkpoint: Option<PathBuf>,
     ) -> Result<Self> {
-        let run = format!("{:016x}", crate::rng::random_u64());
+        let run = format!("{:016x}", jointppo_policy::rng::random_u64());
         Self::fresh(agent, store, checkpoint, false, run)
     }
 
@@ -228,7 +228,7 @@ impl Trainer {
             (Some(ours), _) => ours,
             // A checkpoint from before run ids: it adopts the store's run, or starts one.
             (None, Some(theirs)) => theirs,
-            (None, None) => format!("{:016x}", crate::rng::random_u64()),
+            (None, None) => format!("{:016x}", jointppo_policy::rng::random_u64()),
         };
         // A store that lost its data (a Redis restarted without persistence) gets the id again.
         store.set_run_id(&run)?;

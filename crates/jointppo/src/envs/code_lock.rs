@@ -14,8 +14,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{from_state, to_state, Env, Step};
 use crate::error::Result;
-use crate::rng::Rng;
-use crate::space::{ActionSpace, DiscreteSpace, HeadCondition};
+use jointppo_policy::rng::Rng;
+use jointppo_policy::space::{ActionSpace, DiscreteSpace, HeadCondition};
 
 const KINDS: usize = 3;
 

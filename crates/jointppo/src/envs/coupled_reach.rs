@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{from_state, to_state, Env, Step};
 use crate::error::Result;
-use crate::rng::Rng;
-use crate::space::ActionSpace;
+use jointppo_policy::rng::Rng;
+use jointppo_policy::space::ActionSpace;
 
 /// The `coupled-reach` environment (see the module's documentation).
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -12,8 +12,8 @@ pub use coupled_reach::CoupledReach;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::rng::Rng;
-use crate::space::ActionSpace;
+use jointppo_policy::rng::Rng;
+use jointppo_policy::space::ActionSpace;
 
 /// What one environment step returns.
 #[derive(Clone, Debug, PartialEq)]

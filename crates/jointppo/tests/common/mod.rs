@@ -4,9 +4,9 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use jointppo::checkpoint::{self, Array, Checkpoint};
 use jointppo::envs::VecEnv;
 use jointppo::{Agent, Config};
+use jointppo_policy::container::{self, Array, Checkpoint};
 
 /// `configs/{name}.toml` with `key=value` overrides.
 pub fn config(name: &str, extra: &[&str]) -> Config {
@@ -52,9 +52,9 @@ impl Parts {
     pub fn of(ckpt: &Checkpoint) -> Self {
         let mut metadata = ckpt.metadata.clone();
         for key in [
-            checkpoint::FORMAT_KEY,
-            checkpoint::VERSION_KEY,
-            checkpoint::CHECKSUM_KEY,
+            container::FORMAT_KEY,
+            container::VERSION_KEY,
+            container::CHECKSUM_KEY,
         ] {
             metadata.remove(key);
         }
@@ -87,12 +87,12 @@ impl Parts {
     /// Writes them as a checkpoint at `out`, with a checksum that matches (so that what meets
     /// an edit is the loader's validation, not the integrity check).
     pub fn write(&self, out: &Path) {
-        self.write_as(out, checkpoint::FORMAT);
+        self.write_as(out, container::FORMAT);
     }
 
     /// [`Parts::write`] as a file of `format` (a policy file's, say).
     pub fn write_as(&self, out: &Path, format: &str) {
-        let mut arrays = checkpoint::f32_arrays(&self.f32s);
+        let mut arrays = container::f32_arrays(&self.f32s);
         for (name, shape, data) in &self.bools {
             let array = Array::Bool {
                 shape: shape.clone(),
@@ -100,7 +100,7 @@ impl Parts {
             };
             arrays.push((name.clone(), array));
         }
-        let bytes = checkpoint::to_bytes(out, format, arrays, self.metadata.clone()).unwrap();
+        let bytes = container::to_bytes(out, format, arrays, self.metadata.clone()).unwrap();
         std::fs::write(out, bytes).unwrap();
     }
 }

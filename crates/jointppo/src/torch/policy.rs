@@ -1,20 +1,24 @@
 //! The policy: an [`ActorCritic`] network with its action distribution, for acting (sampled or
 //! greedy) and for evaluating stored actions during training.
 
-use jointppo_policy::distributions::{check_actions_finite, check_log_std};
+use jointppo_policy::container::{Checkpoint, NamedArray};
+use jointppo_policy::distributions::{
+    categorical_log_prob_rows, categorical_sample, check_actions_finite, check_log_std,
+    gaussian_log_prob_rows, gaussian_sample,
+};
+use jointppo_policy::network::NetworkConfig;
+use jointppo_policy::plain_mlp::PlainMlp;
+use jointppo_policy::rng::Rng;
+use jointppo_policy::space::ActionSpace;
 use tch::{nn, Device, Kind, Tensor};
 
-use crate::checkpoint::{Checkpoint, CopyInto, NamedArray};
-use crate::distributions::{
-    categorical_entropy, categorical_log_prob, categorical_log_prob_rows, categorical_sample,
-    gaussian_entropy, gaussian_log_prob, gaussian_log_prob_rows, gaussian_sample,
+use super::distributions::{
+    categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob,
 };
+use super::network::ActorCritic;
+use super::tensors::{shape_of, tensor_2d, to_vec, CopyInto};
 use crate::error::{check_finite, Error, Result};
-use crate::network::{ActorCritic, NetworkConfig};
-use crate::plain_mlp::{MlpLayout, PlainMlp};
-use crate::rng::Rng;
-use crate::space::ActionSpace;
-use crate::tensors::{shape_of, tensor_2d, to_vec};
+use crate::mlp_layout::MlpLayout;
 
 /// The environment variable that, set to `libtorch`, makes training backpropagate through
 /// libtorch also where the plain-Rust backward covers the network (to compare the two).
@@ -35,8 +39,9 @@ pub struct ActOutput {
     pub values: Vec<f32>,
 }
 
-/// The actor-critic network in libtorch, with its action space.
-pub struct Policy {
+/// The actor-critic network in libtorch, with its action space: what training differentiates
+/// (the play-only `jointppo_policy::Policy` acts with a plain-Rust copy of its actor).
+pub struct TorchPolicy {
     /// The variables (parameters) of the network.
     pub vs: nn::VarStore,
     /// The actor and critic networks.
@@ -47,15 +52,15 @@ pub struct Policy {
     pub obs_dim: usize,
     /// Where an MLP's parameters lie in the optimiser's flat buffer.
     layout: Option<MlpLayout>,
-    /// Whether training backpropagates in plain Rust; see [`Policy::plain_backward`].
+    /// Whether training backpropagates in plain Rust; see [`TorchPolicy::plain_backward`].
     plain_backward: bool,
-    /// A plain-Rust copy of an MLP's weights for acting; see [`Policy::weights_changed`].
+    /// A plain-Rust copy of an MLP's weights for acting; see [`TorchPolicy::weights_changed`].
     plain: Option<PlainMlp>,
     /// The Gaussian's log-std as acting reads it (empty for discrete actions), kept with `plain`.
     log_std: Vec<f32>,
 }
 
-impl Policy {
+impl TorchPolicy {
     /// A freshly initialised policy; the weights are fixed by `seed`.
     pub fn new(obs_dim: usize, space: ActionSpace, network: &NetworkConfig, seed: u64) -> Self {
         // Initialisation draws from torch's process-wide generator: hold it while seeding and
@@ -68,7 +73,7 @@ impl Policy {
         let vs = nn::VarStore::new(Device::Cpu);
         let continuous = matches!(space, ActionSpace::Continuous { .. });
         let net = ActorCritic::new(&vs.root(), network, obs_dim, space.n_outputs(), continuous);
-        let mut policy = Policy {
+        let mut policy = TorchPolicy {
             vs,
             net,
             space,

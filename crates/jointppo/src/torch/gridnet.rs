@@ -8,7 +8,7 @@ use tch::{Kind, Tensor};
 
 use jointppo_policy::gridnet::gridnet_shapes;
 
-use crate::network::orthogonal_4d;
+use super::init::orthogonal_4d;
 
 /// The gridnet's last layer: a 3x3 transposed convolution at stride 2 (padding 1, output
 /// padding 1) to `per_cell` channels, cropped to the map's `height x width` cells.

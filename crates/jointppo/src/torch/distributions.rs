@@ -1,15 +1,10 @@
-//! Action distributions: the diagonal Gaussian (continuous) and the masked multi-categorical with
-//! autoregressive entity masks (discrete). Sampling uses the crate's [`Rng`] on the CPU so a seed
-//! fixes it; log-probabilities and entropies are tensors, differentiable for training.
+//! Action distributions as tensors, differentiable for training: the diagonal Gaussian
+//! (continuous) and the masked multi-categorical with autoregressive entity masks (discrete).
+//! Sampling, on row-major slices and seeded, is `jointppo_policy::distributions`'.
 
+use jointppo_policy::distributions::LN_2PI;
+use jointppo_policy::space::DiscreteSpace;
 use tch::{Kind, Tensor};
-
-use crate::space::DiscreteSpace;
-
-pub use jointppo_policy::distributions::{
-    categorical_log_prob_rows, categorical_sample, gaussian_log_prob_rows, gaussian_sample,
-    DiscreteSample, LN_2PI,
-};
 
 /// What masked-out logits are replaced with: far below any real logit, finite so softmax is defined.
 const MASKED_LOGIT: f64 = -1e8;

@@ -1,23 +1,15 @@
 //! Actor and critic networks: the MLP of continuous-control PPO, the Gym-microRTS CNN and the
 //! gridnet.
 
-use tch::nn::{self, Module};
-use tch::{Device, Kind, Tensor};
-
-use crate::distributions::head_logits;
-use crate::gridnet::{gridnet, CellHead};
-use crate::space::DiscreteSpace;
 use jointppo_policy::cnn::TrunkSizes;
-pub use jointppo_policy::network::{Activation, NetworkConfig, GRIDNET_CRITIC_HIDDEN};
+use jointppo_policy::network::{Activation, NetworkConfig, GRIDNET_CRITIC_HIDDEN};
+use jointppo_policy::space::DiscreteSpace;
+use tch::nn::{self, Module};
+use tch::{Kind, Tensor};
 
-pub(crate) fn linear(p: nn::Path, inputs: usize, outputs: usize, gain: f64) -> nn::Linear {
-    let cfg = nn::LinearConfig {
-        ws_init: nn::Init::Orthogonal { gain },
-        bs_init: Some(nn::Init::Const(0.0)),
-        bias: true,
-    };
-    nn::linear(p, inputs as i64, outputs as i64, cfg)
-}
+use super::distributions::head_logits;
+use super::gridnet::{gridnet, CellHead};
+use super::init::{linear, orthogonal_4d};
 
 fn mlp(
     p: &nn::Path,
@@ -38,19 +30,6 @@ fn mlp(
         width = h;
     }
     seq.add(linear(p / hidden.len().to_string(), width, outputs, gain))
-}
-
-/// Draws a convolution's 4-D weight orthogonally. tch's orthogonal init yields a 2-D tensor
-/// for a 4-D shape; draw it on the flattened `[shape[0], rest]` matrix (what PyTorch's
-/// `orthogonal_` does) and fold it back.
-pub(crate) fn orthogonal_4d(ws: &Tensor, gain: f64) {
-    let shape = ws.size();
-    let flat = nn::init(
-        nn::Init::Orthogonal { gain },
-        &[shape[0], shape[1..].iter().product()],
-        Device::Cpu,
-    );
-    tch::no_grad(|| ws.shallow_clone().copy_(&flat.view(shape.as_slice())));
 }
 
 /// The Gym-microRTS trunk, from `[B, C*H*W]` to `[B, 256]`.

@@ -5,12 +5,11 @@
 
 use std::ops::Range;
 
+use jointppo_policy::network::Activation;
+use jointppo_policy::plain_mlp::{Layer, PlainMlp};
 use tch::Tensor;
 
-use crate::network::Activation;
-use crate::tensors::to_vec;
-
-pub use jointppo_policy::plain_mlp::{activate, tanh_in_place, Layer, PlainMlp};
+use crate::torch::tensors::to_vec;
 
 /// Where an MLP policy's parameters lie in the buffer that concatenates its named parameters
 /// in order (the buffer [`crate::optim::Adam`] holds, when given them in that order).
@@ -26,7 +25,7 @@ pub struct MlpLayout {
 
 impl MlpLayout {
     /// The layout of `{actor,critic}.{i}.{weight,bias}` (and `log_std`) in `params` (a policy's
-    /// named parameters, see `network::mlp`) with `n_layers` linear layers each.
+    /// named parameters, see `torch::network`) with `n_layers` linear layers each.
     pub fn new(params: &[(String, Tensor)], n_layers: usize, activation: Activation) -> Self {
         let mut offsets = Vec::with_capacity(params.len());
         let mut at = 0;

@@ -1,7 +1,11 @@
 //! Conversions between row-major slices and libtorch tensors, shared by the policy, the
-//! objective and the plain-Rust copy of the MLP.
+//! objective and the plain-Rust copy of the MLP, and copying a checkpoint's stored array into
+//! a tensor ([`CopyInto`]).
 
+use jointppo_policy::container::Checkpoint;
 use tch::{Kind, Tensor};
+
+use crate::error::Result;
 
 /// A tensor's shape as `usize`s.
 pub fn shape_of(t: &Tensor) -> Vec<usize> {
@@ -24,4 +28,21 @@ pub fn bool_2d(data: &[bool], cols: usize) -> Tensor {
     Tensor::from_slice(&bytes)
         .view([-1, cols as i64])
         .to_kind(Kind::Bool)
+}
+
+/// Copying stored arrays into libtorch tensors.
+pub trait CopyInto {
+    /// Copies the stored array `key` into `target`; shapes must agree and values be finite.
+    fn copy_into(&self, key: &str, target: &Tensor) -> Result<()>;
+}
+
+impl CopyInto for Checkpoint {
+    fn copy_into(&self, key: &str, target: &Tensor) -> Result<()> {
+        let data = self.f32_array(key, &shape_of(target))?;
+        let _guard = tch::no_grad_guard();
+        target
+            .shallow_clone()
+            .copy_(&Tensor::from_slice(&data).view_(target.size()));
+        Ok(())
+    }
 }
