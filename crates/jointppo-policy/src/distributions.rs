@@ -10,18 +10,23 @@ use crate::space::DiscreteSpace;
 /// `ln(2 pi)`.
 pub const LN_2PI: f64 = 1.837_877_066_409_345_3;
 
-/// Per-dimension log-density `[B, K]` of `actions` under N(mean, exp(log_std)^2), row-major
-/// (the core's `gaussian_log_prob` on tensors).
+/// The log-density of action `a` under N(mean, exp(log_std)^2), one dimension, in f64, with
+/// the standardised action `z = (a - mean) / exp(log_std)` it is computed from (a gradient
+/// needs it): the one scalar form of the formula, for acting and for the plain-Rust loss (the
+/// core's `gaussian_log_prob` is its tensor form).
+pub fn gaussian_log_density(a: f32, mean: f32, log_std: f32) -> (f64, f64) {
+    let ls = log_std as f64;
+    let z = (a as f64 - mean as f64) / ls.exp();
+    (z, -0.5 * z * z - ls - 0.5 * LN_2PI)
+}
+
+/// Per-dimension log-density `[B, K]` of `actions` under N(mean, exp(log_std)^2), row-major.
 pub fn gaussian_log_prob_rows(mean: &[f32], log_std: &[f32], actions: &[f32]) -> Vec<f32> {
     let k = log_std.len();
     mean.iter()
         .zip(actions)
         .enumerate()
-        .map(|(j, (&m, &a))| {
-            let ls = log_std[j % k] as f64;
-            let z = (a as f64 - m as f64) / ls.exp();
-            (-0.5 * z * z - ls - 0.5 * LN_2PI) as f32
-        })
+        .map(|(j, (&m, &a))| gaussian_log_density(a, m, log_std[j % k]).1 as f32)
         .collect()
 }
 

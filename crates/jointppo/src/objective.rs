@@ -21,7 +21,7 @@ use crate::mlp_layout::MlpLayout;
 use crate::torch::distributions::{categorical_entropy, categorical_log_prob};
 use crate::torch::tensors::{bool_2d, tensor_2d, to_vec};
 use crate::torch::TorchPolicy;
-use jointppo_policy::distributions::LN_2PI;
+use jointppo_policy::distributions::{gaussian_log_density, LN_2PI};
 use jointppo_policy::space::ActionSpace;
 
 /// One minibatch, row-major, gathered from the rollout.
@@ -169,17 +169,15 @@ fn gaussian_terms(
 ) -> Result<GaussianTerms> {
     let k = log_std.len();
     let std: Vec<f64> = log_std.iter().map(|&s| (s as f64).exp()).collect();
-    let z: Vec<f64> = mean
+    let (z, new_logp): (Vec<f64>, Vec<f32>) = mean
         .iter()
         .zip(mb.actions)
         .enumerate()
-        .map(|(j, (&m, &a))| (a as f64 - m as f64) / std[j % k])
-        .collect();
-    let new_logp: Vec<f32> = z
-        .iter()
-        .enumerate()
-        .map(|(j, z)| (-0.5 * z * z - log_std[j % k] as f64 - 0.5 * LN_2PI) as f32)
-        .collect();
+        .map(|(j, (&m, &a))| {
+            let (z, logp) = gaussian_log_density(a, m, log_std[j % k]);
+            (z, logp as f32)
+        })
+        .unzip();
     let (policy_loss, stats, g) = policy_terms(loss, mb, &new_logp, true)?;
     // log p = -z^2/2 - log_std - c with z = (a - mean) / std: d/d mean = z / std and
     // d/d log_std = z^2 - 1. The entropy, sum(log_std) + const, adds 1 to the latter.

@@ -9,7 +9,10 @@ use tch::{Kind, Tensor};
 /// What masked-out logits are replaced with: far below any real logit, finite so softmax is defined.
 const MASKED_LOGIT: f64 = -1e8;
 
-/// Per-dimension log-density `[B, K]` of `actions` under N(mean, exp(log_std)^2).
+/// Per-dimension log-density `[B, K]` of `actions` under N(mean, exp(log_std)^2): the tensor
+/// form of `jointppo_policy::distributions::gaussian_log_density`, kept as a second copy
+/// because autograd must see the formula in tensor operations (the scalar form on `f32`
+/// slices serves acting and the plain-Rust loss, in the crate without libtorch).
 pub fn gaussian_log_prob(mean: &Tensor, log_std: &Tensor, actions: &Tensor) -> Tensor {
     let z = (actions - mean) / log_std.exp();
     z.square() * -0.5 - log_std - 0.5 * LN_2PI
