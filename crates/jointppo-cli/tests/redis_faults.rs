@@ -15,8 +15,8 @@ use std::thread::sleep;
 use std::time::{Duration, Instant};
 
 use jointppo::asynchronous::redis_store::{RedisStore, StoreOptions};
-use jointppo::asynchronous::segment::Segment;
 use jointppo::asynchronous::store::ExperienceStore;
+use jointppo::experience::segment::Segment;
 use redis_server::*;
 
 const FORMAT: &[u8] = b"jointppo-segment";

@@ -11,7 +11,7 @@ mod redis_server;
 use std::thread::sleep;
 use std::time::{Duration, Instant};
 
-use jointppo::asynchronous::segment::Segment;
+use jointppo::experience::segment::Segment;
 use redis_server::*;
 
 const CASES: usize = 400;
@@ -70,23 +70,23 @@ fn mutate_segment(rng: &mut Rng, real: &Segment, version: u64) -> Segment {
         4 => s.run = format!("{:016x}", rng.next()),
         5 => s.sampler = String::from_utf8_lossy(&rng.next().to_le_bytes()).into_owned(),
         6 => {
-            let n = rng.below(s.obs.len() + 1);
-            s.obs.truncate(n)
+            let n = rng.below(s.columns.obs.len() + 1);
+            s.columns.obs.truncate(n)
         }
-        7 => s.logp.push(0.0),
+        7 => s.columns.logp.push(0.0),
         8 => {
-            let i = rng.below(s.rewards.len());
-            s.rewards[i] = rng.pick(&VALUES)
+            let i = rng.below(s.columns.rewards.len());
+            s.columns.rewards[i] = rng.pick(&VALUES)
         }
         9 => {
-            let i = rng.below(s.obs.len());
-            s.obs[i] = rng.pick(&VALUES)
+            let i = rng.below(s.columns.obs.len());
+            s.columns.obs[i] = rng.pick(&VALUES)
         }
         10 => {
-            let i = rng.below(s.logp.len());
-            s.logp[i] = rng.pick(&VALUES)
+            let i = rng.below(s.columns.logp.len());
+            s.columns.logp[i] = rng.pick(&VALUES)
         }
-        11 => s.truncated = vec![true; s.truncated.len()],
+        11 => s.columns.truncated = vec![true; s.columns.truncated.len()],
         12 => s.episode_lengths.push(rng.pick(&VALUES)),
         // Untouched apart from its identity: trained on like any sampler's.
         _ => {}

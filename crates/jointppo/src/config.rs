@@ -389,11 +389,6 @@ impl Config {
         }
     }
 
-    /// Number of PPO updates in the run.
-    pub fn num_updates(&self) -> u64 {
-        (self.total_timesteps / self.batch_size().max(1) as u64).max(1)
-    }
-
     /// Checks every range and cross-field constraint, naming the key.
     pub fn validate(&self) -> Result<()> {
         check(self.num_envs > 0, "num_envs", || {

@@ -1,10 +1,12 @@
 //! The serial PPO update (the OpenAI-baselines / CleanRL shape): GAE over the rollout, then
 //! epochs of shuffled minibatches with advantage normalisation, the configured joint-action
-//! policy loss, (clipped) value loss, entropy bonus, gradient-norm clipping and Adam.
+//! policy loss, (clipped) value loss, entropy bonus, gradient-norm clipping and Adam; and the
+//! schedules an update follows ([`Schedule`]: the learning-rate anneal, the loss's `w`).
 
-use crate::buffer::RolloutBuffer;
+use crate::budget;
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::experience::buffer::RolloutBuffer;
 use crate::gae::{gae, Trajectory};
 use crate::loss::{LossConfig, LossKind, Unclipped};
 use crate::mlp_grad::Tape;
@@ -37,6 +39,27 @@ pub struct Schedule {
     pub loss: LossConfig,
 }
 
+impl Schedule {
+    /// The schedules of the update that follows `updates` updates of `batch_size` steps each,
+    /// with the run's time budget `time_used` spent (see [`budget::progress`]): the learning
+    /// rate annealed linearly to 0 at the run's end (`ppo.anneal_lr`), `w` along the loss's
+    /// schedule. The run's `total_timesteps` in batches of `batch_size` are their horizon (a
+    /// serial rollout's `num_envs * num_steps`, an asynchronous batch's `async.batch_size`).
+    pub fn at(cfg: &Config, updates: u64, batch_size: usize, time_used: f64) -> Schedule {
+        let num_updates = (cfg.total_timesteps / batch_size.max(1) as u64).max(1);
+        let (anneal, progress) = budget::progress(updates, num_updates, time_used);
+        let frac = if cfg.ppo.anneal_lr {
+            (1.0 - anneal).max(0.0)
+        } else {
+            1.0
+        };
+        Schedule {
+            lr: cfg.ppo.learning_rate * frac,
+            loss: cfg.loss.loss_config_at(progress),
+        }
+    }
+}
+
 /// Minibatch rows copied out of the rollout, reused from step to step.
 #[derive(Default)]
 struct Gathered {
@@ -66,12 +89,13 @@ impl Gathered {
                 out.extend_from_slice(&from[r * width..(r + 1) * width]);
             }
         }
-        let (k, l) = (buffer.n_sub, buffer.n_logits);
-        copy_rows(&mut self.obs, &buffer.obs, buffer.obs_dim, rows);
-        copy_rows(&mut self.actions, &buffer.actions, k, rows);
-        copy_rows(&mut self.old_logp, &buffer.logp, k, rows);
-        copy_rows(&mut self.active, &buffer.active, k, rows);
-        copy_rows(&mut self.head_masks, &buffer.head_masks, l, rows);
+        let (w, c) = (buffer.widths, &buffer.columns);
+        let (k, l) = (w.n_sub, w.n_logits);
+        copy_rows(&mut self.obs, &c.obs, w.obs_dim, rows);
+        copy_rows(&mut self.actions, &c.actions, k, rows);
+        copy_rows(&mut self.old_logp, &c.logp, k, rows);
+        copy_rows(&mut self.active, &c.active, k, rows);
+        copy_rows(&mut self.head_masks, &c.head_masks, l, rows);
         copy_rows(&mut self.adv, adv, 1, rows);
         copy_rows(&mut self.returns, returns, 1, rows);
         copy_rows(&mut self.old_values, &buffer.values, 1, rows);
@@ -139,10 +163,10 @@ pub fn update(
     let (adv, returns) = gae(
         &Trajectory {
             n_envs: buffer.n_envs,
-            rewards: &buffer.rewards,
+            rewards: &buffer.columns.rewards,
             values: &buffer.values,
-            terminated: &buffer.terminated,
-            truncated: &buffer.truncated,
+            terminated: &buffer.columns.terminated,
+            truncated: &buffer.columns.truncated,
             truncated_values: &buffer.truncated_values,
             last_values,
         },
@@ -161,7 +185,7 @@ pub fn update(
              (entry {i}); {what_to_change}"
         )));
     }
-    let k = buffer.n_sub;
+    let k = buffer.widths.n_sub;
     let batch = buffer.values.len();
     let coef = Coefficients {
         ent_coef: p.ent_coef,

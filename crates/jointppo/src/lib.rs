@@ -8,12 +8,12 @@
 pub mod agent;
 pub mod asynchronous;
 pub mod budget;
-pub mod buffer;
 pub mod config;
 pub mod envs;
 pub mod episodes;
 pub mod error;
 pub mod evaluate;
+pub mod experience;
 pub mod gae;
 pub mod learner;
 pub mod limits;

@@ -5,7 +5,7 @@ mod common;
 
 use std::path::PathBuf;
 
-use common::{config, run, step};
+use common::{config, run, step, Parts};
 use jointppo::envs::VecEnv;
 use jointppo::evaluate::episode_returns;
 use jointppo::{Agent, Config, Error, LossKind};
@@ -68,6 +68,46 @@ fn checkpoint_round_trip_resumes_bit_identically() {
         assert_eq!(straight.stats(), agent.stats());
         std::fs::remove_dir_all(dir).unwrap();
     }
+}
+
+/// A checkpoint of the format before updates moved into `observe` may hold a full rollout,
+/// which its first `act` then trained on. Loading converts it: the pending update runs at load,
+/// and `act` never trains.
+#[test]
+fn a_full_rollout_of_the_old_format_is_trained_on_at_load_and_act_never_trains() {
+    let cfg = config(
+        "code-lock",
+        &[
+            "total_timesteps=4096",
+            "num_envs=3",
+            "num_steps=9",
+            "ppo.num_minibatches=2",
+        ],
+    );
+    let dir = tmp("old-format");
+    let path = dir.join("old.safetensors");
+    let mut envs = VecEnv::from_config(cfg.env.as_ref().unwrap(), cfg.num_envs, cfg.seed).unwrap();
+    let mut obs = envs.reset();
+    let mut agent = Agent::new(cfg.clone()).unwrap();
+    run(&mut agent, &mut envs, &mut obs, 8);
+    assert_eq!(agent.stats().updates, 0);
+    agent.save(&path).unwrap();
+    // What the old format wrote after the 8th observe of a run of num_steps = 8.
+    let mut parts = Parts::of(&jointppo_policy::container::read(&path).unwrap());
+    let mut old: Config = serde_json::from_str(&parts.metadata["config"]).unwrap();
+    old.num_steps = 8;
+    let old = serde_json::to_string(&old).unwrap();
+    parts.metadata.insert("config".into(), old);
+    parts.write(&path);
+
+    let mut loaded = Agent::load(&path).unwrap();
+    assert_eq!(loaded.stats().updates, 1, "the pending update runs at load");
+    assert!(!loaded.holds_rollout(), "and empties the rollout");
+    assert_eq!(loaded.stats().global_step, 24);
+    loaded.act(&obs, &envs.masks()).unwrap();
+    assert_eq!(loaded.stats().updates, 1, "act does not train");
+    assert!(loaded.awaiting_observe());
+    std::fs::remove_dir_all(dir).unwrap();
 }
 
 /// Acting and saving at every kind of point: the update runs in the `observe` that completes a

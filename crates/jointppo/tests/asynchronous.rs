@@ -96,9 +96,9 @@ fn foreign_and_malformed_segments_are_dropped_and_counted() {
     let mut foreign = good.clone();
     foreign.fingerprint = "0000000000000000".into();
     let mut malformed = good.clone();
-    malformed.logp.pop();
+    malformed.columns.logp.pop();
     let mut nan = good.clone();
-    nan.rewards[3] = f32::NAN;
+    nan.columns.rewards[3] = f32::NAN;
     for s in [&foreign, &malformed, &nan] {
         store.push(s).unwrap();
     }

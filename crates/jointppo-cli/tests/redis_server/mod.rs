@@ -10,7 +10,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::thread::sleep;
 use std::time::{Duration, Instant};
 
-use jointppo::asynchronous::segment::Segment;
+use jointppo::experience::segment::Segment;
 
 pub struct Redis {
     pub port: u16,
@@ -490,16 +490,17 @@ pub fn with_half_the_steps(real: &Segment) -> Segment {
     half.steps = real.steps / 2;
     let rows = half.steps * real.n_envs;
     let per_row = |v: &[f32]| v.len() / (real.steps * real.n_envs);
-    let (obs_dim, k) = (per_row(&real.obs), per_row(&real.actions));
-    half.obs.truncate(rows * obs_dim);
-    half.actions.truncate(rows * k);
-    half.logp.truncate(rows * k);
-    half.active.truncate(rows * k);
-    half.head_masks
-        .truncate(rows * (real.head_masks.len() / (real.steps * real.n_envs)));
-    half.rewards.truncate(rows);
-    half.terminated.truncate(rows);
-    half.truncated = vec![false; rows];
+    let (obs_dim, k) = (per_row(&real.columns.obs), per_row(&real.columns.actions));
+    half.columns.obs.truncate(rows * obs_dim);
+    half.columns.actions.truncate(rows * k);
+    half.columns.logp.truncate(rows * k);
+    half.columns.active.truncate(rows * k);
+    half.columns
+        .head_masks
+        .truncate(rows * (real.columns.head_masks.len() / (real.steps * real.n_envs)));
+    half.columns.rewards.truncate(rows);
+    half.columns.terminated.truncate(rows);
+    half.columns.truncated = vec![false; rows];
     half.final_obs.clear();
     half
 }

@@ -71,17 +71,17 @@ impl Agent {
             );
             -(logp * active).sum(Kind::Float) / rows.len() as f64
         };
-        let before = (self.adam.snapshot(), self.state.rng.clone());
+        let before = (self.adam.snapshot(), self.rng.clone());
         let mut order: Vec<usize> = (0..rows).collect();
         for _ in 0..epochs {
-            self.state.rng.shuffle(&mut order);
+            self.rng.shuffle(&mut order);
             for chunk in order.chunks(minibatch) {
                 let loss = loss_of(self, chunk);
                 self.adam.zero_grad();
                 loss.backward();
                 if let Err(norm) = self.adam.clipped_step(lr, max_norm) {
                     self.adam.restore(&before.0);
-                    self.state.rng = before.1;
+                    self.rng = before.1;
                     self.policy.weights_changed();
                     return Err(Error::State(format!(
                         "behaviour cloning cannot proceed: the gradient norm is {norm} (not finite); the agent is as it was"

@@ -5,30 +5,31 @@
 //! A loop is `act -> env step -> observe`, whoever owns it. `observe` takes the observations
 //! after the step too: the update that completes a rollout bootstraps its values from them.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
 mod imitation;
 mod state;
 
+use jointppo_policy::container::{self, f32_arrays};
+use jointppo_policy::normalize::ObsNormalizer;
+use jointppo_policy::rng::Rng;
+use jointppo_policy::space::ActionSpace;
 use state::AgentState;
 
 use crate::budget::{self, Clock};
-use crate::buffer::RolloutBuffer;
 use crate::config::Config;
-use crate::episodes::EpisodeTracker;
 use crate::error::{check_finite, check_len, panic_message, Error, Result};
+use crate::experience::buffer::RolloutBuffer;
+use crate::experience::columns::Widths;
+use crate::experience::segment::Segment;
+use crate::experience::Experience;
 use crate::learner::{update, Schedule};
 use crate::optim::Adam;
 use crate::stats::Stats;
 use crate::torch::policy::{ActOutput, TorchPolicy};
-use crate::torch::tensors::CopyInto;
-use crate::torch::tensors::{shape_of, to_vec};
-use jointppo_policy::container::{self, f32_arrays};
-use jointppo_policy::normalize::{normalised, ObsNormalizer, RewardScaler};
-use jointppo_policy::rng::Rng;
-use jointppo_policy::space::ActionSpace;
+use crate::torch::tensors::{shape_of, to_vec, CopyInto};
 
 /// A PPO agent over `num_envs` environments.
 pub struct Agent {
@@ -37,8 +38,13 @@ pub struct Agent {
     space: ActionSpace,
     policy: TorchPolicy,
     adam: Adam,
-    buffer: RolloutBuffer,
-    state: AgentState,
+    /// The normalisers, reward scaling, episode counts and the rollout being filled.
+    experience: Experience,
+    rng: Rng,
+    stats: Stats,
+    /// Adam's step count as of the last PPO update: what checkpoints hold (behaviour cloning's
+    /// steps since are not counted in it).
+    adam_step: u64,
     training: bool,
     /// Training wall time, for a time budget (`minutes`).
     clock: Clock,
@@ -59,34 +65,24 @@ impl Agent {
             .map(|(_, t)| t)
             .collect();
         let adam = Adam::new(params, cfg.ppo.adam_eps);
-        let buffer = RolloutBuffer::new(cfg.num_envs, obs_dim, space.n_sub(), space.n_logits());
-        let state = AgentState {
-            rng: Rng::new(cfg.seed ^ 0x005E_ED0F_A6E7),
-            obs_norm: cfg
-                .ppo
-                .norm_obs
-                .then(|| ObsNormalizer::new(obs_dim, cfg.ppo.obs_clip)),
-            reward_scaler: cfg.ppo.norm_reward.then(|| {
-                RewardScaler::new(cfg.num_envs, cfg.ppo.gamma as f64, cfg.ppo.reward_clip)
-            }),
-            stats: Stats {
-                episodic_return_mean: f32::NAN,
-                episodic_length_mean: f32::NAN,
-                ..Default::default()
-            },
-            adam_step: 0,
-            episodes: EpisodeTracker::new(cfg.num_envs),
-            finished: Vec::new(),
-            stream_returns: BTreeMap::new(),
-            train_seconds: 0.0,
+        let widths = Widths {
+            obs_dim,
+            n_sub: space.n_sub(),
+            n_logits: space.n_logits(),
         };
         Ok(Agent {
             obs_dim,
             space,
             policy,
             adam,
-            buffer,
-            state,
+            experience: Experience::new(&cfg, widths),
+            rng: Rng::new(cfg.seed ^ 0x005E_ED0F_A6E7),
+            stats: Stats {
+                episodic_return_mean: f32::NAN,
+                episodic_length_mean: f32::NAN,
+                ..Default::default()
+            },
+            adam_step: 0,
             training: true,
             clock: Clock::resumed(0.0),
             cfg,
@@ -110,7 +106,7 @@ impl Agent {
 
     /// Monitoring counters and the latest update's statistics.
     pub fn stats(&self) -> &Stats {
-        &self.state.stats
+        &self.stats
     }
 
     /// Seconds of training wall time: since the agent was built, plus what the run spent before
@@ -122,7 +118,7 @@ impl Agent {
     /// Whether the run is over: its total steps observed, or its time budget (`minutes`) spent.
     /// Time is looked at only between rollouts, so that the last one is trained on.
     pub fn budget_spent(&self) -> bool {
-        self.state.stats.global_step >= self.cfg.total_timesteps
+        self.stats.global_step >= self.cfg.total_timesteps
             || (!self.holds_rollout() && budget::time_used(&self.cfg, &self.clock) >= 1.0)
     }
 
@@ -139,7 +135,7 @@ impl Agent {
 
     /// Whether an `act` is waiting for its `observe`.
     pub fn awaiting_observe(&self) -> bool {
-        self.buffer.awaiting_outcome()
+        self.experience.rollout().awaiting_outcome()
     }
 
     /// Checks observations and masks of any number of rows; returns the row count.
@@ -149,7 +145,7 @@ impl Agent {
 
     /// Raw observations as the policy sees them (normalised with this agent's statistics).
     pub fn normalised(&self, obs: &[f32]) -> Vec<f32> {
-        normalised(self.state.obs_norm.as_ref(), obs)
+        self.experience.normalised(obs)
     }
 
     /// Samples actions. `obs` is `[rows, obs_dim]`, `masks` `[rows, mask_len]` (empty for
@@ -160,7 +156,7 @@ impl Agent {
         let rows = self.rows_of(obs, masks)?;
         if !self.training {
             let obs = self.normalised(obs);
-            return self.policy.act(&obs, masks, Some(&mut self.state.rng));
+            return self.policy.act(&obs, masks, Some(&mut self.rng));
         }
         let n = self.cfg.num_envs;
         if rows != n {
@@ -174,20 +170,9 @@ impl Agent {
                 "act called twice without observe in between".into(),
             ));
         }
-        // Only a checkpoint written before updates moved into `observe` holds a full rollout:
-        // it is trained on here, bootstrapping from these observations, as then. Only then is
-        // there anything to put back if that fails.
-        let legacy_update = self.buffer.complete_steps() >= self.cfg.num_steps;
-        if let Some(norm) = &mut self.state.obs_norm {
-            norm.stats.update(obs);
-        }
-        let obs = self.normalised(obs);
-        if legacy_update {
-            self.train_or_drop(&obs)?;
-        }
-        let out = self.policy.act(&obs, masks, Some(&mut self.state.rng))?;
-        self.buffer.push_action(&obs, &out);
-        Ok(out)
+        let (policy, rng) = (&self.policy, &mut self.rng);
+        self.experience
+            .act_half(obs, |obs| policy.act(obs, masks, Some(rng)))
     }
 
     /// Greedy actions (Gaussian means, most likely legal choices) for any number of rows;
@@ -229,97 +214,88 @@ impl Agent {
                 "observe called without a preceding act".into(),
             ));
         }
-        let s = &mut self.state;
-        for episode in s.episodes.step(rewards, terminated, truncated) {
-            s.finished.push((episode.ret, episode.length));
-            s.stats.episodes += 1;
-        }
+        self.stats.episodes += self
+            .experience
+            .count_episodes(rewards, terminated, truncated);
         if !self.training {
             return Ok(false);
         }
-        let done: Vec<bool> = terminated
-            .iter()
-            .zip(truncated)
-            .map(|(a, b)| *a || *b)
-            .collect();
-        let scaled = match &mut s.reward_scaler {
-            Some(scaler) => scaler.scale(rewards, &done),
-            None => rewards.to_vec(),
-        };
-        let mut truncated_values = self.buffer.last_values().to_vec();
-        if let (Some(final_obs), true) = (final_obs, truncated.iter().any(|&t| t)) {
-            let values = self.policy.values(&self.normalised(final_obs));
-            for e in (0..n).filter(|&e| truncated[e]) {
-                truncated_values[e] = values[e];
+        let final_values = match final_obs {
+            Some(final_obs) if truncated.iter().any(|&t| t) => {
+                Some(self.policy.values(&self.normalised(final_obs)))
             }
-        }
-        self.buffer
-            .push_outcome(&scaled, terminated, truncated, &truncated_values);
-        self.state.stats.global_step += n as u64;
-        if self.buffer.complete_steps() < self.cfg.num_steps {
+            _ => None,
+        };
+        self.experience
+            .outcome_half(rewards, terminated, truncated, final_values.as_deref());
+        self.stats.global_step += n as u64;
+        if self.experience.rollout().complete_steps() < self.cfg.num_steps {
             return Ok(false);
         }
-        let next_obs = self.normalised(next_obs);
-        self.train_or_drop(&next_obs)?;
+        let last_values = self.policy.values(&self.normalised(next_obs));
+        self.train_or_drop(&last_values)?;
         Ok(true)
     }
 
     /// The update on the full rollout, as a transaction: it either trains, or is refused and
     /// leaves the weights, the optimiser and the random state as they were and drops the
     /// rollout it could not train on, so the agent goes on acting with a new one (the steps
-    /// and episodes it held stay counted: they happened). `next_obs` are normalised.
-    fn train_or_drop(&mut self, next_obs: &[f32]) -> Result<()> {
-        let last_values = self.policy.values(next_obs);
-        let outcome = self.update_on_buffer(&last_values, self.cfg.num_updates());
-        if let Err(e) = outcome {
-            let steps = self.buffer.complete_steps() * self.cfg.num_envs;
-            self.buffer.clear();
-            return Err(Error::State(format!(
+    /// and episodes it held stay counted: they happened). Either way the rollout is emptied.
+    /// `last_values` are the critic's of the observations after the last step.
+    fn train_or_drop(&mut self, last_values: &[f32]) -> Result<()> {
+        let steps = self.experience.rollout().complete_steps() * self.cfg.num_envs;
+        self.train_and_empty(last_values).map_err(|e| {
+            Error::State(format!(
                 "the update was refused and its rollout of {steps} steps dropped; the weights and \
                  optimiser are as before and the agent goes on with a new rollout (call act next). \
                  Why: {}",
                 without_state_prefix(e)
-            )));
-        }
-        Ok(())
+            ))
+        })
     }
 
-    /// One PPO update on the full buffer, then the bookkeeping; `num_updates` of the whole run
-    /// sets the learning-rate schedule. An update that fails (or panics) leaves the weights,
-    /// the optimiser, the random state and the rollout as they were, and says why.
-    fn update_on_buffer(&mut self, last_values: &[f32], num_updates: u64) -> Result<()> {
-        let (anneal, progress) = budget::progress(
-            self.state.stats.updates,
-            num_updates,
+    /// [`Agent::update_on`] the agent's own full rollout, which is emptied whatever the outcome.
+    fn train_and_empty(&mut self, last_values: &[f32]) -> Result<()> {
+        let mut rollout = std::mem::take(&mut self.experience.rollout);
+        let outcome = self.update_on(&rollout, last_values, self.cfg.batch_size());
+        rollout.clear();
+        self.experience.rollout = rollout;
+        outcome
+    }
+
+    /// One PPO update on `rollout` (complete, normalised, values from this critic), then the
+    /// bookkeeping; the run's updates of `batch_size` steps set the schedules. An update that fails (or
+    /// panics) leaves the weights, the optimiser and the random state as they were, and says
+    /// why.
+    fn update_on(
+        &mut self,
+        rollout: &RolloutBuffer,
+        last_values: &[f32],
+        batch_size: usize,
+    ) -> Result<()> {
+        let schedule = Schedule::at(
+            &self.cfg,
+            self.stats.updates,
+            batch_size,
             budget::time_used(&self.cfg, &self.clock),
         );
-        let frac = if self.cfg.ppo.anneal_lr {
-            (1.0 - anneal).max(0.0)
-        } else {
-            1.0
-        };
-        let lr = self.cfg.ppo.learning_rate * frac;
-        let schedule = Schedule {
-            lr,
-            loss: self.cfg.loss.loss_config_at(progress),
-        };
-        let (optimiser, rng) = (self.adam.snapshot(), self.state.rng.clone());
+        let (optimiser, rng) = (self.adam.snapshot(), self.rng.clone());
         let outcome = catch_unwind(AssertUnwindSafe(|| {
             update(
                 &self.cfg,
                 &schedule,
                 &self.policy,
                 &mut self.adam,
-                &self.buffer,
+                rollout,
                 last_values,
-                &mut self.state.rng,
+                &mut self.rng,
             )
         }));
         let stats = match outcome {
             Ok(Ok(stats)) => stats,
             failed => {
                 self.adam.restore(&optimiser);
-                self.state.rng = rng;
+                self.rng = rng;
                 self.policy.weights_changed();
                 return Err(match failed {
                     Ok(Err(e)) => e,
@@ -332,20 +308,15 @@ impl Agent {
             }
         };
         self.policy.weights_changed();
-        self.buffer.clear();
-        let s = &mut self.state;
-        s.adam_step = self.adam.step;
-        s.stats.updates += 1;
-        s.stats.last_update = stats;
-        if !s.finished.is_empty() {
-            let n = s.finished.len() as f64;
+        self.adam_step = self.adam.step;
+        let s = &mut self.stats;
+        s.updates += 1;
+        s.last_update = stats;
+        if let Some((ret, length)) = self.experience.take_episode_means() {
             // Held within f32's range: returns past it (rewards near f32::MAX) would otherwise
             // give an infinite mean, which no checkpoint may hold.
-            let mean = s.finished.iter().map(|f| f.0).sum::<f64>() / n;
-            s.stats.episodic_return_mean = mean.clamp(f32::MIN as f64, f32::MAX as f64) as f32;
-            s.stats.episodic_length_mean =
-                (s.finished.iter().map(|f| f.1 as f64).sum::<f64>() / n) as f32;
-            s.finished.clear();
+            s.episodic_return_mean = ret.clamp(f32::MIN as f64, f32::MAX as f64) as f32;
+            s.episodic_length_mean = length as f32;
         }
         Ok(())
     }
@@ -357,7 +328,7 @@ impl Agent {
 
     /// The observation statistics the policy expects its inputs normalised with.
     pub fn obs_normalizer(&self) -> Option<&ObsNormalizer> {
-        self.state.obs_norm.as_ref()
+        self.experience.obs_normalizer()
     }
 
     /// Saves the agent to `path` (`.safetensors`), also between `act` and `observe`; `extra`
@@ -378,17 +349,14 @@ impl Agent {
             ));
         }
         let mut arrays = f32_arrays(&owned);
-        arrays.extend(self.buffer.to_arrays());
+        arrays.extend(self.experience.rollout().to_arrays());
         let mut metadata = extra.clone();
         let json = |e: serde_json::Error| Error::State(format!("cannot serialise the agent: {e}"));
         metadata.insert(
             "config".into(),
             serde_json::to_string(&self.cfg).map_err(json)?,
         );
-        let state = AgentState {
-            train_seconds: self.clock.seconds(),
-            ..self.state.clone()
-        };
+        let state = AgentState::of(self);
         metadata.insert("state".into(), serde_json::to_string(&state).map_err(json)?);
         Ok(container::write(path, arrays, metadata)?)
     }
@@ -405,7 +373,7 @@ impl Agent {
             self.obs_dim,
             self.space.clone(),
             self.cfg.network.clone(),
-            self.state.obs_norm.clone(),
+            self.experience.obs_norm.clone(),
         );
         let arrays = self.policy.parameter_arrays();
         let origin = Path::new("<agent>");
@@ -482,18 +450,33 @@ impl Agent {
                 )));
             }
         } else {
-            agent.buffer.load(&ckpt, path, &agent.space)?;
+            agent.experience.rollout.load(&ckpt, path, &agent.space)?;
         }
-        if agent.buffer.complete_steps() > agent.cfg.num_steps {
+        let rollout = agent.experience.rollout();
+        let (steps, complete) = (rollout.steps(), rollout.complete_steps());
+        if steps > agent.cfg.num_steps {
             return Err(bad(format!(
-                "its rollout holds {} steps, more than num_steps {}",
-                agent.buffer.complete_steps(),
+                "its rollout holds {steps} steps, more than num_steps {}",
                 agent.cfg.num_steps
             )));
         }
         agent.adam.step = state.adam_step;
         agent.clock = Clock::resumed(state.train_seconds);
-        agent.state = state;
+        state.restore(&mut agent);
+        if complete == agent.cfg.num_steps {
+            // Only a checkpoint written before updates moved into `observe` holds a full
+            // rollout; its `act` trained on it. It is trained on now instead, so that `act`
+            // never trains, bootstrapping from the values of its last step's observations
+            // (the observations after that step are not in the file), as a truncated step
+            // without its final observation does.
+            let last_values = agent.experience.rollout().last_values().to_vec();
+            agent.train_and_empty(&last_values).map_err(|e| {
+                bad(format!(
+                    "it holds a full rollout (written before updates moved into observe), whose update at load was refused: {}",
+                    without_state_prefix(e)
+                ))
+            })?;
+        }
         Ok((agent, ckpt.metadata))
     }
 
@@ -511,91 +494,56 @@ fn without_state_prefix(e: Error) -> String {
     }
 }
 
-/// Training on experience collected elsewhere (the asynchronous trainer, which builds the
-/// rollout from segments: `asynchronous::rollout`). These calls use the agent's own
-/// normalisers, critic and counters, so that experience enters the run as its own would.
+/// Training on experience collected elsewhere (the asynchronous trainer's batches of segments).
 impl Agent {
-    /// Runs `f` on the agent; if it fails, puts the counters, normalisers, reward scaling and
-    /// random state back as they were (a failed update restores weights and optimiser itself),
-    /// so experience that could not be trained on leaves no trace.
-    pub fn or_restore<T>(&mut self, f: impl FnOnce(&mut Agent) -> Result<T>) -> Result<T> {
-        let state = self.state.clone();
-        let outcome = f(self);
-        if outcome.is_err() {
-            self.state = state;
-        }
-        outcome
-    }
-
     /// Whether the agent holds a rollout of its own (then it cannot take one from outside).
     pub fn holds_rollout(&self) -> bool {
-        self.buffer.steps() > 0
+        self.experience.rollout().steps() > 0
     }
 
-    /// An empty rollout of `n_envs` environments in this agent's shapes.
-    pub fn empty_rollout(&self, n_envs: usize) -> RolloutBuffer {
-        RolloutBuffer::new(
-            n_envs,
-            self.obs_dim,
-            self.space.n_sub(),
-            self.space.n_logits(),
-        )
-    }
-
-    /// Adds raw observations to the observation statistics.
-    pub fn update_obs_stats(&mut self, obs: &[f32]) {
-        if let Some(norm) = &mut self.state.obs_norm {
-            norm.stats.update(obs);
-        }
-    }
-
-    /// One step's rewards of the environments of sampler `stream`, scaled as `observe` scales
-    /// its own (each sampler's running returns kept apart).
-    pub fn scale_stream_rewards(
+    /// Runs one PPO update on `segments` (equal lengths, already checked against the agent's
+    /// shapes by [`Segment::validate`]), laid out by [`Experience::from_segments`] with the
+    /// agent's own normalisers, reward scaling, critic and counters, so that the experience
+    /// enters the run as the agent's own would; `acted_with` gives the observation statistics
+    /// a parameter version acted with, where known. If the update cannot proceed (rewards whose returns
+    /// overflow, say) the agent is left as it was, statistics and counters included.
+    pub fn train_on_segments<'a>(
         &mut self,
-        stream: &str,
-        rewards: &[f32],
-        done: &[bool],
-    ) -> Vec<f32> {
-        let state = &mut self.state;
-        let Some(scaler) = &mut state.reward_scaler else {
-            return rewards.to_vec();
-        };
-        let returns = state.stream_returns.entry(stream.to_string()).or_default();
-        returns.resize(rewards.len(), 0.0);
-        scaler.scale_stream(returns, rewards, done)
-    }
-
-    /// Counts `steps` environment steps and the episodes that ended in them (return, length).
-    pub fn count_experience(&mut self, steps: u64, episodes: impl IntoIterator<Item = (f64, u64)>) {
-        for episode in episodes {
-            self.state.finished.push(episode);
-            self.state.stats.episodes += 1;
-        }
-        self.state.stats.global_step += steps;
-    }
-
-    /// Runs one PPO update on `rollout` (complete, normalised, values from this critic),
-    /// bootstrapping from `last_values`; `num_updates` of the run sets the schedules.
-    pub fn train_on_rollout(
-        &mut self,
-        rollout: RolloutBuffer,
-        last_values: &[f32],
-        num_updates: u64,
+        segments: &[Segment],
+        acted_with: impl Fn(u64) -> Option<&'a ObsNormalizer>,
     ) -> Result<()> {
         if self.holds_rollout() {
             return Err(Error::State(
-                "the agent holds its own rollout; cannot train on one from outside".into(),
+                "the agent holds its own rollout; cannot train on segments".into(),
             ));
         }
-        rollout.validate().map_err(|e| Error::arg("rollout", e))?;
-        if rollout.awaiting_outcome() {
-            return Err(Error::arg("rollout", "its last step has no outcome"));
+        let before = (self.experience.clone(), self.stats.clone());
+        let outcome = self.lay_out_and_train(segments, acted_with);
+        if outcome.is_err() {
+            (self.experience, self.stats) = before;
         }
-        check_len("last_values", last_values, rollout.n_envs)?;
-        self.buffer = rollout;
-        let outcome = self.update_on_buffer(last_values, num_updates);
-        self.buffer = self.empty_rollout(self.cfg.num_envs);
         outcome
+    }
+
+    /// [`Agent::train_on_segments`]' work, which that call undoes where it fails.
+    fn lay_out_and_train<'a>(
+        &mut self,
+        segments: &[Segment],
+        acted_with: impl Fn(u64) -> Option<&'a ObsNormalizer>,
+    ) -> Result<()> {
+        let built = self
+            .experience
+            .from_segments(segments, acted_with, &self.policy)?;
+        self.stats.global_step += built.steps;
+        self.stats.episodes += built.episodes;
+        built
+            .rollout
+            .validate()
+            .map_err(|e| Error::arg("rollout", e))?;
+        self.update_on(
+            &built.rollout,
+            &built.last_values,
+            self.cfg.async_batch_size(),
+        )
     }
 }

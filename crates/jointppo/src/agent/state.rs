@@ -1,10 +1,12 @@
 //! What an agent's checkpoint holds besides tensors, and the checks a loaded one must pass
-//! against the agent it is loaded into.
+//! against the agent it is loaded into. Its fields keep the order (and so the JSON) they had
+//! when the agent held them in one struct: checkpoints stay byte for byte what they were.
 
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use super::Agent;
 use crate::config::Config;
 use crate::episodes::EpisodeTracker;
 use crate::stats::Stats;
@@ -34,6 +36,31 @@ pub(super) struct AgentState {
 }
 
 impl AgentState {
+    /// The state of `agent`, as its checkpoint holds it.
+    pub(super) fn of(agent: &Agent) -> Self {
+        let e = &agent.experience;
+        AgentState {
+            rng: agent.rng.clone(),
+            obs_norm: e.obs_norm.clone(),
+            reward_scaler: e.reward_scaler.clone(),
+            stats: agent.stats.clone(),
+            adam_step: agent.adam_step,
+            episodes: e.episodes.clone(),
+            finished: e.finished.clone(),
+            stream_returns: e.stream_returns.clone(),
+            train_seconds: agent.clock.seconds(),
+        }
+    }
+
+    /// Puts a loaded state, [`AgentState::validate`]d, into `agent`.
+    pub(super) fn restore(self, agent: &mut Agent) {
+        let e = &mut agent.experience;
+        (e.obs_norm, e.reward_scaler) = (self.obs_norm, self.reward_scaler);
+        (e.episodes, e.finished) = (self.episodes, self.finished);
+        e.stream_returns = self.stream_returns;
+        (agent.rng, agent.stats, agent.adam_step) = (self.rng, self.stats, self.adam_step);
+    }
+
     /// Checks a loaded state against the agent it is loaded into: every length, range and
     /// finiteness the agent relies on. The reason names the field.
     pub(super) fn validate(&self, cfg: &Config, obs_dim: usize) -> std::result::Result<(), String> {

@@ -7,9 +7,9 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use super::segment::Segment;
 use super::store::{Entry, ExperienceStore};
 use crate::error::Result;
+use crate::experience::segment::Segment;
 
 /// The in-process store: a bounded queue of segments and the latest parameters.
 pub struct MemoryStore {

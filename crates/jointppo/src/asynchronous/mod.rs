@@ -10,9 +10,7 @@ pub mod memory;
 pub mod params;
 #[cfg(feature = "redis")]
 pub mod redis_store;
-pub mod rollout;
 pub mod sampler;
-pub mod segment;
 pub mod store;
 pub mod trainer;
 

@@ -23,9 +23,9 @@ use hmac::{Hmac, Mac};
 use redis::{Connection, ConnectionLike, RedisConnectionInfo, RedisResult, Value};
 use sha2::Sha256;
 
-use super::segment::{Segment, SEGMENT_FORMAT};
 use super::store::{DropReason, Entry, ExperienceStore};
 use crate::error::{Error, Result};
+use crate::experience::segment::{Segment, SEGMENT_FORMAT};
 
 const GROUP: &str = "trainers";
 /// Attempts per command (with reconnection and back-off between them) before giving up.

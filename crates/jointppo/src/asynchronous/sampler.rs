@@ -5,11 +5,11 @@ use std::thread::sleep;
 use std::time::{Duration, Instant};
 
 use super::params;
-use super::segment::Segment;
 use super::store::ExperienceStore;
 use crate::config::Config;
 use crate::episodes::EpisodeTracker;
 use crate::error::{Error, Result};
+use crate::experience::segment::Segment;
 use crate::torch::TorchPolicy;
 use jointppo_policy::normalize::{normalised, ObsNormalizer};
 use jointppo_policy::rng::Rng;
@@ -216,14 +216,9 @@ impl Sampler {
                 s.episode_returns.push(episode.ret as f32);
                 s.episode_lengths.push(episode.length as f32);
             }
-            s.obs.extend_from_slice(&self.obs);
-            s.actions.extend(out.actions);
-            s.logp.extend(out.logp);
-            s.active.extend(out.active);
-            s.head_masks.extend(out.head_masks);
-            s.rewards.extend(step.rewards);
-            s.terminated.extend(step.terminated);
-            s.truncated.extend(step.truncated);
+            s.columns.push_action(&self.obs, &out);
+            s.columns
+                .push_outcome(&step.rewards, &step.terminated, &step.truncated);
             self.obs = step.obs;
         }
         s.next_obs = self.obs.clone();

@@ -2,8 +2,8 @@
 
 use std::time::Duration;
 
-use super::segment::Segment;
 use crate::error::Result;
+use crate::experience::segment::Segment;
 
 /// Why an accepted entry was not trained on. Every accepted entry is either trained on or
 /// counted under one of these.

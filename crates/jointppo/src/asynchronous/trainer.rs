@@ -14,11 +14,10 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use super::params::{self, PublishedStats};
-use super::rollout::train_on_segments;
-use super::segment::{Segment, Shape};
 use super::store::{DropReason, Entry, ExperienceStore};
 use crate::agent::Agent;
 use crate::error::{Error, Result};
+use crate::experience::segment::{Segment, Shape};
 
 /// Where every pulled entry went. `received == trained + sum(dropped)` once acknowledged.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -422,8 +421,9 @@ impl Trainer {
             for s in &batch.segments {
                 by_sampler.insert(s.sampler.clone(), s.samples_per_s);
             }
-            if let Err(e) =
-                train_on_segments(&mut self.agent, &batch.segments, &self.published_stats)
+            if let Err(e) = self
+                .agent
+                .train_on_segments(&batch.segments, |v| self.published_stats.of(v))
             {
                 let why = format!("the update on its batch failed: {e}");
                 for id in &batch.segment_ids {

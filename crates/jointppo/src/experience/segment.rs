@@ -1,7 +1,8 @@
 //! Experience segments: what a sampler pushes and the trainer pulls. A segment is `steps`
 //! consecutive steps of one sampler's `n_envs` environments, time-major, with raw observations
 //! and rewards (the trainer normalises with its own statistics) and the behaviour policy's
-//! per-sub-action log-probabilities. On the wire it is a safetensors blob (format
+//! per-sub-action log-probabilities: the [`StepColumns`] a rollout holds too, under the same
+//! names, and what a segment adds (final and next observations, episodes). On the wire it is a safetensors blob (format
 //! [`SEGMENT_FORMAT`]); the receiver checks its shape against its own config (steps and
 //! environments equal to its `async.segment_len` and `num_envs`) before any length is computed
 //! from it, and every length with checked arithmetic.
@@ -9,6 +10,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
+use super::columns::{StepColumns, Widths};
 use crate::error::{Error, Result};
 use jointppo_policy::container::{self, Array};
 
@@ -29,28 +31,14 @@ pub struct Segment {
     pub run: String,
     /// Version of the parameters that acted.
     pub version: u64,
-    /// Fingerprint of the config it was produced under (see [`super::fingerprint`]).
+    /// Fingerprint of the config it was produced under (see [`crate::asynchronous::fingerprint`]).
     pub fingerprint: String,
     /// Number of environments the sampler steps.
     pub n_envs: usize,
     /// Steps in the segment.
     pub steps: usize,
-    /// `[steps, n_envs, obs_dim]`, raw.
-    pub obs: Vec<f32>,
-    /// `[steps, n_envs, n_sub]`.
-    pub actions: Vec<f32>,
-    /// `[steps, n_envs, n_sub]`: the behaviour policy's log-probability of each sub-action.
-    pub logp: Vec<f32>,
-    /// `[steps, n_envs, n_sub]`: whether each sub-action took part.
-    pub active: Vec<bool>,
-    /// `[steps, n_envs, n_logits]` (empty for continuous actions).
-    pub head_masks: Vec<bool>,
-    /// `[steps, n_envs]`, raw.
-    pub rewards: Vec<f32>,
-    /// `[steps, n_envs]`: the episode reached a terminal state.
-    pub terminated: Vec<bool>,
-    /// `[steps, n_envs]`: the time limit cut the episode.
-    pub truncated: Vec<bool>,
+    /// What the steps recorded, `[steps, n_envs, width]`, observations and rewards raw.
+    pub columns: StepColumns,
     /// The final observation of each truncated step, in (step, env) order.
     pub final_obs: Vec<f32>,
     /// `[n_envs, obs_dim]`: the observations after the last step.
@@ -70,12 +58,8 @@ pub struct Shape {
     pub steps: usize,
     /// `num_envs`.
     pub n_envs: usize,
-    /// Length of one observation.
-    pub obs_dim: usize,
-    /// Sub-actions per action.
-    pub n_sub: usize,
-    /// Mask entries per step and environment (0 for continuous actions).
-    pub n_logits: usize,
+    /// The sizes of a row's columns.
+    pub widths: Widths,
     /// Choices of each discrete head (empty for continuous actions): actions are checked to be
     /// one of them.
     pub heads: Vec<usize>,
@@ -92,9 +76,11 @@ impl Shape {
         Ok(Shape {
             steps: cfg.asynchronous.segment_len,
             n_envs: cfg.num_envs,
-            obs_dim,
-            n_sub: action.n_sub(),
-            n_logits: action.n_logits(),
+            widths: Widths {
+                obs_dim,
+                n_sub: action.n_sub(),
+                n_logits: action.n_logits(),
+            },
             heads,
         })
     }
@@ -138,44 +124,32 @@ impl Segment {
             return Err(Error::arg("segment", "has no steps or no environments"));
         }
         let rows = product("rows", t, n)?;
-        let truncated = self.truncated.iter().filter(|&&x| x).count();
-        let lengths: [(&str, usize, usize); 11] = [
-            ("obs", self.obs.len(), product("obs", rows, shape.obs_dim)?),
-            (
-                "actions",
-                self.actions.len(),
-                product("actions", rows, shape.n_sub)?,
-            ),
-            ("logp", self.logp.len(), product("logp", rows, shape.n_sub)?),
-            (
-                "active",
-                self.active.len(),
-                product("active", rows, shape.n_sub)?,
-            ),
-            (
-                "head_masks",
-                self.head_masks.len(),
-                product("head_masks", rows, shape.n_logits)?,
-            ),
-            ("rewards", self.rewards.len(), rows),
-            ("terminated", self.terminated.len(), rows),
-            ("truncated", self.truncated.len(), rows),
+        let c = &self.columns;
+        let truncated = c.truncated.iter().filter(|&&x| x).count();
+        let obs_dim = shape.widths.obs_dim;
+        let mut lengths = Vec::new();
+        let f32s = StepColumns::F32.iter().zip(c.f32s().map(Vec::len));
+        for (column, got) in f32s.chain(StepColumns::BOOL.iter().zip(c.bools().map(Vec::len))) {
+            let want = product(column.name, rows, shape.widths.of(column.width))?;
+            lengths.push((column.name, got, want));
+        }
+        lengths.extend([
             (
                 "final_obs",
                 self.final_obs.len(),
-                product("final_obs", truncated, shape.obs_dim)?,
+                product("final_obs", truncated, obs_dim)?,
             ),
             (
                 "next_obs",
                 self.next_obs.len(),
-                product("next_obs", n, shape.obs_dim)?,
+                product("next_obs", n, obs_dim)?,
             ),
             (
                 "episode_lengths",
                 self.episode_lengths.len(),
                 self.episode_returns.len(),
             ),
-        ];
+        ]);
         for (name, got, want) in lengths {
             if got != want {
                 return Err(Error::arg(
@@ -206,49 +180,43 @@ impl Segment {
         }
         if !shape.heads.is_empty() {
             if let Some((i, a, h)) =
-                jointppo_policy::space::first_invalid_choice(&shape.heads, &self.actions)
+                jointppo_policy::space::first_invalid_choice(&shape.heads, &c.actions)
             {
                 return Err(Error::arg(
                     format!("segment.actions[{i}]"),
                     format!("{a} is not a choice of a head with {h}"),
                 ));
             }
-            if let Some(i) = self.logp.iter().position(|&l| l > 1e-3) {
+            if let Some(i) = c.logp.iter().position(|&l| l > 1e-3) {
                 return Err(Error::arg(
                     format!("segment.logp[{i}]"),
-                    format!("{} is a log-probability above 0", self.logp[i]),
+                    format!("{} is a log-probability above 0", c.logp[i]),
                 ));
             }
         }
         Ok(())
     }
 
-    /// The real-valued arrays, by wire name.
-    fn f32_fields(&self) -> [(&'static str, &[f32]); 9] {
-        [
-            ("obs", &self.obs),
-            ("actions", &self.actions),
-            ("logp", &self.logp),
-            ("rewards", &self.rewards),
+    /// The real-valued arrays, by wire name: the step columns', then the segment's own.
+    fn f32_fields(&self) -> impl Iterator<Item = (&'static str, &[f32])> {
+        let own: [(&'static str, &[f32]); 5] = [
             ("final_obs", &self.final_obs),
             ("next_obs", &self.next_obs),
             ("episode_returns", &self.episode_returns),
             ("episode_lengths", &self.episode_lengths),
             ("samples_per_s", std::slice::from_ref(&self.samples_per_s)),
-        ]
+        ];
+        let columns = StepColumns::F32.iter().zip(self.columns.f32s());
+        columns
+            .map(|(c, data)| (c.name, data.as_slice()))
+            .chain(own)
     }
 
     /// The wire form.
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
-        let bools: [(&str, &[bool]); 4] = [
-            ("active", &self.active),
-            ("head_masks", &self.head_masks),
-            ("terminated", &self.terminated),
-            ("truncated", &self.truncated),
-        ];
-        let f32s = self.f32_fields();
-        let mut arrays: Vec<(String, Array)> = f32s
-            .into_iter()
+        let bools = StepColumns::BOOL.iter().zip(self.columns.bools());
+        let mut arrays: Vec<(String, Array)> = self
+            .f32_fields()
             .map(|(name, data)| {
                 (
                     name.to_string(),
@@ -259,9 +227,9 @@ impl Segment {
                 )
             })
             .collect();
-        arrays.extend(bools.into_iter().map(|(name, data)| {
+        arrays.extend(bools.map(|(c, data)| {
             (
-                name.to_string(),
+                c.name.to_string(),
                 Array::Bool {
                     shape: vec![data.len()],
                     data,
@@ -298,6 +266,13 @@ impl Segment {
         let f = |name: &str| c.array(name).and_then(|a| a.to_f32(&c.path, name));
         let b = |name: &str| c.array(name).and_then(|a| a.to_bool(&c.path, name));
         let samples_per_s = f("samples_per_s")?;
+        let mut columns = StepColumns::default();
+        for (column, c) in columns.f32s_mut().into_iter().zip(&StepColumns::F32) {
+            *column = f(c.name)?;
+        }
+        for (column, c) in columns.bools_mut().into_iter().zip(&StepColumns::BOOL) {
+            *column = b(c.name)?;
+        }
         let size = |key: &str| -> Result<usize> {
             usize::try_from(number(key)?)
                 .map_err(|_| Error::arg(format!("{origin}.{key}"), "is too large"))
@@ -311,14 +286,7 @@ impl Segment {
             fingerprint: c.meta("fingerprint")?.to_string(),
             n_envs: size("n_envs")?,
             steps: size("steps")?,
-            obs: f("obs")?,
-            actions: f("actions")?,
-            logp: f("logp")?,
-            active: b("active")?,
-            head_masks: b("head_masks")?,
-            rewards: f("rewards")?,
-            terminated: b("terminated")?,
-            truncated: b("truncated")?,
+            columns,
             final_obs: f("final_obs")?,
             next_obs: f("next_obs")?,
             episode_returns: f("episode_returns")?,
