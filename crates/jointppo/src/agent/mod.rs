@@ -264,9 +264,9 @@ impl Agent {
     }
 
     /// One PPO update on `rollout` (complete, normalised, values from this critic), then the
-    /// bookkeeping; the run's updates of `batch_size` steps set the schedules. An update that fails (or
-    /// panics) leaves the weights, the optimiser and the random state as they were, and says
-    /// why.
+    /// bookkeeping; the run's updates of `batch_size` steps set the schedules. An update that
+    /// fails (or panics) leaves the weights, the optimiser and the random state as they were,
+    /// and says why.
     fn update_on(
         &mut self,
         rollout: &RolloutBuffer,
@@ -373,7 +373,7 @@ impl Agent {
             self.obs_dim,
             self.space.clone(),
             self.cfg.network.clone(),
-            self.experience.obs_norm.clone(),
+            self.obs_normalizer().cloned(),
         );
         let arrays = self.policy.parameter_arrays();
         let origin = Path::new("<agent>");
@@ -505,8 +505,9 @@ impl Agent {
     /// shapes by [`Segment::validate`]), laid out by [`Experience::from_segments`] with the
     /// agent's own normalisers, reward scaling, critic and counters, so that the experience
     /// enters the run as the agent's own would; `acted_with` gives the observation statistics
-    /// a parameter version acted with, where known. If the update cannot proceed (rewards whose returns
-    /// overflow, say) the agent is left as it was, statistics and counters included.
+    /// a parameter version acted with, where known. If the update cannot proceed (rewards
+    /// whose returns overflow, say) the agent is left as it was, statistics and counters
+    /// included.
     pub fn train_on_segments<'a>(
         &mut self,
         segments: &[Segment],

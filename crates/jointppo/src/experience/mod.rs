@@ -157,11 +157,11 @@ impl Experience {
 
     /// Segments as one rollout (the trainer's half of Algorithm 2): each segment's
     /// observations normalised with the statistics its sampler acted with (`acted_with` of its
-    /// parameter version; these statistics stand in for versions it lacks), its rewards scaled with this reward scaling
-    /// (each sampler's running returns apart), valued by `critic`, and laid out time-major like
-    /// a rollout of the agent's own; their episodes are counted and, last, their observations
-    /// taken into the statistics. Segments of equal lengths, checked against the agent's shapes
-    /// ([`Segment::validate`]).
+    /// parameter version; these statistics stand in for versions it lacks), its rewards scaled
+    /// with this reward scaling (each sampler's running returns apart), valued by `critic`,
+    /// and laid out time-major like a rollout of the agent's own; their episodes are counted
+    /// and, last, their observations taken into the statistics. Segments of equal lengths,
+    /// checked against the agent's shapes ([`Segment::validate`]).
     pub fn from_segments<'a>(
         &mut self,
         segments: &[Segment],

@@ -2,10 +2,10 @@
 //! consecutive steps of one sampler's `n_envs` environments, time-major, with raw observations
 //! and rewards (the trainer normalises with its own statistics) and the behaviour policy's
 //! per-sub-action log-probabilities: the [`StepColumns`] a rollout holds too, under the same
-//! names, and what a segment adds (final and next observations, episodes). On the wire it is a safetensors blob (format
-//! [`SEGMENT_FORMAT`]); the receiver checks its shape against its own config (steps and
-//! environments equal to its `async.segment_len` and `num_envs`) before any length is computed
-//! from it, and every length with checked arithmetic.
+//! names, and what a segment adds (final and next observations, episodes). On the wire it is
+//! a safetensors blob (format [`SEGMENT_FORMAT`]); the receiver checks its shape against its
+//! own config (steps and environments equal to its `async.segment_len` and `num_envs`) before
+//! any length is computed from it, and every length with checked arithmetic.
 
 use std::collections::HashMap;
 use std::path::Path;
