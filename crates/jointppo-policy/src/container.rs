@@ -44,7 +44,7 @@ pub const MAX_FILE_BYTES: u64 = 64 << 30;
 /// A named `f32` array owned for storing: name, shape, row-major values.
 pub type NamedArray = (String, Vec<usize>, Vec<f32>);
 
-/// Borrows owned arrays for [`write`] / [`to_bytes`].
+/// Borrows owned arrays for [`write()`] / [`to_bytes`].
 pub fn f32_arrays(owned: &[NamedArray]) -> Vec<(String, Array<'_>)> {
     owned
         .iter()
@@ -330,7 +330,7 @@ fn create_temp_beside(target: &Path) -> std::io::Result<(PathBuf, File)> {
     }
 }
 
-/// Reads and checks a checkpoint written by [`write`]: a regular file of at most
+/// Reads and checks a checkpoint written by [`write()`]: a regular file of at most
 /// [`MAX_FILE_BYTES`] (a FIFO, a device or a directory is refused before it is opened).
 pub fn read(path: &Path) -> Result<Checkpoint> {
     from_bytes(&read_bytes(path)?, FORMAT, path)
