@@ -2,7 +2,7 @@
 //! published parameters): `.safetensors` (loadable from PyTorch with
 //! `safetensors.torch.load_file`) whose metadata carries the format, its version and JSON
 //! entries (a checkpoint: the config and the agent's non-tensor state), and a checksum over
-//! all of it, checked on load. The core re-exports this as `jointppo::checkpoint`. A file is written to a temporary file of its own
+//! all of it, checked on load. The core reads and writes its checkpoints with it. A file is written to a temporary file of its own
 //! beside the target (created exclusively, so concurrent saves never share one), synced, then
 //! renamed over the target: a save that fails or is killed never leaves a torn file, a failed
 //! one leaves no temporary file, and a killed one's is removed by the next save or load of the
@@ -44,7 +44,7 @@ pub const MAX_FILE_BYTES: u64 = 64 << 30;
 /// A named `f32` array owned for storing: name, shape, row-major values.
 pub type NamedArray = (String, Vec<usize>, Vec<f32>);
 
-/// Borrows owned arrays for [`write`] / [`to_bytes`].
+/// Borrows owned arrays for [`write()`] / [`to_bytes`].
 pub fn f32_arrays(owned: &[NamedArray]) -> Vec<(String, Array<'_>)> {
     owned
         .iter()
@@ -330,7 +330,7 @@ fn create_temp_beside(target: &Path) -> std::io::Result<(PathBuf, File)> {
     }
 }
 
-/// Reads and checks a checkpoint written by [`write`]: a regular file of at most
+/// Reads and checks a checkpoint written by [`write()`]: a regular file of at most
 /// [`MAX_FILE_BYTES`] (a FIFO, a device or a directory is refused before it is opened).
 pub fn read(path: &Path) -> Result<Checkpoint> {
     from_bytes(&read_bytes(path)?, FORMAT, path)

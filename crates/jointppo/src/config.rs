@@ -8,8 +8,8 @@ use crate::envs::{EnvConfig, BUILTIN_IDS};
 use crate::error::{Error, Result};
 use crate::limits::{self, MemoryEstimate};
 use crate::loss::{LossConfig, LossField, LossKind, Reduction};
-use crate::network::NetworkConfig;
-use crate::space::ActionSpace;
+use jointppo_policy::network::NetworkConfig;
+use jointppo_policy::space::ActionSpace;
 
 /// A whole agent (and, for the CLI, the environment it trains on).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -387,11 +387,6 @@ impl Config {
             0 => self.batch_size(),
             n => n,
         }
-    }
-
-    /// Number of PPO updates in the run.
-    pub fn num_updates(&self) -> u64 {
-        (self.total_timesteps / self.batch_size().max(1) as u64).max(1)
     }
 
     /// Checks every range and cross-field constraint, naming the key.

@@ -5,14 +5,14 @@ use std::thread::sleep;
 use std::time::{Duration, Instant};
 
 use super::params;
-use super::segment::Segment;
 use super::store::ExperienceStore;
 use crate::config::Config;
 use crate::episodes::EpisodeTracker;
 use crate::error::{Error, Result};
-use crate::normalize::{normalised, ObsNormalizer};
-use crate::policy::Policy;
-use crate::rng::Rng;
+use crate::experience::segment::Segment;
+use crate::torch::TorchPolicy;
+use jointppo_policy::normalize::{normalised, ObsNormalizer};
+use jointppo_policy::rng::Rng;
 
 pub use crate::envs::EnvBatch;
 
@@ -32,7 +32,7 @@ pub struct Sampler {
     id: String,
     cfg: Config,
     fingerprint: String,
-    policy: Policy,
+    policy: TorchPolicy,
     obs_norm: Option<ObsNormalizer>,
     version: Option<u64>,
     envs: Box<dyn EnvBatch>,
@@ -65,7 +65,7 @@ impl Sampler {
             ));
         }
         let fingerprint = super::fingerprint(&cfg)?;
-        let policy = Policy::new(obs_dim, action, &cfg.network, cfg.seed);
+        let policy = TorchPolicy::new(obs_dim, action, &cfg.network, cfg.seed);
         let obs = envs.reset();
         Ok(Sampler {
             episodes: EpisodeTracker::new(cfg.num_envs),
@@ -79,7 +79,7 @@ impl Sampler {
             obs,
             rng: Rng::new(seed),
             seq: 0,
-            incarnation: crate::rng::random_u64(),
+            incarnation: jointppo_policy::rng::random_u64(),
             run: String::new(),
             previous_push: None,
         })
@@ -216,14 +216,9 @@ impl Sampler {
                 s.episode_returns.push(episode.ret as f32);
                 s.episode_lengths.push(episode.length as f32);
             }
-            s.obs.extend_from_slice(&self.obs);
-            s.actions.extend(out.actions);
-            s.logp.extend(out.logp);
-            s.active.extend(out.active);
-            s.head_masks.extend(out.head_masks);
-            s.rewards.extend(step.rewards);
-            s.terminated.extend(step.terminated);
-            s.truncated.extend(step.truncated);
+            s.columns.push_action(&self.obs, &out);
+            s.columns
+                .push_outcome(&step.rewards, &step.terminated, &step.truncated);
             self.obs = step.obs;
         }
         s.next_obs = self.obs.clone();

@@ -1,20 +1,18 @@
-//! Action distributions: the diagonal Gaussian (continuous) and the masked multi-categorical with
-//! autoregressive entity masks (discrete). Sampling uses the crate's [`Rng`] on the CPU so a seed
-//! fixes it; log-probabilities and entropies are tensors, differentiable for training.
+//! Action distributions as tensors, differentiable for training: the diagonal Gaussian
+//! (continuous) and the masked multi-categorical with autoregressive entity masks (discrete).
+//! Sampling, on row-major slices and seeded, is `jointppo_policy::distributions`'.
 
+use jointppo_policy::distributions::LN_2PI;
+use jointppo_policy::space::DiscreteSpace;
 use tch::{Kind, Tensor};
-
-use crate::space::DiscreteSpace;
-
-pub use jointppo_policy::distributions::{
-    categorical_log_prob_rows, categorical_sample, gaussian_log_prob_rows, gaussian_sample,
-    DiscreteSample, LN_2PI,
-};
 
 /// What masked-out logits are replaced with: far below any real logit, finite so softmax is defined.
 const MASKED_LOGIT: f64 = -1e8;
 
-/// Per-dimension log-density `[B, K]` of `actions` under N(mean, exp(log_std)^2).
+/// Per-dimension log-density `[B, K]` of `actions` under N(mean, exp(log_std)^2): the tensor
+/// form of `jointppo_policy::distributions::gaussian_log_density`, kept as a second copy
+/// because autograd must see the formula in tensor operations (the scalar form on `f32`
+/// slices serves acting and the plain-Rust loss, in the crate without libtorch).
 pub fn gaussian_log_prob(mean: &Tensor, log_std: &Tensor, actions: &Tensor) -> Tensor {
     let z = (actions - mean) / log_std.exp();
     z.square() * -0.5 - log_std - 0.5 * LN_2PI
