@@ -140,8 +140,11 @@ pub fn train_async(
 /// Where a distributed run's store is and how it is reached (trainer and sampler alike).
 #[derive(clap::Args, Debug)]
 pub struct StoreArgs {
-    /// The store: redis://[[USER]:PASSWORD@]HOST:PORT/DB, or rediss://... for TLS.
-    #[arg(long)]
+    /// The store's URL (its form is in the help text, which rustdoc would read as links).
+    #[arg(
+        long,
+        help = "The store: redis://[[USER]:PASSWORD@]HOST:PORT/DB, or rediss://... for TLS"
+    )]
     store: String,
     /// Key prefix in the store (one run per prefix).
     #[arg(long, default_value = "jointppo")]

@@ -4,7 +4,7 @@
 
 use std::fmt::Write as _;
 
-use super::report::{curve_name, scores, sweep_points, RunData};
+use super::runs::{curve_name, scores, sweep_points, RunData};
 use super::spec::Spec;
 use super::stats::{fraction_above, interval, iqm, mean};
 use crate::plot::Line;

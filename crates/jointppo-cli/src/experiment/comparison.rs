@@ -7,10 +7,11 @@ use std::fmt::Write as _;
 
 use jointppo::LossKind;
 
-use super::report::{precision, row_head, rows, scores, table_head, RunData};
+use super::runs::{rows, scores, RunData};
 use super::significance::{mann_whitney, welch};
 use super::spec::Spec;
 use super::stats::mean;
+use super::tables::{precision, row_head, table_head};
 
 /// Below this Mann-Whitney p value a row says which loss scored higher.
 const LEVEL: f64 = 0.05;

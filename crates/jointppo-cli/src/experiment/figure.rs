@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use jointppo::LossKind;
 
-use super::report::{cell, curve_name, lookup, rows, score, RunData};
+use super::runs::{cell, curve_name, lookup, rows, score, RunData};
 use super::spec::{Figure, Spec};
 use super::stats::{mean, mean_interval};
 use crate::plot::{draw_axes, draw_lines, ensure_font, extent, panel, si_label, Line};

@@ -8,9 +8,11 @@ mod aggregate;
 mod comparison;
 mod figure;
 mod report;
+mod runs;
 mod significance;
 mod spec;
 mod stats;
+mod tables;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
