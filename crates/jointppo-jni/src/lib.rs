@@ -5,7 +5,7 @@
 //! their ids; every native call runs in the bridge's guard, which catches panics and throws
 //! errors as the Java exceptions their kinds map to (`jointppo_bridge::java::error`); arrays
 //! cross by copy (`jointppo_bridge::java::arrays`).
-//! Asynchronous training runs the core's samplers over Java environments ([`async_training`]).
+//! Asynchronous training runs the core's samplers over Java environments (the `async_training` module).
 
 #![warn(missing_docs)]
 

@@ -40,8 +40,8 @@ fn backoff(attempt: u32) -> Duration {
 #[derive(Clone, Debug)]
 pub struct StoreOptions {
     /// How long one attempt of a command may take, connecting included (blocking reads: their
-    /// block time plus this). A command gives up after [`ATTEMPTS`] attempts: within
-    /// `ATTEMPTS` times this plus 15.5 s of back-off.
+    /// block time plus this). A command gives up after 6 attempts (`ATTEMPTS`): within 6
+    /// times this plus 15.5 s of back-off.
     pub timeout: Duration,
     /// The shared secret segments and parameters are signed with (HMAC-SHA256).
     pub key: Option<Vec<u8>>,
