@@ -82,7 +82,9 @@ fn a_tiny_spec_runs_reports_and_skips_what_is_done() {
         "[\"coupled-reach\", \"code-lock\"]",
         "[1, 2]",
         3072,
-        "losses = [\"compound\", \"mix-ratio\"]\n[eval]\nepisodes = 5\n[report]\naveraged = [\"unclipped_by_kind.compound.sample_frac\"]\n[figure]\nseed_lines = true\n",
+        "losses = [\"compound\", \"mix-ratio\"]\n[eval]\nepisodes = 5\n[report]\naveraged = [\"unclipped_by_kind.compound.sample_frac\"]\n\
+         [[report.claim]]\ntext = \"mix-ratio beats compound on code-lock\"\nenv = \"code-lock\"\nbetter = \"mix-ratio\"\nthan = \"compound\"\n\
+         [figure]\nseed_lines = true\n",
     );
     let (out, doc) = (dir.join("out"), dir.join("doc.md"));
     std::fs::write(&doc, "# Experiments\n\nKept as it is.\n").unwrap();
@@ -150,6 +152,14 @@ fn a_tiny_spec_runs_reports_and_skips_what_is_done() {
             .any(|q| (p - q).abs() < 1e-3),
         "{pairwise}"
     );
+    // The claim: two seeds a side cannot show it (an exact p is at least 1/3).
+    let claim = report
+        .lines()
+        .find(|l| l.starts_with("| mix-ratio beats compound on code-lock | mix-ratio "))
+        .unwrap_or_else(|| panic!("no claim row in\n{report}"));
+    let cells: Vec<&str> = claim.split('|').map(str::trim).collect();
+    assert_eq!(cells[4], "2 vs 2", "{claim}");
+    assert_eq!(cells[6], "not shown", "{claim}");
     let aggregate = report
         .lines()
         .find(|l| l.starts_with("| compound | "))
@@ -331,6 +341,8 @@ fn bad_specs_are_refused_with_the_key_named() {
         ("losses = [\"compound\"]\n[report]\nnormalise = { Ant-v4 = [0, 1] }\n", "`report.normalise.Ant-v4`: Ant-v4 is not one of `envs`"),
         ("losses = [\"compound\"]\n[report]\nnormalise = { coupled-reach = [5, 1] }\n", "[5, 1] is not a range"),
         ("losses = [\"compound\"]\n[figure]\nseed_line = true\n", "unknown field `seed_line`"),
+        ("losses = [\"compound\", \"mix-ratio\"]\n[[report.claim]]\ntext = \"t\"\nenv = \"Ant-v4\"\nbetter = \"mix-ratio\"\nthan = \"compound\"\n", "`report.claim[0].env`: Ant-v4 is not one of `envs`"),
+        ("losses = [\"compound\"]\n[[report.claim]]\ntext = \"t\"\nenv = \"coupled-reach\"\nbetter = \"mix-ratio\"\nthan = \"compound\"\n", "`report.claim[0].better`: mix-ratio is not one of `losses`"),
     ];
     for (extra, expected) in cases {
         let spec = write_spec(&dir, 1024, extra);

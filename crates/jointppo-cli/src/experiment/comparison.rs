@@ -8,20 +8,62 @@ use std::fmt::Write as _;
 use jointppo::LossKind;
 
 use super::runs::{rows, scores, RunData};
-use super::significance::{mann_whitney, welch};
+use super::significance::{mann_whitney, welch, MannWhitney};
 use super::spec::Spec;
 use super::stats::mean;
 use super::tables::{precision, row_head, table_head};
 
 /// Below this Mann-Whitney p value a row says which loss scored higher.
-const LEVEL: f64 = 0.05;
+pub(super) const LEVEL: f64 = 0.05;
 
-fn p_text(p: f64) -> String {
+/// A p value as the tables print it.
+pub(super) fn p_text(p: f64) -> String {
     if p < 0.001 {
         "<0.001".into()
     } else {
         format!("{p:.3}")
     }
+}
+
+/// Which of two sets of final scores is higher, as far as their seeds tell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Finding {
+    Higher,
+    Lower,
+    NotShown,
+}
+
+/// One loss's scores against another's.
+pub(super) struct Comparison {
+    /// Mean of the first minus mean of the second.
+    pub diff: f64,
+    pub mann_whitney: MannWhitney,
+    pub welch: Option<f64>,
+    /// Higher or lower at Mann-Whitney p < [`LEVEL`], else not shown.
+    pub finding: Finding,
+}
+
+/// `theirs` against `ours`; `None` without a run on either side.
+pub(super) fn compare(theirs: &[f64], ours: &[f64]) -> Option<Comparison> {
+    let u = mann_whitney(theirs, ours)?;
+    let diff = mean(theirs) - mean(ours);
+    let finding = match (u.p < LEVEL, diff > 0.0) {
+        (false, _) => Finding::NotShown,
+        (true, true) => Finding::Higher,
+        (true, false) => Finding::Lower,
+    };
+    Some(Comparison {
+        diff,
+        mann_whitney: u,
+        welch: welch(theirs, ours),
+        finding,
+    })
+}
+
+/// The Mann-Whitney p of a comparison, `≈` where it is the normal approximation.
+pub(super) fn mann_whitney_text(c: &Comparison) -> String {
+    let approx = if c.mann_whitney.exact { "" } else { "≈" };
+    format!("{approx}{}", p_text(c.mann_whitney.p))
 }
 
 /// The table with its caption; `None` for a spec of one loss.
@@ -57,7 +99,7 @@ pub fn table(spec: &Spec, data: &[RunData]) -> Option<String> {
         for &loss in spec.losses.iter().filter(|&&l| l != baseline) {
             let theirs = scores(spec, data, &env, sweep, loss);
             let _ = write!(t, "{} {} |", row_head(spec, &env, sweep), loss.name());
-            let Some(u) = mann_whitney(&theirs, &ours) else {
+            let Some(c) = compare(&theirs, &ours) else {
                 let _ = writeln!(
                     t,
                     " no runs | – | {} vs {} | – | – |",
@@ -66,20 +108,19 @@ pub fn table(spec: &Spec, data: &[RunData]) -> Option<String> {
                 );
                 continue;
             };
-            let diff = mean(&theirs) - mean(&ours);
-            let finding = match (u.p < LEVEL, diff > 0.0) {
-                (false, _) => "not shown",
-                (true, true) => "higher",
-                (true, false) => "lower",
+            let finding = match c.finding {
+                Finding::NotShown => "not shown",
+                Finding::Higher => "higher",
+                Finding::Lower => "lower",
             };
             let _ = writeln!(
                 t,
-                " {finding} | {diff:+.prec$} | {} vs {} | {}{} | {} |",
+                " {finding} | {:+.prec$} | {} vs {} | {} | {} |",
+                c.diff,
                 theirs.len(),
                 ours.len(),
-                if u.exact { "" } else { "≈" },
-                p_text(u.p),
-                welch(&theirs, &ours).map_or("–".into(), p_text),
+                mann_whitney_text(&c),
+                c.welch.map_or("–".into(), p_text),
                 prec = precision(mean(&ours)),
             );
         }

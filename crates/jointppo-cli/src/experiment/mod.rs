@@ -5,6 +5,7 @@
 //! from their last checkpoint.
 
 mod aggregate;
+mod claims;
 mod comparison;
 mod figure;
 mod report;

@@ -11,7 +11,7 @@ use super::runs::{cell, load, lookup, rows, run_average, score, RunData};
 use super::spec::{RunSpec, Spec};
 use super::stats::{mean, mean_interval};
 use super::tables::{precision, row_head, table_head};
-use super::{aggregate, comparison, figure};
+use super::{aggregate, claims, comparison, figure};
 
 /// A cell of a table: the mean of its values, the 95% bootstrap interval of that mean, and
 /// the seeds it has (`n=2 of 3` when some are missing); `–` for none.
@@ -159,6 +159,10 @@ pub fn write(
     md.push_str(&table(spec, &data, &|d| {
         score(spec, d).into_iter().collect()
     }));
+    if let Some(claims) = claims::table(spec, &data) {
+        md.push('\n');
+        md.push_str(&claims);
+    }
     if let Some(pairwise) = comparison::table(spec, &data) {
         md.push('\n');
         md.push_str(&pairwise);

@@ -94,6 +94,9 @@ pub struct ReportSpec {
     /// Reference numbers to print beside ours: `[[report.reference]]` rows.
     #[serde(default)]
     pub reference: Vec<Reference>,
+    /// Claims of the paper the report checks against the runs: `[[report.claim]]` rows.
+    #[serde(default)]
+    pub claim: Vec<Claim>,
     /// What the figure draws; by default the final score against the swept values when there
     /// is a sweep, else curves over training.
     #[serde(default)]
@@ -134,6 +137,20 @@ pub struct Reference {
     pub value: String,
 }
 
+/// A claim that one loss scores higher than another on one environment (e.g. the paper's
+/// Table 3: mix-ratio above compound on HalfCheetah), which the report gives a verdict.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Claim {
+    /// The claim in words, with where it was made.
+    pub text: String,
+    pub env: String,
+    /// The loss claimed to score higher.
+    pub better: LossKind,
+    /// The loss it is claimed to beat.
+    pub than: LossKind,
+}
+
 fn default_metric() -> String {
     "episodic_return_mean".into()
 }
@@ -149,6 +166,7 @@ impl Default for ReportSpec {
             final_episodes: default_window(),
             averaged: Vec::new(),
             reference: Vec::new(),
+            claim: Vec::new(),
             figure: None,
             normalise: Default::default(),
         }
@@ -289,6 +307,23 @@ impl Spec {
             .find(|(_, [l, h])| !(l.is_finite() && h.is_finite() && h > l))
         {
             bail!("`report.normalise.{env}`: [{low}, {high}] is not a range [low, high] with low < high");
+        }
+        for (i, claim) in self.report.claim.iter().enumerate() {
+            let key = format!("report.claim[{i}]");
+            if !self.envs.contains(&claim.env) {
+                bail!("`{key}.env`: {} is not one of `envs`", claim.env);
+            }
+            for (name, loss) in [("better", claim.better), ("than", claim.than)] {
+                if !self.losses.contains(&loss) {
+                    bail!("`{key}.{name}`: {} is not one of `losses`", loss.name());
+                }
+            }
+            if claim.better == claim.than {
+                bail!("`{key}`: a loss is claimed to beat itself");
+            }
+            if self.sweep.is_some() {
+                bail!("`{key}`: claims are checked on experiments without a `[sweep]`");
+            }
         }
         if self.sweep.is_none() && self.report.figure == Some(Figure::Final) {
             bail!("`report.figure = \"final\"` draws the score against a sweep: add a `[sweep]`");
