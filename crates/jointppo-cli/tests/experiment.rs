@@ -266,6 +266,26 @@ fn an_interrupted_experiment_resumes_its_run() {
     };
     let first_before = first_line(&run);
 
+    // Kept in the repository and brought back, as a grid goes on in the next session: the
+    // unfinished run whole but for its periodic checkpoints.
+    let archive = |args: &[&str]| {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/archive-experiment");
+        let out = Command::new(script)
+            .args(args)
+            .env("EXPERIMENT_RUNS", &dir)
+            .env("EXPERIMENT_KEPT", dir.join("kept"))
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+        text(&out)
+    };
+    assert!(archive(&["out"]).contains("kept 0 finished and 1 unfinished runs"));
+    let kept = dir.join("kept/out/coupled-reach/sub-action/seed-1");
+    assert!(kept.join("checkpoint.safetensors").exists());
+    assert!(!kept.join("checkpoint-00010.safetensors").exists());
+    std::fs::remove_dir_all(&out).unwrap();
+    assert!(archive(&["--restore", "out"]).contains("restored 0 finished and 1 unfinished runs"));
+
     let resumed = experiment_into(&spec, &out);
     assert!(resumed.status.success(), "{}", text(&resumed));
     assert_eq!(
@@ -281,6 +301,10 @@ fn an_interrupted_experiment_resumes_its_run() {
     );
     let log = std::fs::read_to_string(run.join("log.txt")).unwrap();
     assert!(log.matches("trained 40960 steps").count() == 1, "{log}");
+    // Finished, it is kept as a finished run: its checkpoint goes.
+    assert!(archive(&["out"]).contains("kept 1 finished and 0 unfinished runs"));
+    assert!(kept.join("result.json").exists());
+    assert!(!kept.join("checkpoint.safetensors").exists());
 }
 
 #[test]

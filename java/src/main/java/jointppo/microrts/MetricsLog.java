@@ -13,6 +13,8 @@ import java.util.List;
 import java.util.Locale;
 import java.util.Map;
 import java.util.stream.Collectors;
+import java.util.regex.Matcher;
+import java.util.regex.Pattern;
 import java.util.stream.IntStream;
 
 import jointppo.Stats;
@@ -26,6 +28,8 @@ import jointppo.Stats;
  */
 final class MetricsLog implements Closeable {
     static final int RECENT_GAMES = 100;
+    /** The start of a line {@link #update} writes. */
+    private static final Pattern GLOBAL_STEP = Pattern.compile("\\{\"global_step\": (\\d+),");
 
     private final PrintWriter out;
     private final GameRecord all = new GameRecord(RECENT_GAMES);
@@ -37,6 +41,7 @@ final class MetricsLog implements Closeable {
     private final long startNanos = System.nanoTime();
 
     MetricsLog(Path file, List<Opponent> opponents, List<Seat> seats, long startStep) throws IOException {
+        keepLinesUpTo(file, startStep);
         this.out = new PrintWriter(Files.newBufferedWriter(file, StandardCharsets.UTF_8,
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND));
         opponents.forEach(o -> byOpponent.putIfAbsent(o.cliName(), new GameRecord(RECENT_GAMES)));
@@ -47,6 +52,25 @@ final class MetricsLog implements Closeable {
                     .putIfAbsent(seats.get(i), new GameRecord(RECENT_GAMES));
         }
         this.startStep = startStep;
+    }
+
+    /**
+     * Drops the lines of {@code file} past {@code startStep} (the updates after the checkpoint a
+     * run resumes from, written before it was killed) and a last line a kill tore, so that a
+     * resumed run has each update once.
+     */
+    static void keepLinesUpTo(Path file, long startStep) throws IOException {
+        if (!Files.exists(file)) {
+            return;
+        }
+        List<String> lines = Files.readAllLines(file, StandardCharsets.UTF_8);
+        List<String> kept = lines.stream().takeWhile(l -> {
+            Matcher m = GLOBAL_STEP.matcher(l);
+            return l.endsWith("}") && m.lookingAt() && Long.parseLong(m.group(1)) <= startStep;
+        }).toList();
+        if (kept.size() < lines.size()) {
+            Files.write(file, kept, StandardCharsets.UTF_8);
+        }
     }
 
     /**
