@@ -367,6 +367,7 @@ fn bad_specs_are_refused_with_the_key_named() {
         ("losses = [\"compound\"]\n[figure]\nseed_line = true\n", "unknown field `seed_line`"),
         ("losses = [\"compound\", \"mix-ratio\"]\n[[report.claim]]\ntext = \"t\"\nenv = \"Ant-v4\"\nbetter = \"mix-ratio\"\nthan = \"compound\"\n", "`report.claim[0].env`: Ant-v4 is not one of `envs`"),
         ("losses = [\"compound\"]\n[[report.claim]]\ntext = \"t\"\nenv = \"coupled-reach\"\nbetter = \"mix-ratio\"\nthan = \"compound\"\n", "`report.claim[0].better`: mix-ratio is not one of `losses`"),
+        ("losses = [\"compound\", \"mix-ratio\"]\n[sweep]\nkey = \"loss.clip_coef\"\nvalues = [0.1, 0.2]\n[[report.claim]]\ntext = \"t\"\nenv = \"coupled-reach\"\nbetter = \"mix-ratio\"\nthan = \"compound\"\nat = \"0.3\"\n", "`report.claim[0].at`: \"0.3\" is not the label of a sweep point"),
     ];
     for (extra, expected) in cases {
         let spec = write_spec(&dir, 1024, extra);

@@ -1,6 +1,7 @@
 //! The claims table: each claim of the spec (`[[report.claim]]`: one loss scores higher than
-//! another on one task) in one row, with our two means, the difference with its bootstrap
-//! interval, the seeds, the Mann-Whitney p and a verdict.
+//! another on one task, at one sweep point where there is a sweep) in one row, with our two
+//! means, the difference with its bootstrap interval, the seeds, the Mann-Whitney p and a
+//! verdict.
 
 use std::fmt::Write as _;
 
@@ -63,8 +64,9 @@ pub fn table(spec: &Spec, data: &[RunData]) -> Option<String> {
          |---|---|---:|---:|---:|---|\n"
     );
     for claim in &spec.report.claim {
-        let better = scores(spec, data, &claim.env, None, claim.better);
-        let than = scores(spec, data, &claim.env, None, claim.than);
+        let point = spec.claim_point(claim);
+        let better = scores(spec, data, &claim.env, point, claim.better);
+        let than = scores(spec, data, &claim.env, point, claim.than);
         t.push_str(&row(claim, &better, &than));
     }
     Some(t)
@@ -81,6 +83,7 @@ mod tests {
             env: "Ant-v4".into(),
             better: LossKind::MixRatio,
             than: LossKind::Compound,
+            at: None,
         }
     }
 
@@ -126,6 +129,23 @@ mod tests {
         let none = cells(&row(&claim(), &[], &[1.0]));
         assert_eq!(none[5], "no runs");
         assert_eq!(none[3], "0 vs 1");
+    }
+
+    #[test]
+    fn a_claim_in_a_sweep_is_about_the_point_of_its_label() {
+        let spec: Spec = toml::from_str(
+            "name = \"x\"\nenvs = [\"Ant-v4\"]\nlosses = [\"compound\", \"mix-ratio\"]\n\
+             seeds = [1]\nsteps = 1\n[sweep]\nkey = \"loss.clip_coef\"\nvalues = [0.2, 2.0]\n\
+             labels = [\"0.2\", \"2 (large)\"]\n",
+        )
+        .unwrap();
+        let at = |label: &str| Claim {
+            at: Some(label.into()),
+            ..claim()
+        };
+        assert_eq!(spec.claim_point(&at("2 (large)")), Some(1));
+        assert_eq!(spec.claim_point(&at("0.2")), Some(0));
+        assert_eq!(spec.claim_point(&at("3")), None);
     }
 
     #[test]

@@ -149,6 +149,9 @@ pub struct Claim {
     pub better: LossKind,
     /// The loss it is claimed to beat.
     pub than: LossKind,
+    /// In an experiment with a `[sweep]`, the point the claim is about, by its label.
+    #[serde(default)]
+    pub at: Option<String>,
 }
 
 fn default_metric() -> String {
@@ -321,8 +324,15 @@ impl Spec {
             if claim.better == claim.than {
                 bail!("`{key}`: a loss is claimed to beat itself");
             }
-            if self.sweep.is_some() {
-                bail!("`{key}`: claims are checked on experiments without a `[sweep]`");
+            match (&self.sweep, &claim.at) {
+                (None, None) => {}
+                (None, Some(_)) => bail!("`{key}.at`: there is no `[sweep]` to name a point of"),
+                (Some(_), None) => bail!("`{key}.at`: name the sweep point the claim is about"),
+                (Some(_), Some(at)) => {
+                    if self.claim_point(claim).is_none() {
+                        bail!("`{key}.at`: {at:?} is not the label of a sweep point");
+                    }
+                }
             }
         }
         if self.sweep.is_none() && self.report.figure == Some(Figure::Final) {
@@ -350,6 +360,13 @@ impl Spec {
             }
         }
         Ok(())
+    }
+
+    /// The sweep point a claim is about (`None` without a sweep; checked when read).
+    pub fn claim_point(&self, claim: &Claim) -> Option<usize> {
+        let sweep = self.sweep.as_ref()?;
+        let at = claim.at.as_ref()?;
+        (0..sweep.len()).find(|&i| self.sweep_label(i) == *at)
     }
 
     /// The label of sweep value `i`.
