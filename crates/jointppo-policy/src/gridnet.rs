@@ -59,9 +59,26 @@ pub struct PlainGridnet {
     /// The transposed convolutions (libtorch's `[in, out, 3, 3]`), as nine `[out, in]` weights
     /// per layer (see [`per_entry`]) and the bias.
     decoder: Vec<(Vec<Vec<f32>>, Vec<f32>)>,
+    /// Whether observations are zero-padded maps, each read at its own extent
+    /// (`NetworkConfig::Gridnet`'s `padded`).
+    padded: bool,
 }
 
 impl Map {
+    /// The rows and columns up to the last that holds a nonzero value (at least one each, so
+    /// that an all-zero map keeps a cell): a padded map's own size.
+    fn extent(&self) -> (usize, usize) {
+        let (mut rows, mut columns) = (1, 1);
+        for (i, &v) in self.data.iter().enumerate() {
+            if v != 0.0 {
+                let cell = i % (self.height * self.width);
+                rows = rows.max(cell / self.width + 1);
+                columns = columns.max(cell % self.width + 1);
+            }
+        }
+        (rows, columns)
+    }
+
     /// The first `height` rows and `width` columns (at most all of them).
     fn cropped(self, height: usize, width: usize) -> Map {
         let (h, w) = (height.min(self.height), width.min(self.width));
@@ -257,7 +274,13 @@ impl PlainGridnet {
             obs_shape,
             encoder,
             decoder: decoder.iter().map(per_entry).collect(),
+            padded: false,
         }
+    }
+
+    /// The same actor reading each observation at its own extent where `padded`.
+    pub fn padded(self, padded: bool) -> Self {
+        PlainGridnet { padded, ..self }
     }
 
     /// The same weights for observations of `obs_shape` (another map size).
@@ -269,38 +292,69 @@ impl PlainGridnet {
     }
 
     /// Actor outputs for row-major observations `[rows, c*h*w]`: per row the `h*w` cells'
-    /// entity logits, then per cell its logits of the later heads.
+    /// entity logits, then per cell its logits of the later heads. A padded row's cells
+    /// outside its extent get zeros.
     pub fn actor_outputs(&self, obs: &[f32]) -> Vec<f32> {
         let [channels, height, width] = self.obs_shape;
         let cells = height * width;
         let per_cell = self.decoder.last().map_or(0, |(_, b)| b.len());
         let mut out = Vec::with_capacity(obs.len() / (channels * cells) * cells * per_cell);
         for x in obs.chunks_exact(channels * cells) {
-            let mut map = Map {
+            let map = Map {
                 data: x.to_vec(),
                 channels,
                 height,
                 width,
             };
-            for block in &self.encoder {
-                map = pool_relu(&conv3x3(&map, block));
-            }
-            for (i, block) in self.decoder.iter().enumerate() {
-                let last = i + 1 == self.decoder.len();
-                if last {
-                    // The map's output rows read input rows up to `height / 2` only (columns
-                    // alike): cut the rest before the widest layer, not after.
-                    map = map.cropped(height / 2 + 1, width / 2 + 1);
-                }
-                map = conv_transpose3x3(&map, &block.0, &block.1, !last);
-            }
-            let at = |c: usize, cell: usize| {
-                map.data[(c * map.height + cell / width) * map.width + cell % width]
+            let (rows, columns) = match self.padded {
+                true => map.extent(),
+                false => (height, width),
             };
-            out.extend((0..cells).map(|cell| at(0, cell)));
-            for cell in 0..cells {
-                out.extend((1..per_cell).map(|c| at(c, cell)));
+            if (rows, columns) == (height, width) {
+                out.extend(self.map_outputs(map, per_cell));
+                continue;
             }
+            // The map as it is, unpadded; its outputs written back on the padded cells.
+            let inside = self.map_outputs(map.cropped(rows, columns), per_cell);
+            let (logits, later) = inside.split_at(rows * columns);
+            let mut padded = vec![0.0; cells * per_cell];
+            let (padded_logits, padded_later) = padded.split_at_mut(cells);
+            let stride = per_cell - 1;
+            for y in 0..rows {
+                let (from, to) = (y * columns, y * width);
+                padded_logits[to..to + columns].copy_from_slice(&logits[from..from + columns]);
+                padded_later[to * stride..(to + columns) * stride]
+                    .copy_from_slice(&later[from * stride..(from + columns) * stride]);
+            }
+            out.extend(padded);
+        }
+        out
+    }
+
+    /// One observation's outputs, as [`PlainGridnet::actor_outputs`] lays them out, for its
+    /// cells.
+    fn map_outputs(&self, mut map: Map, per_cell: usize) -> Vec<f32> {
+        let (height, width) = (map.height, map.width);
+        let cells = height * width;
+        for block in &self.encoder {
+            map = pool_relu(&conv3x3(&map, block));
+        }
+        for (i, block) in self.decoder.iter().enumerate() {
+            let last = i + 1 == self.decoder.len();
+            if last {
+                // The map's output rows read input rows up to `height / 2` only (columns
+                // alike): cut the rest before the widest layer, not after.
+                map = map.cropped(height / 2 + 1, width / 2 + 1);
+            }
+            map = conv_transpose3x3(&map, &block.0, &block.1, !last);
+        }
+        let at = |c: usize, cell: usize| {
+            map.data[(c * map.height + cell / width) * map.width + cell % width]
+        };
+        let mut out = Vec::with_capacity(cells * per_cell);
+        out.extend((0..cells).map(|cell| at(0, cell)));
+        for cell in 0..cells {
+            out.extend((1..per_cell).map(|c| at(c, cell)));
         }
         out
     }

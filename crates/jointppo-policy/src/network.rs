@@ -54,6 +54,12 @@ pub enum NetworkConfig {
         /// Output channels of the encoder's convolutions, in order (the decoder mirrors them).
         #[serde(default = "default_gridnet_channels")]
         channels: Vec<usize>,
+        /// The observations are maps of several sizes, each zero-padded at its bottom and
+        /// right to `obs_shape` (training on several maps at once): every sample is read at
+        /// its own extent, the rows and columns up to its last nonzero cell, exactly as if it
+        /// were unpadded. Off, an all-zero row or column is read as part of the map.
+        #[serde(default)]
+        padded: bool,
     },
 }
 
@@ -102,6 +108,7 @@ impl NetworkConfig {
             NetworkConfig::Gridnet {
                 obs_shape,
                 channels,
+                ..
             } => {
                 check_shape(path, *obs_shape, obs_dim)?;
                 if channels.is_empty() {

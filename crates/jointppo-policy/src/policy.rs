@@ -139,6 +139,7 @@ impl PolicyMeta {
             NetworkConfig::Gridnet {
                 obs_shape,
                 channels,
+                ..
             } => {
                 let per_cell = n_out / (obs_shape[1] * obs_shape[2]);
                 let (encoder, decoder) = gridnet_shapes(obs_shape[0], channels, per_cell);
@@ -249,6 +250,7 @@ impl Policy {
             NetworkConfig::Gridnet {
                 obs_shape,
                 channels,
+                padded,
             } => {
                 let mut blocks = |part: &str| -> Vec<Weights> {
                     (0..channels.len())
@@ -261,7 +263,8 @@ impl Policy {
                         .collect()
                 };
                 let encoder = blocks("encoder");
-                Actor::Gridnet(PlainGridnet::new(*obs_shape, encoder, blocks("decoder")))
+                let gridnet = PlainGridnet::new(*obs_shape, encoder, blocks("decoder"));
+                Actor::Gridnet(gridnet.padded(*padded))
             }
         };
         let log_std = take("log_std");
@@ -415,6 +418,7 @@ impl Policy {
         let NetworkConfig::Gridnet {
             obs_shape: [planes, ..],
             channels,
+            padded,
         } = &self.meta.network
         else {
             return Err(Error::arg(
@@ -459,6 +463,7 @@ impl Policy {
         meta.network = NetworkConfig::Gridnet {
             obs_shape,
             channels: channels.clone(),
+            padded: *padded,
         };
         let mut heads = space.heads.clone();
         heads[0] = cells;

@@ -92,6 +92,7 @@ fn network_size(network: &NetworkConfig, obs_dim: f64, outputs: f64) -> (f64, f6
         NetworkConfig::Gridnet {
             obs_shape,
             channels,
+            ..
         } => {
             let [c, h, w] = obs_shape.map(|x| x as f64);
             let per_cell = outputs / (h * w);

@@ -1,14 +1,17 @@
 //! The gridnet in libtorch, for training (the architecture is documented at
-//! `NetworkConfig::Gridnet`): the encoder, the decoder but its last layer, and that layer,
-//! [`CellHead`], which gives every cell's outputs for acting and, for training, only what the
-//! heads read: every cell's entity logit and the chosen cell's logits of the later heads.
+//! `NetworkConfig::Gridnet`): the encoder, the decoder but its last layer, the critic, and
+//! the last layer, [`CellHead`], which gives every cell's outputs for acting and, for
+//! training, only what the heads read: every cell's entity logit and the chosen cell's logits
+//! of the later heads. On a padded batch (maps of several sizes) every layer is masked to
+//! each sample's own map, so that it gives what the map unpadded would.
 
-use tch::nn;
+use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
 use jointppo_policy::gridnet::gridnet_shapes;
+use jointppo_policy::network::GRIDNET_CRITIC_HIDDEN;
 
-use super::init::orthogonal_4d;
+use super::init::{linear, orthogonal_4d};
 
 /// The gridnet's last layer: a 3x3 transposed convolution at stride 2 (padding 1, output
 /// padding 1) to `per_cell` channels, cropped to the map's `height x width` cells.
@@ -32,65 +35,229 @@ fn deconv_config() -> nn::ConvTransposeConfig {
     }
 }
 
-/// The encoder, from `[B, C*H*W]` to `[B, channels.last(), H', W']` (each block halves the
-/// height and width, rounding up); the decoder but its last layer; and that layer.
-pub fn gridnet(
-    p: &nn::Path,
-    [c, h, w]: [usize; 3],
-    channels: &[usize],
-    per_cell: usize,
-    actor_gain: f64,
-) -> (nn::Sequential, nn::Sequential, CellHead) {
-    let (down, up) = gridnet_shapes(c, channels, per_cell);
-    let shape = [-1, c as i64, h as i64, w as i64];
-    // Channels-last strides (an NHWC copy seen as NCHW): libtorch's convolutions keep them and
-    // its max pool then runs its vectorised kernel. Forward and backward of the encoder, the
-    // decoder and every cell's outputs took 0.91x the time of the contiguous layout (batch 384,
-    // one thread, five interleaved rounds; session 11).
-    let mut encoder = nn::seq().add_fn(move |x| {
-        x.view(shape)
-            .permute([0, 2, 3, 1])
-            .contiguous()
-            .permute([0, 3, 1, 2])
-    });
-    for (i, &(inputs, outputs)) in down.iter().enumerate() {
-        let cfg = nn::ConvConfig {
-            padding: 1,
-            bs_init: nn::Init::Const(0.0),
-            ..Default::default()
+/// The gridnet: its encoder, its decoder but the last layer, that layer and the critic.
+#[derive(Debug)]
+pub struct Gridnet {
+    /// `[-1, C, H, W]`, the observations' shape.
+    shape: [i64; 4],
+    encoder: Vec<nn::Conv2D>,
+    decoder: Vec<nn::ConvTranspose2D>,
+    cells: CellHead,
+    /// The critic's MLP, on the encoder's features averaged over the map.
+    critic: nn::Sequential,
+    /// Observations are zero-padded maps, each read at its own [`Extents`].
+    padded: bool,
+}
+
+/// Each sample's own map size, `[B]` rows and `[B]` columns, on a padded batch: what the
+/// network reads of it, at the resolution of one layer.
+struct Extents {
+    rows: Tensor,
+    columns: Tensor,
+}
+
+impl Extents {
+    /// The rows and columns of `x` (`[B, C, H, W]`) up to each sample's last nonzero cell
+    /// (at least one), or `None` where every sample fills the map (nothing to mask).
+    fn of(x: &Tensor) -> Option<Extents> {
+        let size = x.size();
+        let occupied = x.ne(0.0).any_dim(1, false);
+        let last = |any: Tensor, n: i64| {
+            let place = Tensor::arange_start(1, n + 1, (Kind::Int64, x.device()));
+            (any.to_kind(Kind::Int64) * place)
+                .amax([1i64].as_slice(), false)
+                .clamp_min(1)
         };
-        let conv = nn::conv2d(p / "encoder" / i, inputs as i64, outputs as i64, 3, cfg);
-        orthogonal_4d(&conv.ws, 2f64.sqrt());
-        encoder = encoder
-            .add(conv)
-            .add_fn(|x| x.max_pool2d(3, 2, 1, 1, false).relu());
+        let rows = last(occupied.any_dim(2, false), size[2]);
+        let columns = last(occupied.any_dim(1, false), size[3]);
+        let full =
+            rows.min().int64_value(&[]) == size[2] && columns.min().int64_value(&[]) == size[3];
+        (!full).then_some(Extents { rows, columns })
     }
-    let mut decoder = nn::seq();
-    let mut last = None;
-    for (i, &(inputs, outputs)) in up.iter().enumerate() {
-        let deconv = nn::conv_transpose2d(
-            p / "decoder" / i,
-            inputs as i64,
-            outputs as i64,
-            3,
-            deconv_config(),
-        );
-        if i + 1 == up.len() {
-            orthogonal_4d(&deconv.ws, actor_gain);
-            last = Some(deconv);
-        } else {
-            orthogonal_4d(&deconv.ws, 2f64.sqrt());
-            decoder = decoder.add(deconv).add_fn(|x| x.relu());
+
+    /// After a max-pool at stride 2 (padding 1): half, rounded up.
+    fn halved(&self) -> Extents {
+        let half = |n: &Tensor| (n + 1).divide_scalar_mode(2, "floor");
+        Extents {
+            rows: half(&self.rows),
+            columns: half(&self.columns),
         }
     }
-    let last = last.expect("validated: at least one block");
-    let head = CellHead {
-        ws: last.ws,
-        bs: last.bs.expect("the decoder's layers have biases"),
-        height: h as i64,
-        width: w as i64,
-    };
-    (encoder, decoder, head)
+
+    /// After a transposed convolution at stride 2: twice.
+    fn doubled(&self) -> Extents {
+        Extents {
+            rows: &self.rows * 2,
+            columns: &self.columns * 2,
+        }
+    }
+
+    /// `[B, 1, h, w]`, true on the cells of a `h x w` layer outside each sample's extent.
+    fn outside(&self, x: &Tensor) -> Tensor {
+        let size = x.size();
+        let beyond = |n: &Tensor, side: i64| {
+            Tensor::arange(side, (Kind::Int64, x.device()))
+                .unsqueeze(0)
+                .ge_tensor(&n.unsqueeze(1))
+        };
+        let rows = beyond(&self.rows, size[2]).unsqueeze(2);
+        let columns = beyond(&self.columns, size[3]).unsqueeze(1);
+        rows.logical_or(&columns).unsqueeze(1)
+    }
+
+    /// `x` with zeros outside the extents: what an unpadded layer pads with (the
+    /// convolutions' zero padding; past the decoder's cells, nothing).
+    fn zero_outside(&self, x: &Tensor) -> Tensor {
+        x.masked_fill(&self.outside(x), 0.0)
+    }
+
+    /// Cells per sample, `[B, 1]`, as `kind`.
+    fn cells(&self, kind: Kind) -> Tensor {
+        (&self.rows * &self.columns).to_kind(kind).unsqueeze(1)
+    }
+}
+
+impl Gridnet {
+    /// The layers under `p` for observations `[c, h, w]`, `channels` per encoder block and
+    /// `per_cell` outputs per cell, the last layer's weights at `actor_gain`.
+    pub fn new(
+        p: &nn::Path,
+        [c, h, w]: [usize; 3],
+        channels: &[usize],
+        per_cell: usize,
+        actor_gain: f64,
+        padded: bool,
+    ) -> Self {
+        let (down, up) = gridnet_shapes(c, channels, per_cell);
+        let encoder = down
+            .iter()
+            .enumerate()
+            .map(|(i, &(inputs, outputs))| {
+                let cfg = nn::ConvConfig {
+                    padding: 1,
+                    bs_init: nn::Init::Const(0.0),
+                    ..Default::default()
+                };
+                let conv = nn::conv2d(p / "encoder" / i, inputs as i64, outputs as i64, 3, cfg);
+                orthogonal_4d(&conv.ws, 2f64.sqrt());
+                conv
+            })
+            .collect();
+        let mut decoder: Vec<_> = up
+            .iter()
+            .enumerate()
+            .map(|(i, &(inputs, outputs))| {
+                let deconv = nn::conv_transpose2d(
+                    p / "decoder" / i,
+                    inputs as i64,
+                    outputs as i64,
+                    3,
+                    deconv_config(),
+                );
+                let gain = if i + 1 == up.len() {
+                    actor_gain
+                } else {
+                    2f64.sqrt()
+                };
+                orthogonal_4d(&deconv.ws, gain);
+                deconv
+            })
+            .collect();
+        let last = decoder.pop().expect("validated: at least one block");
+        let cells = CellHead {
+            ws: last.ws,
+            bs: last.bs.expect("the decoder's layers have biases"),
+            height: h as i64,
+            width: w as i64,
+        };
+        let features = *channels.last().expect("validated: at least one block");
+        let critic = nn::seq()
+            .add(linear(
+                p / "critic" / 0,
+                features,
+                GRIDNET_CRITIC_HIDDEN,
+                2f64.sqrt(),
+            ))
+            .add_fn(|x| x.relu())
+            .add(linear(p / "critic" / 1, GRIDNET_CRITIC_HIDDEN, 1, 1.0));
+        Gridnet {
+            shape: [-1, c as i64, h as i64, w as i64],
+            encoder,
+            decoder,
+            cells,
+            critic,
+            padded,
+        }
+    }
+
+    /// The last layer, which reads the decoder's features of [`Gridnet::features`].
+    pub fn cells(&self) -> &CellHead {
+        &self.cells
+    }
+
+    /// The decoder's features before its last layer `[B, in, H', W']`, and the values `[B]`,
+    /// for observations `[B, C*H*W]`.
+    pub fn features(&self, obs: &Tensor) -> (Tensor, Tensor) {
+        let (encoded, extents) = self.encode(obs);
+        let values = self.values(&encoded, extents.as_ref());
+        let mut x = encoded;
+        let mut extents = extents;
+        for deconv in &self.decoder {
+            x = deconv.forward(&x).relu();
+            if let Some(e) = &extents {
+                let doubled = e.doubled();
+                x = doubled.zero_outside(&x);
+                extents = Some(doubled);
+            }
+        }
+        (x, values)
+    }
+
+    /// The values `[B]` only.
+    pub fn value(&self, obs: &Tensor) -> Tensor {
+        let (encoded, extents) = self.encode(obs);
+        self.values(&encoded, extents.as_ref())
+    }
+
+    /// The encoder's features, zero outside each padded sample's extent, and the extents.
+    fn encode(&self, obs: &Tensor) -> (Tensor, Option<Extents>) {
+        // Channels-last strides (an NHWC copy seen as NCHW): libtorch's convolutions keep them and
+        // its max pool then runs its vectorised kernel. Forward and backward of the encoder, the
+        // decoder and every cell's outputs took 0.91x the time of the contiguous layout (batch 384,
+        // one thread, five interleaved rounds; session 11).
+        let mut x = obs
+            .view(self.shape)
+            .permute([0, 2, 3, 1])
+            .contiguous()
+            .permute([0, 3, 1, 2]);
+        let mut extents = if self.padded { Extents::of(&x) } else { None };
+        for conv in &self.encoder {
+            x = conv.forward(&x);
+            if let Some(e) = &extents {
+                // The pool's own padding is -inf: so are the cells beyond the map.
+                x = x.masked_fill(&e.outside(&x), f64::NEG_INFINITY);
+            }
+            x = x.max_pool2d(3, 2, 1, 1, false).relu();
+            if let Some(e) = &extents {
+                let halved = e.halved();
+                x = halved.zero_outside(&x);
+                extents = Some(halved);
+            }
+        }
+        (x, extents)
+    }
+
+    /// The critic on the encoder's features averaged over each sample's map.
+    fn values(&self, encoded: &Tensor, extents: Option<&Extents>) -> Tensor {
+        let pooled = match extents {
+            None => encoded.mean_dim([2i64, 3].as_slice(), false, Kind::Float),
+            Some(e) => {
+                encoded.sum_dim_intlist([2i64, 3].as_slice(), false, Kind::Float)
+                    / e.cells(Kind::Float)
+            }
+        };
+        self.critic.forward(&pooled).squeeze_dim(1)
+    }
 }
 
 impl CellHead {

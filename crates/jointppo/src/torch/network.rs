@@ -2,13 +2,13 @@
 //! gridnet.
 
 use jointppo_policy::cnn::TrunkSizes;
-use jointppo_policy::network::{Activation, NetworkConfig, GRIDNET_CRITIC_HIDDEN};
+use jointppo_policy::network::{Activation, NetworkConfig};
 use jointppo_policy::space::DiscreteSpace;
 use tch::nn::{self, Module};
-use tch::{Kind, Tensor};
+use tch::Tensor;
 
 use super::distributions::head_logits;
-use super::gridnet::{gridnet, CellHead};
+use super::gridnet::Gridnet;
 use super::init::{linear, orthogonal_4d};
 
 fn mlp(
@@ -60,124 +60,29 @@ fn cnn_trunk(p: &nn::Path, [c, h, w]: [usize; 3]) -> nn::Sequential {
 /// Actor and critic. The actor outputs Gaussian means or concatenated logits.
 #[derive(Debug)]
 pub struct ActorCritic {
-    actor: nn::Sequential,
-    critic: nn::Sequential,
-    /// Shared trunk applied before both heads (shared-critic CNN, the gridnet's encoder).
-    trunk: Option<nn::Sequential>,
-    /// The gridnet's last layer, after `actor` (the rest of its decoder).
-    cells: Option<CellHead>,
+    body: Body,
     /// State-independent log standard deviations (continuous actions only).
     pub log_std: Option<Tensor>,
 }
 
-impl ActorCritic {
-    /// Builds the networks under `root`, initialised from torch's current random seed.
-    pub fn new(
-        root: &nn::Path,
-        cfg: &NetworkConfig,
-        obs_dim: usize,
-        n_outputs: usize,
-        continuous: bool,
-    ) -> Self {
-        let actor_gain = 0.01;
-        let mut cells = None;
-        let (actor, critic, trunk) = match cfg {
-            NetworkConfig::Mlp { hidden, activation } => (
-                mlp(
-                    &(root / "actor"),
-                    obs_dim,
-                    hidden,
-                    *activation,
-                    n_outputs,
-                    actor_gain,
-                ),
-                mlp(&(root / "critic"), obs_dim, hidden, *activation, 1, 1.0),
-                None,
-            ),
-            NetworkConfig::Cnn {
-                obs_shape,
-                shared_critic,
-            } => {
-                let actor_trunk = cnn_trunk(&(root / "actor_trunk"), *obs_shape);
-                let actor_head = linear(root / "actor_head", 256, n_outputs, actor_gain);
-                let critic_head = linear(root / "critic_head", 256, 1, 1.0);
-                if *shared_critic {
-                    (
-                        nn::seq().add(actor_head),
-                        nn::seq().add(critic_head),
-                        Some(actor_trunk),
-                    )
-                } else {
-                    let critic_trunk = cnn_trunk(&(root / "critic_trunk"), *obs_shape);
-                    (
-                        actor_trunk.add(actor_head),
-                        critic_trunk.add(critic_head),
-                        None,
-                    )
-                }
-            }
-            NetworkConfig::Gridnet {
-                obs_shape,
-                channels,
-            } => {
-                let per_cell = n_outputs / (obs_shape[1] * obs_shape[2]);
-                let (encoder, decoder, head) =
-                    gridnet(root, *obs_shape, channels, per_cell, actor_gain);
-                cells = Some(head);
-                let features = *channels.last().expect("validated: at least one block");
-                let critic = nn::seq()
-                    .add_fn(|x| x.mean_dim([2i64, 3].as_slice(), false, Kind::Float))
-                    .add(linear(
-                        root / "critic" / 0,
-                        features,
-                        GRIDNET_CRITIC_HIDDEN,
-                        2f64.sqrt(),
-                    ))
-                    .add_fn(|x| x.relu())
-                    .add(linear(root / "critic" / 1, GRIDNET_CRITIC_HIDDEN, 1, 1.0));
-                (decoder, critic, Some(encoder))
-            }
-        };
-        let log_std = continuous.then(|| root.zeros("log_std", &[n_outputs as i64]));
-        ActorCritic {
-            actor,
-            critic,
-            trunk,
-            cells,
-            log_std,
-        }
-    }
+#[derive(Debug)]
+enum Body {
+    Layers(Layers),
+    Gridnet(Gridnet),
+}
 
-    /// Actor outputs `[B, n_outputs]` and values `[B]` for observations `[B, obs_dim]`.
-    pub fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
-        let (actor, values) = self.actor_features(obs);
-        match &self.cells {
-            Some(cells) => (cells.all(&actor), values),
-            None => (actor, values),
-        }
-    }
+/// The MLPs and the CNN.
+#[derive(Debug)]
+struct Layers {
+    actor: nn::Sequential,
+    critic: nn::Sequential,
+    /// Shared trunk applied before both heads (the shared-critic CNN).
+    trunk: Option<nn::Sequential>,
+}
 
-    /// The logits the heads of `space` read for the stored `actions` (`[B, K]` int64), `[B,
-    /// n_logits]`, and values `[B]`: `head_logits` of [`ActorCritic::forward`]'s outputs. The
-    /// gridnet computes only those, its other cells' logits of the later heads never (the
-    /// same values, a fraction of the work of its widest layer).
-    pub fn forward_heads(
-        &self,
-        obs: &Tensor,
-        space: &DiscreteSpace,
-        actions: &Tensor,
-    ) -> (Tensor, Tensor) {
-        let (actor, values) = self.actor_features(obs);
-        let logits = match &self.cells {
-            Some(cells) => cells.chosen(&actor, &actions.narrow(1, 0, 1).squeeze_dim(1)),
-            None => head_logits(space, &actor, actions),
-        };
-        (logits, values)
-    }
-
-    /// The actor's output before the gridnet's last layer (everything, for other networks),
-    /// and the values.
-    fn actor_features(&self, obs: &Tensor) -> (Tensor, Tensor) {
+impl Layers {
+    /// The actor's outputs and the values.
+    fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
         match &self.trunk {
             Some(trunk) => {
                 let features = trunk.forward(obs);
@@ -193,11 +98,113 @@ impl ActorCritic {
         }
     }
 
-    /// Values `[B]` only.
-    pub fn value(&self, obs: &Tensor) -> Tensor {
+    fn value(&self, obs: &Tensor) -> Tensor {
         match &self.trunk {
             Some(trunk) => self.critic.forward(&trunk.forward(obs)).squeeze_dim(1),
             None => self.critic.forward(obs).squeeze_dim(1),
+        }
+    }
+}
+
+impl ActorCritic {
+    /// Builds the networks under `root`, initialised from torch's current random seed.
+    pub fn new(
+        root: &nn::Path,
+        cfg: &NetworkConfig,
+        obs_dim: usize,
+        n_outputs: usize,
+        continuous: bool,
+    ) -> Self {
+        let actor_gain = 0.01;
+        let body = match cfg {
+            NetworkConfig::Mlp { hidden, activation } => Body::Layers(Layers {
+                actor: mlp(
+                    &(root / "actor"),
+                    obs_dim,
+                    hidden,
+                    *activation,
+                    n_outputs,
+                    actor_gain,
+                ),
+                critic: mlp(&(root / "critic"), obs_dim, hidden, *activation, 1, 1.0),
+                trunk: None,
+            }),
+            NetworkConfig::Cnn {
+                obs_shape,
+                shared_critic,
+            } => {
+                let actor_trunk = cnn_trunk(&(root / "actor_trunk"), *obs_shape);
+                let actor_head = linear(root / "actor_head", 256, n_outputs, actor_gain);
+                let critic_head = linear(root / "critic_head", 256, 1, 1.0);
+                if *shared_critic {
+                    Body::Layers(Layers {
+                        actor: nn::seq().add(actor_head),
+                        critic: nn::seq().add(critic_head),
+                        trunk: Some(actor_trunk),
+                    })
+                } else {
+                    let critic_trunk = cnn_trunk(&(root / "critic_trunk"), *obs_shape);
+                    Body::Layers(Layers {
+                        actor: actor_trunk.add(actor_head),
+                        critic: critic_trunk.add(critic_head),
+                        trunk: None,
+                    })
+                }
+            }
+            NetworkConfig::Gridnet {
+                obs_shape,
+                channels,
+                padded,
+            } => {
+                let per_cell = n_outputs / (obs_shape[1] * obs_shape[2]);
+                Body::Gridnet(Gridnet::new(
+                    root, *obs_shape, channels, per_cell, actor_gain, *padded,
+                ))
+            }
+        };
+        let log_std = continuous.then(|| root.zeros("log_std", &[n_outputs as i64]));
+        ActorCritic { body, log_std }
+    }
+
+    /// Actor outputs `[B, n_outputs]` and values `[B]` for observations `[B, obs_dim]`.
+    pub fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
+        match &self.body {
+            Body::Layers(layers) => layers.forward(obs),
+            Body::Gridnet(gridnet) => {
+                let (features, values) = gridnet.features(obs);
+                (gridnet.cells().all(&features), values)
+            }
+        }
+    }
+
+    /// The logits the heads of `space` read for the stored `actions` (`[B, K]` int64), `[B,
+    /// n_logits]`, and values `[B]`: `head_logits` of [`ActorCritic::forward`]'s outputs. The
+    /// gridnet computes only those, its other cells' logits of the later heads never (the
+    /// same values, a fraction of the work of its widest layer).
+    pub fn forward_heads(
+        &self,
+        obs: &Tensor,
+        space: &DiscreteSpace,
+        actions: &Tensor,
+    ) -> (Tensor, Tensor) {
+        match &self.body {
+            Body::Layers(layers) => {
+                let (actor, values) = layers.forward(obs);
+                (head_logits(space, &actor, actions), values)
+            }
+            Body::Gridnet(gridnet) => {
+                let (features, values) = gridnet.features(obs);
+                let entities = actions.narrow(1, 0, 1).squeeze_dim(1);
+                (gridnet.cells().chosen(&features, &entities), values)
+            }
+        }
+    }
+
+    /// Values `[B]` only.
+    pub fn value(&self, obs: &Tensor) -> Tensor {
+        match &self.body {
+            Body::Layers(layers) => layers.value(obs),
+            Body::Gridnet(gridnet) => gridnet.value(obs),
         }
     }
 }
