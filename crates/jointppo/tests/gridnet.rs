@@ -46,6 +46,7 @@ fn the_training_path_gives_the_heads_logits_of_the_full_outputs() {
         let cfg = NetworkConfig::Gridnet {
             obs_shape: [5, h, w],
             channels: vec![4, 8, 8],
+            padded: false,
         };
         tch::manual_seed(7);
         let vs = nn::VarStore::new(Device::Cpu);
