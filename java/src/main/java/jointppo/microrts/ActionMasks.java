@@ -2,10 +2,12 @@ package jointppo.microrts;
 
 /**
  * The autoregressive mask of one environment, in the layout the agent's discrete action space
- * reads ({@code autoregressive = true}): the location mask ({@code h*w} entries: the cells holding
- * a unit of ours that can act now), then for every cell the 78-entry mask of the unit there
+ * reads ({@code autoregressive = true}), on a {@link Canvas} of {@code H x W} cells: the location
+ * mask ({@code H*W} entries: the cells holding a unit of ours that can act now), then for every
+ * cell the 78-entry mask of the unit there
  * ({@code [type 6 | move 4 | harvest 4 | return 4 | produce dir 4 | produce type 7 | attack 49]},
- * from {@code UnitAction.getValidActionArray}), zeros for cells without a free unit.
+ * from {@code UnitAction.getValidActionArray}), zeros for cells without a free unit (and for the
+ * canvas's padding).
  */
 public final class ActionMasks {
     /** Entries of one unit's action mask. */
@@ -21,14 +23,19 @@ public final class ActionMasks {
     }
 
     /**
-     * Writes one environment's mask into {@code out[offset ..]} as {@code seat} sees the board:
-     * {@code cells[k]} is a free unit's board cell ({@code y * w + x}) and {@code unitMasks[k]}
-     * its 78 entries (0/1), which are turned in place for the turned seat.
+     * Writes one environment's mask on {@code canvas} ({@link Canvas#maskLen} entries, overwritten)
+     * into {@code out[offset ..]} as {@code seat} sees the board: {@code cells[k]} is a free unit's
+     * board cell ({@code y * mapWidth + x}) on a {@code mapHeight x mapWidth} map and
+     * {@code unitMasks[k]} its 78 entries (0/1), which are turned in place for the turned seat;
+     * the canvas's cells outside the map stay false.
      */
-    public static void write(boolean[] out, int offset, int numCells, int[] cells, int[][] unitMasks, Seat seat) {
+    public static void write(boolean[] out, int offset, Canvas canvas, int mapHeight, int mapWidth, int[] cells,
+            int[][] unitMasks, Seat seat) {
+        canvas.checkFits("the masked map", mapHeight, mapWidth);
+        int numCells = canvas.cells();
         java.util.Arrays.fill(out, offset, offset + size(numCells), false);
         for (int k = 0; k < cells.length; k++) {
-            int cell = seat.cell(cells[k], numCells);
+            int cell = canvas.place(seat.cell(cells[k], mapHeight * mapWidth), mapWidth);
             seat.turnUnitMask(unitMasks[k]);
             out[offset + cell] = true;
             int base = offset + numCells + cell * UNIT_MASK;

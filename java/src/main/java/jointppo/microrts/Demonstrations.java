@@ -112,17 +112,19 @@ public final class Demonstrations {
     /** The rows of one cycle: every unit action the expert issued to a free unit of its own. */
     private void add(GameState gs, PlayerAction issued, int player, Seat seat, UnitTypeTable utt) {
         int w = gs.getPhysicalGameState().getWidth();
-        int cells = w * gs.getPhysicalGameState().getHeight();
+        int h = gs.getPhysicalGameState().getHeight();
+        int cells = w * h;
+        Canvas canvas = new Canvas(h, w);
         int radius = utt.getMaxAttackRange() * 2 + 1;
         Set<Unit> free = ActionMasks.freeUnits(gs, player);
         if (free.isEmpty()) {
             return;
         }
         boolean[] mask = new boolean[maskLen];
-        ActionMasks.write(mask, 0, cells, ActionMasks.cellsOf(free, w), ActionMasks.unitMasks(free, gs, utt, radius),
-                seat);
+        ActionMasks.write(mask, 0, canvas, h, w, ActionMasks.cellsOf(free, w),
+                ActionMasks.unitMasks(free, gs, utt, radius), seat);
         float[] seen = new float[obsDim];
-        ObservationEncoder.encode(gs.getMatrixObservation(player), seat, seen, 0);
+        ObservationEncoder.encode(gs.getMatrixObservation(player), seat, canvas, seen, 0);
         for (Pair<Unit, UnitAction> ua : issued.getActions()) {
             if (!free.contains(ua.m_a)) {
                 continue;

@@ -246,6 +246,7 @@ public class JointPPOBot extends AI {
         int w = gs.getPhysicalGameState().getWidth();
         int h = gs.getPhysicalGameState().getHeight();
         int cells = w * h;
+        Canvas canvas = new Canvas(h, w);
         Policy acting = policyFor(gs.getPhysicalGameState());
         float t = stallWatch.stalled(gs) ? stall.temperature() : temperature;
         if (t > 0) {
@@ -260,15 +261,15 @@ public class JointPPOBot extends AI {
         long start = System.nanoTime();
         while (!free.isEmpty()) {
             GameState seen = chosen.isEmpty() ? gs : afterOneCycle(gs, chosen, player);
-            ObservationEncoder.encode(seen.getMatrixObservation(player), seat, obs, 0);
+            ObservationEncoder.encode(seen.getMatrixObservation(player), seat, canvas, obs, 0);
             int[] freeCells = ActionMasks.cellsOf(free, w);
             int[][] unitMasks = ActionMasks.unitMasks(free, gs, utt, maxAttackRadius);
             if (free.size() > 1 && System.nanoTime() - start + passNanos > budgetNanos) {
                 // Out of time: every unit left chooses from one pass, each under a mask of its own.
                 boolean[] each = new boolean[free.size() * maskLen];
                 for (int i = 0; i < freeCells.length; i++) {
-                    ActionMasks.write(each, i * maskLen, cells, new int[] {freeCells[i]}, new int[][] {unitMasks[i]},
-                            seat);
+                    ActionMasks.write(each, i * maskLen, canvas, h, w, new int[] {freeCells[i]},
+                            new int[][] {unitMasks[i]}, seat);
                 }
                 Action a = acting.actEachMask(obs, each, t == 0);
                 for (int i = 0; i < freeCells.length; i++) {
@@ -276,7 +277,7 @@ public class JointPPOBot extends AI {
                 }
                 break;
             }
-            ActionMasks.write(masks, 0, cells, freeCells, unitMasks, seat);
+            ActionMasks.write(masks, 0, canvas, h, w, freeCells, unitMasks, seat);
             long passStart = System.nanoTime();
             Action a = t == 0 ? acting.actGreedy(obs, masks) : acting.act(obs, masks);
             passNanos = System.nanoTime() - passStart;

@@ -22,7 +22,8 @@ import tests.JNIVecClient;
  * one step issues one unit's action in every env (the game advances once the last free unit
  * of a cycle has acted), the agent plays one seat of each env against a microRTS bot in the
  * other, and an env that ends (or reaches {@code maxSteps} steps) starts a new game at once.
- * Observations, masks and actions are as the env's {@link Seat} sees the board.
+ * Observations, masks and actions are as the env's {@link Seat} sees the board, laid out on one
+ * {@link Canvas} for all envs: maps of several sizes train one gridnet together.
  */
 public final class MicroRtsVecEnv implements AutoCloseable {
     /**
@@ -39,7 +40,8 @@ public final class MicroRtsVecEnv implements AutoCloseable {
     public static final int SUB_ACTIONS = 8;
 
     private final JNIVecClient client;
-    private final GameMap map;
+    private final List<GameMap> maps;
+    private final Canvas canvas;
     private final int maxSteps;
     private final Seat[] seats;
     private final int[] players;
@@ -64,19 +66,31 @@ public final class MicroRtsVecEnv implements AutoCloseable {
     }
 
     /**
-     * As the constructor above, env {@code i} playing {@code maps.get(i)}: maps of one size (the
-     * agent's observations and masks are of one shape).
+     * As the constructor above, env {@code i} playing {@code maps.get(i)}, on the smallest canvas
+     * that holds them all ({@link Canvas#of(List)}).
      */
     public MicroRtsVecEnv(Path micrortsHome, List<GameMap> maps, List<Opponent> opponents, List<Seat> seats,
             int maxSteps, double[] rewardWeights) {
+        this(micrortsHome, maps, Canvas.of(maps), opponents, seats, maxSteps, rewardWeights);
+    }
+
+    /**
+     * As the constructor above, on {@code canvas}, which must hold every map: a sampler of an
+     * asynchronous run plays some of the run's maps on the canvas of them all.
+     */
+    public MicroRtsVecEnv(Path micrortsHome, List<GameMap> maps, Canvas canvas, List<Opponent> opponents,
+            List<Seat> seats, int maxSteps, double[] rewardWeights) {
         if (opponents.isEmpty() || maxSteps < 1 || seats.size() != opponents.size()
                 || maps.size() != opponents.size()) {
             throw new IllegalArgumentException("need at least one env, a seat and a map per env and maxSteps >= 1");
         }
+        for (GameMap m : maps) {
+            canvas.checkFits("map " + m.name(), m.height(), m.width());
+        }
         GameMap map = maps.get(0);
-        GameMap.checkOneSize(maps);
         this.rewardWeights = checkedRewardWeights(rewardWeights);
-        this.map = map;
+        this.maps = List.copyOf(maps);
+        this.canvas = canvas;
         this.maxSteps = maxSteps;
         this.seats = seats.toArray(new Seat[0]);
         this.players = seats.stream().mapToInt(Seat::player).toArray();
@@ -145,16 +159,14 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         return players.length;
     }
 
-    public GameMap map() {
-        return map;
-    }
-
+    /** Values per env's observation, on the canvas. */
     public int obsDim() {
-        return ObservationEncoder.size(map.height(), map.width());
+        return canvas.obsDim();
     }
 
+    /** Entries per env's mask, on the canvas. */
     public int maskLen() {
-        return ActionMasks.size(map.cells());
+        return canvas.maskLen();
     }
 
     /** Starts a new game in every env. */
@@ -183,12 +195,17 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         return step(actions);
     }
 
-    /** Issues one {@code int[8]} action per env, each as its env's seat sees the board. */
+    /**
+     * Issues one {@code int[8]} action per env, each as its env's seat sees the board (its source
+     * cell a cell of the canvas, within the env's map).
+     */
     public Step step(int[][] seen) {
         int n = numEnvs();
         int[][] actions = new int[n][];
         for (int i = 0; i < n; i++) {
+            GameMap map = maps.get(i);
             actions[i] = seen[i].clone();
+            actions[i][0] = canvas.own(actions[i][0], map.height(), map.width());
             seats[i].turnAction(actions[i], map.cells());
         }
         int[] stepsBefore = client.envSteps.clone();
@@ -223,17 +240,20 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         int n = numEnvs();
         float[] obs = new float[n * obsDim()];
         for (int i = 0; i < n; i++) {
-            ObservationEncoder.encode(r.observation[i], seats[i], obs, i * obsDim());
+            ObservationEncoder.encode(r.observation[i], seats[i], canvas, obs, i * obsDim());
         }
         return new Step(obs, masks(), rewards, terminated, truncated, outcomes, finished);
     }
 
-    /** Every env's autoregressive mask, from the engine's free units and their valid actions. */
+    /**
+     * Every env's autoregressive mask, from the engine's free units and their valid actions (each
+     * env's location mask, {@code ai1UnitMasks}, of its own map's size).
+     */
     private boolean[] masks() {
         boolean[] out = new boolean[numEnvs() * maskLen()];
-        int[][][] locations = client.getUnitLocationMasks();
         for (int i = 0; i < numEnvs(); i++) {
-            int[] cells = ActionMasks.freeCells(locations[i]);
+            GameMap map = maps.get(i);
+            int[] cells = ActionMasks.freeCells(client.clients[i].ai1UnitMasks);
             int[][] units = new int[cells.length][];
             for (int k = 0; k < cells.length; k++) {
                 units[k] = new int[] {cells[k]};
@@ -241,7 +261,7 @@ public final class MicroRtsVecEnv implements AutoCloseable {
             final int env = i;
             int[][] unitMasks = cells.length == 0 ? new int[0][]
                     : engine(() -> client.clients[env].getUnitActionMasks(units));
-            ActionMasks.write(out, i * maskLen(), map.cells(), cells, unitMasks, seats[i]);
+            ActionMasks.write(out, i * maskLen(), canvas, map.height(), map.width(), cells, unitMasks, seats[i]);
         }
         return out;
     }

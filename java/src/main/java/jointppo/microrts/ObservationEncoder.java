@@ -4,8 +4,9 @@ package jointppo.microrts;
  * Gym-microRTS 0.3.2's observation: the engine's 5 raw planes {@code [5][h][w]} (hit points,
  * resources, owner, unit type, current action; from {@code GameState.getMatrixObservation})
  * one-hot encoded to 27 planes of sizes {@code [5, 5, 3, 8, 6]}, each raw value clipped to its
- * plane count. Written channel-major {@code [27][h][w]}, the layout the CNN reads (gym-microrts
- * stores {@code [h][w][27]} and its networks permute it to this).
+ * plane count. Written channel-major {@code [27][H][W]} on a {@link Canvas} of {@code H x W}
+ * cells (the map's own size, or a larger one it sits in the corner of, the rest zero), the layout
+ * the CNN reads (gym-microrts stores {@code [h][w][27]} and its networks permute it to this).
  */
 public final class ObservationEncoder {
     /** One-hot sizes of the five raw planes. */
@@ -25,13 +26,17 @@ public final class ObservationEncoder {
 
     /**
      * Encodes {@code raw} ({@code [5][h][w]}, as {@code getMatrixObservation} gives it to the
-     * seat's player) into {@code out[offset ..]} as {@code seat} sees the board, overwriting it.
+     * seat's player) into {@code out[offset ..]} as {@code seat} sees the board, on {@code canvas}
+     * ({@link Canvas#obsDim} values, overwritten; the map's cells turned within the map, then
+     * placed on the canvas).
      */
-    public static void encode(int[][][] raw, Seat seat, float[] out, int offset) {
+    public static void encode(int[][][] raw, Seat seat, Canvas canvas, float[] out, int offset) {
         int h = raw[0].length;
         int w = raw[0][0].length;
         int hw = h * w;
-        java.util.Arrays.fill(out, offset, offset + CHANNELS * hw, 0f);
+        canvas.checkFits("the observed map", h, w);
+        int canvasCells = canvas.cells();
+        java.util.Arrays.fill(out, offset, offset + canvas.obsDim(), 0f);
         int base = 0;
         for (int p = 0; p < PLANE_SIZES.length; p++) {
             int max = PLANE_SIZES[p] - 1;
@@ -44,7 +49,7 @@ public final class ObservationEncoder {
                         // "own"; it belongs to nobody, as player 0 sees it.
                         v = 0;
                     }
-                    out[offset + (base + v) * hw + seat.cell(y * w + x, hw)] = 1f;
+                    out[offset + (base + v) * canvasCells + canvas.place(seat.cell(y * w + x, hw), w)] = 1f;
                 }
             }
             base += PLANE_SIZES[p];

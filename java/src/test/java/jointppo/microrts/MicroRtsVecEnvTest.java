@@ -7,11 +7,12 @@ import static org.junit.jupiter.api.Assertions.assertNull;
 import static org.junit.jupiter.api.Assertions.assertThrows;
 import static org.junit.jupiter.api.Assertions.assertTrue;
 
+import java.nio.file.Path;
 import java.util.Collections;
 import java.util.List;
 
-
 import org.junit.jupiter.api.Test;
+import org.junit.jupiter.api.io.TempDir;
 
 import jointppo.Action;
 import jointppo.Agent;
@@ -122,10 +123,105 @@ class MicroRtsVecEnvTest {
                 assertTrue(free[1] > free[0], "game " + game + ": free units " + free[0] + " and " + free[1]);
             }
         }
+    }
+
+    /**
+     * Maps of several sizes (8x8 from both seats, 16x16 from seat 1, a 7x11 map written here) on
+     * one 16x16 canvas: each env's observation and masks are those of its map alone, at the
+     * canvas's top-left corner, zero and false elsewhere, through several hundred steps of legal
+     * actions (and the games that restart on the way).
+     */
+    @Test
+    void mapsOfSeveralSizesSitOnOneCanvas(@TempDir Path dir) throws Exception {
+        GameMap unseen = GameMap.of(MicrortsHome.locate(), AnyMapTest.unseenMap(dir));
+        List<GameMap> maps = List.of(GameMap.BASES_WORKERS_8X8, GameMap.BASES_WORKERS_8X8,
+                GameMap.BASES_WORKERS_16X16, unseen);
+        List<Seat> seats = List.of(Seat.PLAYER_0, Seat.PLAYER_1, Seat.PLAYER_1, Seat.PLAYER_0);
+        Canvas canvas = new Canvas(16, 16);
+        int n = maps.size();
+        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), maps,
+                Collections.nCopies(n, Opponent.RANDOM_BIASED), seats, 150, MicroRtsVecEnv.defaultRewardWeights())) {
+            assertEquals(canvas.obsDim(), env.obsDim());
+            assertEquals(canvas.maskLen(), env.maskLen());
+            Step s = env.reset();
+            // At the start each env sees what an env of its map alone sees, moved to the corner.
+            for (int i = 0; i < n; i++) {
+                GameMap map = maps.get(i);
+                try (MicroRtsVecEnv alone = new MicroRtsVecEnv(MicrortsHome.locate(), map, List.of(Opponent.PASSIVE),
+                        List.of(seats.get(i)), 150, MicroRtsVecEnv.defaultRewardWeights())) {
+                    Step own = alone.reset();
+                    assertArrayEquals(onCanvas(own.obs(), map, canvas), slice(s.obs(), i * env.obsDim(), env.obsDim()),
+                            "env " + i + "'s observation");
+                    assertArrayEquals(onCanvas(own.masks(), map, canvas),
+                            slice(s.masks(), i * env.maskLen(), env.maskLen()), "env " + i + "'s masks");
+                }
+            }
+            java.util.Random rng = new java.util.Random(1);
+            int games = 0;
+            int acted = 0;
+            for (int t = 0; t < 400; t++) {
+                for (int i = 0; i < n; i++) {
+                    assertOnlyItsMap(s, env, i, maps.get(i), canvas, "step " + t + ", env " + i);
+                }
+                Action a = Bench.randomLegal(s.masks(), n, canvas.cells(), rng);
+                for (int i = 0; i < n; i++) {
+                    acted += s.masks()[i * env.maskLen() + a.choice(i, 0)] ? 1 : 0;
+                }
+                s = env.step(a);
+                for (GameOutcome o : s.outcomes()) {
+                    games += o == null ? 0 : 1;
+                }
+            }
+            assertTrue(games >= n, "every env's game ended at least once: " + games);
+            assertTrue(acted > 400, "units acted " + acted + " times");
+        }
         IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
-                () -> new MicroRtsVecEnv(MicrortsHome.locate(), List.of(a, GameMap.BASES_WORKERS_10X10), opponents,
-                        List.of(Seat.PLAYER_0, Seat.PLAYER_0), 5, MicroRtsVecEnv.defaultRewardWeights()));
-        assertTrue(e.getMessage().contains("maps of one size"), e.getMessage());
+                () -> new MicroRtsVecEnv(MicrortsHome.locate(), List.of(GameMap.BASES_WORKERS_10X10), new Canvas(8, 12),
+                        List.of(Opponent.PASSIVE), List.of(Seat.PLAYER_0), 5, MicroRtsVecEnv.defaultRewardWeights()));
+        assertTrue(e.getMessage().contains("map 10x10 (10x10) does not fit on the 12x8 canvas"), e.getMessage());
+    }
+
+    /** Env {@code i}'s cells of its own map each hold one entry of every one-hot group; the rest are zero and false. */
+    private static void assertOnlyItsMap(Step s, MicroRtsVecEnv env, int i, GameMap map, Canvas canvas, String what) {
+        int cells = canvas.cells();
+        for (int c = 0; c < cells; c++) {
+            boolean inMap = c / canvas.width() < map.height() && c % canvas.width() < map.width();
+            int ones = 0;
+            for (int ch = 0; ch < ObservationEncoder.CHANNELS; ch++) {
+                ones += s.obs()[i * env.obsDim() + ch * cells + c] == 1f ? 1 : 0;
+            }
+            assertEquals(inMap ? ObservationEncoder.PLANE_SIZES.length : 0, ones, what + ": canvas cell " + c);
+            if (!inMap) {
+                int at = i * env.maskLen();
+                assertFalse(s.masks()[at + c], what + ": location mask at padding " + c);
+                for (int j = 0; j < ActionMasks.UNIT_MASK; j++) {
+                    assertFalse(s.masks()[at + cells + c * ActionMasks.UNIT_MASK + j], what + ": unit mask at " + c);
+                }
+            }
+        }
+    }
+
+    /** An observation of {@code map} alone, laid out on {@code canvas}. */
+    private static float[] onCanvas(float[] own, GameMap map, Canvas canvas) {
+        float[] out = new float[canvas.obsDim()];
+        for (int ch = 0; ch < ObservationEncoder.CHANNELS; ch++) {
+            for (int c = 0; c < map.cells(); c++) {
+                out[ch * canvas.cells() + canvas.place(c, map.width())] = own[ch * map.cells() + c];
+            }
+        }
+        return out;
+    }
+
+    /** The masks of {@code map} alone, laid out on {@code canvas}. */
+    private static boolean[] onCanvas(boolean[] own, GameMap map, Canvas canvas) {
+        boolean[] out = new boolean[canvas.maskLen()];
+        for (int c = 0; c < map.cells(); c++) {
+            int at = canvas.place(c, map.width());
+            out[at] = own[c];
+            System.arraycopy(own, map.cells() + c * ActionMasks.UNIT_MASK, out, canvas.cells() + at * ActionMasks.UNIT_MASK,
+                    ActionMasks.UNIT_MASK);
+        }
+        return out;
     }
 
     @Test
@@ -330,6 +426,12 @@ class MicroRtsVecEnvTest {
 
     private static boolean[] slice(boolean[] a, int from, int len) {
         boolean[] out = new boolean[len];
+        System.arraycopy(a, from, out, 0, len);
+        return out;
+    }
+
+    private static float[] slice(float[] a, int from, int len) {
+        float[] out = new float[len];
         System.arraycopy(a, from, out, 0, len);
         return out;
     }
