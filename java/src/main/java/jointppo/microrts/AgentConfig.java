@@ -8,8 +8,9 @@ import java.util.ArrayList;
 import java.util.List;
 
 /**
- * The agent config for a map: the paper's preset (configs/paper-microrts.toml, on the class path)
- * with the observation size, the source-cell head and the CNN's input shape set for the map.
+ * The agent config for a map, or for the {@link Canvas} of several: the paper's preset
+ * (configs/paper-microrts.toml, on the class path) with the observation size, the source-cell
+ * head and the CNN's input shape set for it.
  */
 public final class AgentConfig {
     private AgentConfig() {}
@@ -39,33 +40,42 @@ public final class AgentConfig {
      * Gym-μRTS's, giving each cell its own logits, so that its model plays any map size
      * ({@link jointppo.Policy#forMap}).
      */
-    public static List<String> gridnet(GameMap map) {
+    public static List<String> gridnet(Canvas canvas) {
         return List.of(
-                "network={ kind = \"gridnet\", obs_shape = [" + ObservationEncoder.CHANNELS + ", " + map.height()
-                        + ", " + map.width() + "] }",
+                "network={ kind = \"gridnet\", obs_shape = [" + ObservationEncoder.CHANNELS + ", " + canvas.height()
+                        + ", " + canvas.width() + "] }",
                 "action.per_entity_logits=true");
     }
 
-    /** Overrides that fit the preset to {@code map} and {@code numEnvs} environments. */
-    public static List<String> forMap(GameMap map, int numEnvs) {
+    /**
+     * The gridnet on maps of several sizes, each zero-padded at the bottom and right to the
+     * canvas: it reads every observation at its own map's extent, as if unpadded (after {@link
+     * #gridnet}, whose table it amends).
+     */
+    public static final String PADDED = "network.padded=true";
+
+    /** Overrides that fit the preset to {@code canvas} and {@code numEnvs} environments. */
+    public static List<String> forMap(Canvas canvas, int numEnvs) {
         List<String> o = new ArrayList<>();
         o.add("num_envs=" + numEnvs);
-        o.addAll(mapSizes(map));
+        o.addAll(mapSizes(canvas));
         return o;
     }
 
     /**
-     * The sizes that follow from the map: the observation size, the source-cell head and the
-     * convolutional networks' input shape (what a gridnet changes to move to another map).
+     * The sizes that follow from the canvas (a map's own size, or the largest of several): the
+     * observation size, the source-cell head and the convolutional networks' input shape (what a
+     * gridnet changes to move to another map).
      */
-    public static List<String> mapSizes(GameMap map) {
-        StringBuilder heads = new StringBuilder("action.heads=[" + map.cells());
+    public static List<String> mapSizes(Canvas canvas) {
+        StringBuilder heads = new StringBuilder("action.heads=[" + canvas.cells());
         for (int h : ActionMasks.PARAMETER_HEADS) {
             heads.append(", ").append(h);
         }
         return List.of(
-                "obs_dim=" + ObservationEncoder.size(map.height(), map.width()),
+                "obs_dim=" + canvas.obsDim(),
                 heads.append("]").toString(),
-                "network.obs_shape=[" + ObservationEncoder.CHANNELS + ", " + map.height() + ", " + map.width() + "]");
+                "network.obs_shape=[" + ObservationEncoder.CHANNELS + ", " + canvas.height() + ", " + canvas.width()
+                        + "]");
     }
 }

@@ -52,12 +52,12 @@ public final class Bench {
         }
 
         Agent agent(int n) {
-            var o = new java.util.ArrayList<>(AgentConfig.forMap(map, n));
+            var o = new java.util.ArrayList<>(AgentConfig.forMap(Canvas.of(map), n));
             switch (network) {
                 case "mlp" -> o.add(AgentConfig.MLP);
                 case "cnn" -> { }
                 case "gridnet" -> {
-                    o.addAll(AgentConfig.gridnet(map));
+                    o.addAll(AgentConfig.gridnet(Canvas.of(map)));
                     o.add("network.channels=[16, 32, 64, 128]");
                 }
                 default -> throw new IllegalArgumentException("--network takes mlp, cnn or gridnet, got " + network);

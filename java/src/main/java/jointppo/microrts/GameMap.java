@@ -82,15 +82,12 @@ public record GameMap(String name, String path, int height, int width) {
         return of(home, file);
     }
 
-    /** Refuses {@code maps} of more than one size (one agent's observations and masks have one shape). */
-    public static void checkOneSize(List<GameMap> maps) {
-        GameMap first = maps.get(0);
-        for (GameMap m : maps) {
-            if (m.height != first.height || m.width != first.width) {
-                throw new IllegalArgumentException("maps of one size in a run: " + first.name + " is "
-                        + first.width + "x" + first.height + ", " + m.name + " " + m.width + "x" + m.height);
-            }
-        }
+    /**
+     * Whether {@code maps} are all of one size; a run on maps of several sizes lays them out on
+     * their {@link Canvas}, padded, which only the gridnet reads.
+     */
+    public static boolean oneSize(List<GameMap> maps) {
+        return maps.stream().map(m -> List.of(m.height, m.width)).distinct().count() == 1;
     }
 
     /** The map in {@code file}, its path made relative to {@code home} (microRTS reads it from there). */

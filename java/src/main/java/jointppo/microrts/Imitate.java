@@ -1,6 +1,7 @@
 package jointppo.microrts;
 
 import java.nio.file.Path;
+import java.util.List;
 import java.util.Locale;
 import java.util.Set;
 
@@ -60,7 +61,7 @@ public final class Imitate {
             }
         }
         // All games at once: batch by batch, the last ones would wash out the first.
-        try (Agent agent = Train.agentFor(cl, map, Train.overrides(cl, map, cl.getInt("envs", 24)))) {
+        try (Agent agent = Train.agentFor(cl, List.of(map), Train.overrides(cl, List.of(map), cl.getInt("envs", 24)))) {
             float loss = agent.imitate(d.obs(), d.masks(), d.actions(), epochs, minibatch);
             System.out.printf(Locale.ROOT, "%d rows (%d expert actions the masks forbid left out), %d epochs: loss %.4f%n",
                     d.rows(), d.skipped(), epochs, loss);

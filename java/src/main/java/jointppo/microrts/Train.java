@@ -49,10 +49,12 @@ public final class Train {
               here, not the checkpoint;
               --resume CKPT continues a run; its --set overrides change hyperparameters (e.g. learning_rate,
               total_timesteps, ent_coef), not what shapes the agent (num_envs, num_steps, network); with
-              --map, a gridnet's run goes on on that map size
+              --map, a gridnet's run goes on on that map size, or on those maps of several sizes
               --map 8x8|10x10|12x12|16x16 (basesWorkers), a competition map's name (basesWorkers8x8A,
-              NoWhereToRun9x8, ...) or any microRTS map file; several of one size, comma-separated, are
-              dealt to each opponent's envs after the seats (its k-th env plays map (k / seats) mod maps)
+              NoWhereToRun9x8, ...) or any microRTS map file; several, comma-separated, are dealt to each
+              opponent's envs after the seats (its k-th env plays map (k / seats) mod maps); maps of several
+              sizes train only a gridnet (--network gridnet, or --resume of a gridnet's checkpoint): each
+              map is laid out in the top-left corner of the largest height x largest width, zero-padded
               async: --envs are split over --samplers threads, --resume and checkpoints are serial only""";
     static final Set<String> OPTIONS = Set.of("out", "map", "opponent", "envs", "steps", "num-steps",
             "max-steps", "network", "loss", "w", "clip", "seed", "learner", "samplers", "checkpoint-every",
@@ -74,36 +76,50 @@ public final class Train {
         }
         List<GameMap> mapsGiven = Arrays.stream(cl.get("map", "10x10").split(",")).map(String::trim)
                 .map(GameMap::parse).toList();
-        GameMap.checkOneSize(mapsGiven);
-        GameMap map = mapsGiven.get(0);
+        if (!GameMap.oneSize(mapsGiven) && !cl.has("resume") && !cl.get("network", "mlp").equals("gridnet")) {
+            throw new IllegalArgumentException("--map " + cl.get("map", "") + ": " + severalSizes(mapsGiven)
+                    + ", not --network " + cl.get("network", "mlp"));
+        }
         int envs = cl.getInt("envs", 24);
         List<Entry> entries = dealEntries(cl.get("opponent", "coacai"), envs);
         List<Opponent> opponents = entries.stream().map(Entry::opponent).toList();
         List<Seat> seats = dealSeats(cl.get("seat", "both"), entries);
         List<GameMap> maps = dealMaps(mapsGiven, Seat.parse(cl.get("seat", "both"), "--seat").size(), entries);
-        List<String> overrides = overrides(cl, map, envs);
+        List<String> overrides = overrides(cl, mapsGiven, envs);
         double[] rewardWeights = rewardWeights(cl.get("reward-weights", null));
         Files.createDirectories(out);
         Files.writeString(out.resolve("command.txt"), "Train " + String.join(" ", cl.original()) + "\n",
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND);
         if (learner.equals("serial")) {
-            trainSerial(cl, out, maps, opponents, seats, overrides, rewardWeights);
+            trainSerial(cl, out, mapsGiven, maps, opponents, seats, overrides, rewardWeights);
         } else {
-            trainAsync(cl, out, maps, opponents, seats, overrides, rewardWeights);
+            trainAsync(cl, out, Canvas.of(mapsGiven), maps, opponents, seats, overrides, rewardWeights);
         }
     }
 
-    private static void trainSerial(CommandLine cl, Path out, List<GameMap> maps, List<Opponent> opponents,
-            List<Seat> seats, List<String> overrides, double[] rewardWeights) throws IOException {
-        GameMap map = maps.get(0);
+    /**
+     * What refuses {@code maps} of several sizes to any network but the gridnet: its weights do
+     * not depend on the map (it reads each padded observation at its own map's extent), the other
+     * networks' follow the one map they were made for.
+     */
+    private static String severalSizes(List<GameMap> maps) {
+        return "maps of several sizes ("
+                + String.join(", ", maps.stream().map(m -> m.name() + " " + m.width() + "x" + m.height()).toList())
+                + "): only the gridnet trains on several sizes (--network gridnet, or --resume of a gridnet's checkpoint)";
+    }
+
+    /** The serial loop over envs playing {@code maps}, dealt from {@code mapsGiven} (whose canvas they share). */
+    private static void trainSerial(CommandLine cl, Path out, List<GameMap> mapsGiven, List<GameMap> maps,
+            List<Opponent> opponents, List<Seat> seats, List<String> overrides, double[] rewardWeights)
+            throws IOException {
         int envs = opponents.size();
         long steps = cl.getLong("steps", 1_000_000);
         int checkpointEvery = cl.getInt("checkpoint-every", 10);
         // Installed first and released last: shutdown waits until the agent is saved and freed.
         StopSignal stop = StopSignal.install();
-        try (Agent agent = agentFor(cl, map, overrides);
-                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), maps, opponents, seats,
-                        cl.getInt("max-steps", 2000), rewardWeights);
+        try (Agent agent = agentFor(cl, mapsGiven, overrides);
+                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), maps, Canvas.of(mapsGiven), opponents,
+                        seats, cl.getInt("max-steps", 2000), rewardWeights);
                 MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats,
                         agent.stats().globalStep())) {
             if (agent.numEnvs() != envs || agent.obsDim() != env.obsDim()) {
@@ -157,8 +173,13 @@ public final class Train {
                 StandardCopyOption.REPLACE_EXISTING);
     }
 
-    private static void trainAsync(CommandLine cl, Path out, List<GameMap> maps, List<Opponent> opponents,
-            List<Seat> seats, List<String> overrides, double[] rewardWeights) throws IOException {
+    /**
+     * The native samplers over envs playing {@code maps}, each sampler's share laid out on the
+     * whole run's {@code canvas}, the agent's.
+     */
+    private static void trainAsync(CommandLine cl, Path out, Canvas canvas, List<GameMap> maps,
+            List<Opponent> opponents, List<Seat> seats, List<String> overrides, double[] rewardWeights)
+            throws IOException {
         if (cl.has("resume")) {
             throw new IllegalArgumentException("--resume is for the serial learner");
         }
@@ -178,7 +199,7 @@ public final class Train {
             try (Agent agent = AsyncTraining.train(AgentConfig.paperPreset(), o, i -> {
                 List<Opponent> mine = opponents.subList(i * perSampler, (i + 1) * perSampler);
                 MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(),
-                        maps.subList(i * perSampler, (i + 1) * perSampler), mine,
+                        maps.subList(i * perSampler, (i + 1) * perSampler), canvas, mine,
                         seats.subList(i * perSampler, (i + 1) * perSampler), maxSteps, rewardWeights);
                 opened.add(env);
                 return new MicroRtsBatchEnv(env, mine, metrics);
@@ -211,49 +232,66 @@ public final class Train {
         }
     }
 
-    /** The agent of {@code --resume} (moved to {@code --map} where that is given), else a new one of {@code overrides}. */
-    static Agent agentFor(CommandLine cl, GameMap map, List<String> overrides) {
-        return cl.has("resume") ? resume(cl, map)
+    /**
+     * The agent of {@code --resume} (moved to the canvas of {@code maps} where {@code --map} is
+     * given), else a new one of {@code overrides}.
+     */
+    static Agent agentFor(CommandLine cl, List<GameMap> maps, List<String> overrides) {
+        return cl.has("resume") ? resume(cl, maps)
                 : Agent.create(AgentConfig.paperPreset(), overrides.toArray(new String[0]));
     }
 
-    /** The agent of {@code --resume}, moved to {@code --map} where that is given. */
-    private static Agent resume(CommandLine cl, GameMap map) {
+    /** The agent of {@code --resume}, moved to the canvas of {@code maps} where {@code --map} is given. */
+    private static Agent resume(CommandLine cl, List<GameMap> maps) {
         try {
-            return Agent.load(Path.of(cl.required("resume")), resumeOverrides(cl, map).toArray(new String[0]));
+            return Agent.load(Path.of(cl.required("resume")), resumeOverrides(cl, maps).toArray(new String[0]));
         } catch (IllegalArgumentException | jointppo.JointPpoException e) {
             if (!cl.has("map")) {
                 throw new IllegalArgumentException("--resume " + cl.required("resume") + ": " + e.getMessage(), e);
             }
+            String why = !GameMap.oneSize(maps) ? severalSizes(maps)
+                    : "only a gridnet's run moves to another map size";
             throw new IllegalArgumentException("--resume " + cl.required("resume") + " --map " + cl.get("map", "")
-                    + ": only a gridnet's run moves to another map size, and from a checkpoint written at an update ("
-                    + e.getMessage() + ")", e);
+                    + ": " + why + ", and from a checkpoint written at an update (" + e.getMessage() + ")", e);
         }
     }
 
     /**
-     * What {@code --resume} changes: with {@code --map}, the map's sizes first (a gridnet moves
-     * to another map size; other networks only accept their own), then {@code --set}.
+     * What {@code --resume} changes: with {@code --map}, the canvas's sizes first (a gridnet moves
+     * to another map size, or to several, padded; other networks only accept their own), then
+     * {@code --set}.
      */
-    private static List<String> resumeOverrides(CommandLine cl, GameMap map) {
+    private static List<String> resumeOverrides(CommandLine cl, List<GameMap> maps) {
         List<String> o = new ArrayList<>();
         if (cl.has("map")) {
-            o.addAll(AgentConfig.mapSizes(map));
+            o.addAll(AgentConfig.mapSizes(Canvas.of(maps)));
+            if (!GameMap.oneSize(maps)) {
+                o.add(AgentConfig.PADDED);
+            }
         }
         o.addAll(cl.overrides());
         return o;
     }
 
-    /** The agent config: the preset fitted to the map, then the options, then {@code --set}. */
-    static List<String> overrides(CommandLine cl, GameMap map, int envs) {
-        List<String> o = new ArrayList<>(AgentConfig.forMap(map, envs));
+    /**
+     * The agent config: the preset fitted to the canvas of {@code maps}, then the options (a
+     * gridnet on maps of several sizes reads them padded), then {@code --set}.
+     */
+    static List<String> overrides(CommandLine cl, List<GameMap> maps, int envs) {
+        Canvas canvas = Canvas.of(maps);
+        List<String> o = new ArrayList<>(AgentConfig.forMap(canvas, envs));
         o.add("total_timesteps=" + cl.getLong("steps", 1_000_000));
         o.add("num_steps=" + cl.getInt("num-steps", 256));
         o.add("seed=" + cl.getLong("seed", 1));
         switch (cl.get("network", "mlp")) {
             case "mlp" -> o.add(AgentConfig.MLP);
             case "cnn" -> { }
-            case "gridnet" -> o.addAll(AgentConfig.gridnet(map));
+            case "gridnet" -> {
+                o.addAll(AgentConfig.gridnet(canvas));
+                if (!GameMap.oneSize(maps)) {
+                    o.add(AgentConfig.PADDED);
+                }
+            }
             default -> throw new IllegalArgumentException("--network must be mlp, cnn or gridnet");
         }
         if (cl.has("loss")) {

@@ -31,7 +31,7 @@ class ImitateTest {
         assertEquals(rows, d.rows());
         assertTrue(d.rows() > 20, d.rows() + " rows");
         assertEquals(0, d.skipped(), "a worker rush does nothing the masks forbid");
-        try (Agent agent = TestAgents.untrained(map, 2, AgentConfig.gridnet(map).toArray(new String[0]))) {
+        try (Agent agent = TestAgents.untrained(map, 2, AgentConfig.gridnet(Canvas.of(map)).toArray(new String[0]))) {
             float before = agent.imitate(d.obs(), d.masks(), d.actions(), 1, 64);
             float after = agent.imitate(d.obs(), d.masks(), d.actions(), 20, 64);
             assertTrue(after < before, "loss " + before + " -> " + after);

@@ -14,7 +14,7 @@ public final class TestAgents {
     private TestAgents() {}
 
     static Agent untrained(GameMap map, int envs, String... extra) {
-        List<String> o = new ArrayList<>(AgentConfig.forMap(map, envs));
+        List<String> o = new ArrayList<>(AgentConfig.forMap(Canvas.of(map), envs));
         o.add(AgentConfig.MLP);
         o.addAll(List.of(extra));
         return Agent.create(AgentConfig.paperPreset(), o.toArray(new String[0]));

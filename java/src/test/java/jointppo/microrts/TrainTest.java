@@ -77,7 +77,7 @@ class TrainTest {
         assertTrue(bySeat.getAsJsonObject("p0").get("games").getAsInt() > 0, bySeat.toString());
     }
 
-    /** Maps of one size dealt to each opponent's envs after the seats; maps of two sizes refused. */
+    /** Maps of one size dealt to each opponent's envs after the seats. */
     @Test
     void severalMapsOfOneSizeTrainTogether(@TempDir Path out) throws Exception {
         GameMap a = GameMap.parse("basesWorkers8x8A");
@@ -89,9 +89,69 @@ class TrainTest {
                 "--map", "basesWorkers8x8A,FourBasesWorkers8x8", "--network", "gridnet", "--opponent", "passive",
                 "--max-steps", "50"), out);
         assertTrue(Files.isRegularFile(out.resolve("final.safetensors")));
+        assertTrue(Train.overrides(args("--network", "gridnet"), List.of(a, four), 4).stream()
+                .noneMatch(o -> o.contains("padded")), "maps of one size are not padded");
+    }
+
+    /**
+     * Maps of two sizes train one gridnet on their 16x16 canvas, serially and asynchronously (each
+     * sampler of the async run gets one of the sizes, and lays it on the whole run's canvas); its
+     * checkpoint says so: observations of the canvas, read padded.
+     */
+    @Test
+    void mapsOfSeveralSizesTrainOneGridnetOnTheirCanvas(@TempDir Path out) throws Exception {
+        List<String> overrides = Train.overrides(args("--network", "gridnet"),
+                List.of(GameMap.BASES_WORKERS_8X8, GameMap.BASES_WORKERS_16X16), 4);
+        assertTrue(overrides.contains("obs_dim=" + 27 * 16 * 16), overrides.toString());
+        assertTrue(overrides.indexOf(AgentConfig.PADDED) > overrides.indexOf(AgentConfig.gridnet(new Canvas(16, 16)).get(0)),
+                "padded amends the gridnet's table: " + overrides);
+        for (String learner : List.of("serial", "async")) {
+            Path run = out.resolve(learner);
+            Train.run(args("--out", run.toString(), "--learner", learner, "--samplers", "2", "--envs", "4",
+                    "--num-steps", "16", "--steps", "128", "--map", "8x8,16x16", "--network", "gridnet",
+                    "--opponent", "randombiased", "--max-steps", "60", "--set", "network.channels=[8, 16, 16, 16]",
+                    "--set", "async.segment_len=16", "--set", "async.max_policy_lag=100"), run);
+            JsonObject network = checkpointConfig(run.resolve("final.safetensors")).getAsJsonObject("network");
+            assertEquals("gridnet", network.get("kind").getAsString(), learner);
+            assertEquals("[27,16,16]", network.get("obs_shape").toString(), learner);
+            assertTrue(network.get("padded").getAsBoolean(), learner + ": " + network);
+            try (Agent trained = Agent.load(run.resolve("final.safetensors"))) {
+                assertEquals(27 * 16 * 16, trained.obsDim(), learner);
+                assertTrue(trained.stats().globalStep() >= 128, learner);
+            }
+        }
+    }
+
+    /** Any network but the gridnet is refused maps of several sizes, with the maps and their sizes. */
+    @Test
+    void mapsOfSeveralSizesAreOnlyForTheGridnet(@TempDir Path out) {
+        for (String network : List.of("mlp", "cnn")) {
+            IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> Train.run(args("--out",
+                    out.toString(), "--map", "basesWorkers8x8A,NoWhereToRun9x8", "--network", network, "--envs", "2",
+                    "--steps", "64"), out));
+            assertTrue(e.getMessage().contains("maps of several sizes (basesWorkers8x8A 8x8, NoWhereToRun9x8 9x8)")
+                    && e.getMessage().contains("only the gridnet trains on several sizes")
+                    && e.getMessage().contains("not --network " + network), e.getMessage());
+        }
         IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> Train.run(args("--out",
-                out.resolve("mixed").toString(), "--map", "8x8,16x16", "--envs", "2", "--steps", "64"), out));
-        assertTrue(e.getMessage().contains("maps of one size"), e.getMessage());
+                out.toString(), "--map", "8x8,16x16", "--envs", "2", "--steps", "64"), out));
+        assertTrue(e.getMessage().contains("only the gridnet trains on several sizes"), "mlp by default: " + e.getMessage());
+        // Resumed: the committed MLP model stays on its own map.
+        e = assertThrows(IllegalArgumentException.class, () -> Train.run(args("--out", out.toString(), "--resume",
+                TestAgents.committedModel().toString(), "--map", "10x10,16x16", "--envs", "2", "--steps", "64"), out));
+        assertTrue(e.getMessage().contains("maps of several sizes (10x10 10x10, 16x16 16x16)")
+                && e.getMessage().contains("only the gridnet trains on several sizes"), e.getMessage());
+        assertTrue(Files.notExists(out.resolve("metrics.jsonl")), "refused before anything ran");
+    }
+
+    /** The agent config a checkpoint holds (its safetensors header's {@code config}). */
+    static JsonObject checkpointConfig(Path checkpoint) throws java.io.IOException {
+        byte[] bytes = Files.readAllBytes(checkpoint);
+        int n = (int) java.nio.ByteBuffer.wrap(bytes, 0, 8).order(java.nio.ByteOrder.LITTLE_ENDIAN).getLong();
+        JsonObject header = JsonParser.parseString(new String(bytes, 8, n, java.nio.charset.StandardCharsets.UTF_8))
+                .getAsJsonObject();
+        return JsonParser.parseString(header.getAsJsonObject("__metadata__").get("config").getAsString())
+                .getAsJsonObject();
     }
 
     @Test
