@@ -143,6 +143,20 @@ enum Command {
         #[arg(long)]
         doc: Option<PathBuf>,
     },
+    /// The claims of several experiments (their specs' `[[report.claim]]`) in one table, from
+    /// the runs on disk.
+    Claims {
+        /// An experiment's spec; give one per experiment, in the table's order.
+        #[arg(long = "spec", required = true)]
+        specs: Vec<PathBuf>,
+        /// The folder holding each experiment's runs under its name (docs/results/experiments
+        /// for the kept runs) [default: each spec's `out`, else runs/experiments].
+        #[arg(long)]
+        runs: Option<PathBuf>,
+        /// Also rewrite the claims section of this Markdown file (docs/experiments.md).
+        #[arg(long)]
+        doc: Option<PathBuf>,
+    },
     /// Write the policy file of a checkpoint: what acting needs, for the play-only library
     /// (jointppo-policy; `jp_policy_*` in C, `jointppo.Policy` in Java), without libtorch.
     Export(export::Args),
@@ -284,6 +298,9 @@ fn main() -> Result<()> {
             seed,
         } => train::eval(&checkpoint, episodes, greedy, seed),
         Command::Rollout(args) => rollout::run(&args),
+        Command::Claims { specs, runs, doc } => {
+            experiment::claims(&specs, runs.as_deref(), doc.as_deref())
+        }
         Command::Export(args) => export::run(&args),
         Command::Upgrade(args) => upgrade::run(&args),
         Command::Experiment {

@@ -199,6 +199,43 @@ fn a_tiny_spec_runs_reports_and_skips_what_is_done() {
     let again = std::fs::read_to_string(&doc).unwrap();
     assert_eq!(again.matches("<!-- experiment:tiny:begin -->").count(), 1);
 
+    // The claims of experiments in one table, from the runs kept under their names: the
+    // same row as the experiment's own table, led by the experiment's name.
+    let kept = dir.join("kept");
+    std::fs::create_dir_all(&kept).unwrap();
+    std::os::unix::fs::symlink(&out, kept.join("tiny")).unwrap();
+    let summary = Command::new(env!("CARGO_BIN_EXE_jointppo"))
+        .args(["claims", "--spec", spec.to_str().unwrap(), "--runs"])
+        .args([kept.to_str().unwrap(), "--doc", doc.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(summary.status.success(), "{}", text(&summary));
+    let printed = String::from_utf8(summary.stdout).unwrap();
+    assert!(printed.contains(&format!("| `tiny` {claim}")), "{printed}");
+    assert!(
+        printed.contains("| experiment | claim | our result |"),
+        "{printed}"
+    );
+    let with_claims = std::fs::read_to_string(&doc).unwrap();
+    let section = with_claims
+        .split("<!-- experiment:claims:begin -->\n")
+        .nth(1)
+        .and_then(|rest| rest.split("<!-- experiment:claims:end -->").next())
+        .unwrap_or_else(|| panic!("no claims section in\n{with_claims}"));
+    assert_eq!(section, printed);
+    assert!(with_claims.contains("<!-- experiment:tiny:begin -->"));
+    // A spec that is not there is named.
+    let missing = Command::new(env!("CARGO_BIN_EXE_jointppo"))
+        .args(["claims", "--spec", "no/such/spec.toml"])
+        .output()
+        .unwrap();
+    assert!(!missing.status.success());
+    assert!(
+        text(&missing).contains("no/such/spec.toml"),
+        "{}",
+        text(&missing)
+    );
+
     // The same directory with other options is refused, and nothing in it is touched.
     std::fs::remove_file(&result).unwrap();
     let changed = write_spec(

@@ -49,27 +49,62 @@ fn row(claim: &Claim, better: &[f64], than: &[f64]) -> String {
     )
 }
 
+/// What the columns say, and the verdicts, for the captions.
+fn columns_explained() -> String {
+    format!(
+        "per claim our mean final scores of the two losses, the difference (the claimed better \
+         minus the other) with its 95% bootstrap interval (each loss's seeds resampled on their \
+         own), n the seeds of each, the two-sided Mann-Whitney p, and the verdict: holds where \
+         the claimed loss scored higher at p < {LEVEL}, reversed where it scored lower at p < \
+         {LEVEL}, not shown otherwise"
+    )
+}
+
+const HEAD: &str =
+    "| claim | our result | Δ mean [95% interval] | n | Mann-Whitney p | verdict |\n";
+const RULE: &str = "|---:|---:|---:|---|\n";
+
+/// Each claim's row of `spec` on its runs `data`.
+fn rows(spec: &Spec, data: &[RunData]) -> Vec<String> {
+    spec.report
+        .claim
+        .iter()
+        .map(|claim| {
+            let point = spec.claim_point(claim);
+            let better = scores(spec, data, &claim.env, point, claim.better);
+            let than = scores(spec, data, &claim.env, point, claim.than);
+            row(claim, &better, &than)
+        })
+        .collect()
+}
+
 /// The table with its caption; `None` for a spec without claims.
 pub fn table(spec: &Spec, data: &[RunData]) -> Option<String> {
     if spec.report.claim.is_empty() {
         return None;
     }
     let mut t = format!(
-        "The claims checked: per claim our mean final scores of the two losses, the difference \
-         (the claimed better minus the other) with its 95% bootstrap interval (each loss's seeds \
-         resampled on their own), n the seeds of each, the two-sided Mann-Whitney p, and the \
-         verdict: holds where the claimed loss scored higher at p < {LEVEL}, reversed where it \
-         scored lower at p < {LEVEL}, not shown otherwise:\n\n\
-         | claim | our result | Δ mean [95% interval] | n | Mann-Whitney p | verdict |\n\
-         |---|---|---:|---:|---:|---|\n"
+        "The claims checked: {}:\n\n{HEAD}|---|---{RULE}",
+        columns_explained()
     );
-    for claim in &spec.report.claim {
-        let point = spec.claim_point(claim);
-        let better = scores(spec, data, &claim.env, point, claim.better);
-        let than = scores(spec, data, &claim.env, point, claim.than);
-        t.push_str(&row(claim, &better, &than));
-    }
+    t.extend(rows(spec, data));
     Some(t)
+}
+
+/// The claims of several experiments in one table, each row led by its experiment's name
+/// (its section below), with the caption.
+pub fn summary(experiments: &[(&Spec, Vec<RunData>)]) -> String {
+    let mut t = format!(
+        "Each claim of the paper that an experiment below checks, in one row: its experiment, \
+         then {}:\n\n| experiment {HEAD}|---|---|---{RULE}",
+        columns_explained()
+    );
+    for (spec, data) in experiments {
+        for row in rows(spec, data) {
+            t.push_str(&format!("| `{}` {row}", spec.name));
+        }
+    }
+    t
 }
 
 #[cfg(test)]

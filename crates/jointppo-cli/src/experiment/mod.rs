@@ -82,6 +82,44 @@ pub fn run(options: &Options) -> Result<()> {
     )
 }
 
+/// Writes the claims of the experiments of `specs` in one table (stdout, and its section of
+/// `doc`), from their runs under `runs` (each under its experiment's name), else where each
+/// spec puts them.
+pub fn claims(specs: &[PathBuf], runs: Option<&Path>, doc: Option<&Path>) -> Result<()> {
+    let grids = specs
+        .iter()
+        .map(|path| {
+            let (spec, _) = Spec::read(path)?;
+            let out = match runs {
+                Some(runs) => runs.join(&spec.name),
+                None => spec
+                    .out
+                    .clone()
+                    .unwrap_or_else(|| Path::new("runs/experiments").join(&spec.name)),
+            };
+            let grid = spec.runs(&out);
+            Ok((spec, grid))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let experiments = grids
+        .iter()
+        .map(|(spec, grid)| Ok((spec, grid.iter().map(runs::load).collect::<Result<_>>()?)))
+        .collect::<Result<Vec<_>>>()?;
+    let mut command = String::from("jointppo claims");
+    for path in specs {
+        command.push_str(&format!(" --spec {}", path.display()));
+    }
+    if let Some(runs) = runs {
+        command.push_str(&format!(" --runs {}", runs.display()));
+    }
+    let body = format!("`{command}`\n\n{}", claims::summary(&experiments));
+    print!("{body}");
+    if let Some(doc) = doc {
+        report::replace_section(doc, "claims", &body)?;
+    }
+    Ok(())
+}
+
 /// What one run's directory holds.
 #[derive(Debug, PartialEq)]
 enum State {

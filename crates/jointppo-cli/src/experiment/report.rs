@@ -230,7 +230,7 @@ pub fn write(
 
 /// Puts `body` between `<!-- experiment:NAME:begin -->` and its end marker in `doc`
 /// (appended when the markers are not there yet); written to a temporary file and renamed.
-fn replace_section(doc: &Path, name: &str, body: &str) -> Result<()> {
+pub(super) fn replace_section(doc: &Path, name: &str, body: &str) -> Result<()> {
     let (begin, end) = (
         format!("<!-- experiment:{name}:begin -->"),
         format!("<!-- experiment:{name}:end -->"),
