@@ -271,13 +271,17 @@ impl Config {
 
     /// The observation size, action space and network with a gridnet's map size taken out
     /// (its height and width, the observation size that follows from them, the number of
-    /// cells the entity head chooses from): what stays when a gridnet moves to another map.
-    /// Other networks' as they are.
+    /// cells the entity head chooses from, whether its maps are padded): what stays when a
+    /// gridnet moves to other maps. Other networks' as they are.
     fn without_map(&self) -> Result<(usize, ActionSpace, NetworkConfig)> {
         let (obs_dim, mut action) = self.spaces()?;
         let mut network = self.network.clone();
-        if let NetworkConfig::Gridnet { obs_shape, .. } = &mut network {
+        if let NetworkConfig::Gridnet {
+            obs_shape, padded, ..
+        } = &mut network
+        {
             *obs_shape = [obs_shape[0], 0, 0];
+            *padded = false;
             if let ActionSpace::Discrete(d) = &mut action {
                 d.heads[0] = 0;
             }

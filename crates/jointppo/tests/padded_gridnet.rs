@@ -277,6 +277,33 @@ fn an_agent_trains_on_maps_of_several_sizes_and_plays_them_as_the_play_only_runt
         "{last:?}"
     );
 
+    // Resumed on other maps: another canvas, padded or not, is the same network; other
+    // widths are not.
+    let ckpt = std::env::temp_dir().join(format!(
+        "jointppo-padded-{}.ckpt.safetensors",
+        std::process::id()
+    ));
+    agent.save(&ckpt).unwrap();
+    let on_16 = [
+        format!("obs_dim={}", 27 * 256),
+        "action.heads=[256, 6, 4, 4, 4, 4, 7, 49]".to_string(),
+        "network.obs_shape=[27, 16, 16]".to_string(),
+    ];
+    for padded in ["true", "false"] {
+        let mut o = on_16.to_vec();
+        o.push(format!("network.padded={padded}"));
+        let (moved, _) = Agent::load_overriding(&ckpt, &o).unwrap();
+        assert_eq!(moved.stats().updates, 3);
+    }
+    let mut wider = on_16.to_vec();
+    wider.push("network.channels=[8, 16, 32]".to_string());
+    let Err(refused) = Agent::load_overriding(&ckpt, &wider) else {
+        panic!("a gridnet of other widths was resumed")
+    };
+    let refused = refused.to_string();
+    assert!(refused.contains("network"), "{refused}");
+    std::fs::remove_file(&ckpt).unwrap();
+
     let file = std::env::temp_dir().join(format!(
         "jointppo-padded-{}.policy.safetensors",
         std::process::id()
