@@ -26,8 +26,8 @@ import rts.units.UnitTypeTable;
 /**
  * A gridnet model ({@code Train --network gridnet}) is not tied to the map it was trained on:
  * trained on 8x8, the same file plays 8x8, 10x10, 12x12 and 16x16 from either seat, and its
- * training goes on on another map; a model of another network is refused on another map with a
- * message that says so.
+ * training goes on on another map, or on several sizes at once; a model of another network is
+ * refused on another map with a message that says so.
  */
 class GridnetTest {
     @Test
@@ -48,6 +48,17 @@ class GridnetTest {
             assertEquals(3, resumed.stats().updates());
             assertEquals(ObservationEncoder.size(10, 10), resumed.obsDim());
         }
+        // ... and on maps of several sizes at once (one env on each), padded to their 12x12 canvas.
+        Path several = out.resolve("on-8x8-and-12x12");
+        Train.run(new CommandLine(new String[] {"--out", several.toString(), "--resume", model.toString(), "--map",
+                "8x8,12x12", "--seat", "0", "--envs", "2", "--num-steps", "16", "--steps", "96", "--opponent",
+                "randombiased", "--max-steps", "200"}, Train.OPTIONS, Set.of()), several);
+        try (Agent resumed = Agent.load(several.resolve("final.safetensors"))) {
+            assertEquals(3, resumed.stats().updates());
+            assertEquals(ObservationEncoder.size(12, 12), resumed.obsDim());
+        }
+        assertTrue(TrainTest.checkpointConfig(several.resolve("final.safetensors")).getAsJsonObject("network")
+                .get("padded").getAsBoolean());
         UnitTypeTable utt = new UnitTypeTable();
         for (GameMap map : GameMap.values()) {
             for (int player : new int[] {0, 1}) {
