@@ -22,9 +22,10 @@ import jointppo.Stats;
 /**
  * A training run's metrics.jsonl (one line per PPO update) and progress lines: the win rate of
  * the last {@value #RECENT_GAMES} games, overall, per opponent, per seat and per opponent and
- * seat (an opponent can be far harder from one seat than from the other), each opponent's
- * raw rewards per game over its last {@value #RECENT_GAMES} games ({@link RecentRewards}), and
- * the learner's statistics.
+ * seat (an opponent can be far harder from one seat than from the other), per map and per map
+ * and opponent (a run on several maps learns them at its own pace each), each opponent's raw
+ * rewards per game over its last {@value #RECENT_GAMES} games ({@link RecentRewards}), and the
+ * learner's statistics.
  */
 final class MetricsLog implements Closeable {
     static final int RECENT_GAMES = 100;
@@ -37,10 +38,14 @@ final class MetricsLog implements Closeable {
     private final Map<String, RecentRewards> rewardsByOpponent = new LinkedHashMap<>();
     private final Map<Seat, GameRecord> bySeat = new EnumMap<>(Seat.class);
     private final Map<String, Map<Seat, GameRecord>> byOpponentSeat = new LinkedHashMap<>();
+    private final Map<String, GameRecord> byMap = new LinkedHashMap<>();
+    private final Map<String, Map<String, GameRecord>> byMapOpponent = new LinkedHashMap<>();
     private final long startStep;
     private final long startNanos = System.nanoTime();
 
-    MetricsLog(Path file, List<Opponent> opponents, List<Seat> seats, long startStep) throws IOException {
+    /** Env {@code i} plays {@code opponents.get(i)} on {@code maps.get(i)}, the agent in {@code seats.get(i)}. */
+    MetricsLog(Path file, List<Opponent> opponents, List<Seat> seats, List<GameMap> maps, long startStep)
+            throws IOException {
         keepLinesUpTo(file, startStep);
         this.out = new PrintWriter(Files.newBufferedWriter(file, StandardCharsets.UTF_8,
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND));
@@ -50,6 +55,9 @@ final class MetricsLog implements Closeable {
         for (int i = 0; i < opponents.size(); i++) {
             byOpponentSeat.computeIfAbsent(opponents.get(i).cliName(), k -> new EnumMap<>(Seat.class))
                     .putIfAbsent(seats.get(i), new GameRecord(RECENT_GAMES));
+            byMap.putIfAbsent(maps.get(i).name(), new GameRecord(RECENT_GAMES));
+            byMapOpponent.computeIfAbsent(maps.get(i).name(), k -> new LinkedHashMap<>())
+                    .putIfAbsent(opponents.get(i).cliName(), new GameRecord(RECENT_GAMES));
         }
         this.startStep = startStep;
     }
@@ -74,11 +82,13 @@ final class MetricsLog implements Closeable {
     }
 
     /**
-     * Records a finished game against {@code opponent}, the agent in {@code seat}, with its raw
-     * rewards summed over the game (any thread).
+     * Records a finished game against {@code opponent} on {@code map}, the agent in {@code seat},
+     * with its raw rewards summed over the game (any thread).
      */
-    void record(Opponent opponent, Seat seat, GameOutcome outcome, double[] gameRewards) {
+    void record(Opponent opponent, Seat seat, GameMap map, GameOutcome outcome, double[] gameRewards) {
         all.record(outcome);
+        byMap.get(map.name()).record(outcome);
+        byMapOpponent.get(map.name()).get(opponent.cliName()).record(outcome);
         byOpponent.get(opponent.cliName()).record(outcome);
         bySeat.get(seat).record(outcome);
         byOpponentSeat.get(opponent.cliName()).get(seat).record(outcome);
@@ -90,23 +100,37 @@ final class MetricsLog implements Closeable {
         double sps = (s.globalStep() - startStep) / ((System.nanoTime() - startNanos) / 1e9);
         String perOpponent = records(byOpponent);
         String perSeat = records(keyedBySeat(bySeat));
-        String perOpponentSeat = byOpponentSeat.entrySet().stream()
-                .map(e -> "\"" + e.getKey() + "\": " + records(keyedBySeat(e.getValue())))
-                .collect(Collectors.joining(", ", "{", "}"));
+        String perOpponentSeat = nested(byOpponentSeat.entrySet().stream()
+                .collect(Collectors.toMap(Map.Entry::getKey, e -> keyedBySeat(e.getValue()), (a, b) -> a,
+                        LinkedHashMap::new)));
         out.printf(Locale.ROOT,
                 "{\"global_step\": %d, \"update\": %d, \"win_rate\": %s, \"recent_games\": %d, \"games\": %d,"
                         + " \"wins\": %d, \"losses\": %d, \"draws\": %d, \"episodic_return_mean\": %s,"
                         + " \"env_steps_per_s\": %.1f, \"by_opponent\": %s, \"by_seat\": %s, \"by_opponent_seat\": %s,"
+                        + " \"by_map\": %s, \"by_map_opponent\": %s,"
                         + " \"game_rewards_by_opponent\": %s, %s\"learner\": %s}%n",
                 s.globalStep(), s.updates(), json(all.winRate()), all.recentCount(), all.total(), all.wins(),
                 all.losses(), all.draws(), json(s.episodicReturnMean()), sps, perOpponent, perSeat, perOpponentSeat,
-                rewards(rewardsByOpponent),
+                records(byMap), nested(byMapOpponent), rewards(rewardsByOpponent),
                 extra.isEmpty() ? "" : extra + ", ", s.json());
         out.flush();
-        System.out.printf(Locale.ROOT, "update %d  step %d  win rate %.2f over %d games  %.0f steps/s  %s%n",
-                s.updates(), s.globalStep(), all.winRate(), all.recentCount(), sps,
-                byOpponent.entrySet().stream().map(e -> String.format(Locale.ROOT, "%s %.2f",
-                        e.getKey(), e.getValue().winRate())).collect(Collectors.joining(", ")));
+        System.out.printf(Locale.ROOT, "update %d  step %d  win rate %.2f over %d games  %.0f steps/s  %s%s%n",
+                s.updates(), s.globalStep(), all.winRate(), all.recentCount(), sps, winRates(byOpponent),
+                byMap.size() > 1 ? "  maps: " + winRates(byMap) : "");
+    }
+
+    /** {@code key rate, ...} for a progress line. */
+    private static String winRates(Map<String, GameRecord> byKey) {
+        return byKey.entrySet().stream()
+                .map(e -> String.format(Locale.ROOT, "%s %.2f", e.getKey(), e.getValue().winRate()))
+                .collect(Collectors.joining(", "));
+    }
+
+    /** {@code {"outer": {records}, ...}}. */
+    private static String nested(Map<String, Map<String, GameRecord>> byKeys) {
+        return byKeys.entrySet().stream()
+                .map(e -> "\"" + e.getKey() + "\": " + records(e.getValue()))
+                .collect(Collectors.joining(", ", "{", "}"));
     }
 
     private static Map<String, GameRecord> keyedBySeat(Map<Seat, GameRecord> records) {

@@ -51,7 +51,7 @@ final class MicroRtsBatchEnv implements BatchEnv {
                 System.arraycopy(current.obs(), i * d, finalObs, i * d, d);
             }
             if (next.outcomes()[i] != null) {
-                metrics.record(opponents.get(i), env.seat(i), next.outcomes()[i],
+                metrics.record(opponents.get(i), env.seat(i), env.map(i), next.outcomes()[i],
                         next.gameRewards()[i]);
             }
         }

@@ -184,6 +184,11 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         return seats[i];
     }
 
+    /** The map env {@code i} plays. */
+    public GameMap map(int i) {
+        return maps.get(i);
+    }
+
     /** Issues the agent's actions ({@code [numEnvs * 8]}, see {@link Action}). */
     public Step step(Action action) {
         int[][] actions = new int[numEnvs()][SUB_ACTIONS];

@@ -120,7 +120,7 @@ public final class Train {
         try (Agent agent = agentFor(cl, mapsGiven, overrides);
                 MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), maps, Canvas.of(mapsGiven), opponents,
                         seats, cl.getInt("max-steps", 2000), rewardWeights);
-                MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats,
+                MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats, maps,
                         agent.stats().globalStep())) {
             if (agent.numEnvs() != envs || agent.obsDim() != env.obsDim()) {
                 throw new IllegalArgumentException("the checkpoint's agent has " + agent.numEnvs()
@@ -144,7 +144,7 @@ public final class Train {
                 step += envs;
                 for (int i = 0; i < envs; i++) {
                     if (next.outcomes()[i] != null) {
-                        metrics.record(opponents.get(i), seats.get(i), next.outcomes()[i],
+                        metrics.record(opponents.get(i), seats.get(i), maps.get(i), next.outcomes()[i],
                                 next.gameRewards()[i]);
                     }
                 }
@@ -194,7 +194,7 @@ public final class Train {
         o.add("async.samplers=" + samplers);
         o.add("async.batch_size=" + envs * cl.getInt("num-steps", 256));
         int maxSteps = cl.getInt("max-steps", 2000);
-        try (MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats, 0)) {
+        try (MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats, maps, 0)) {
             List<MicroRtsVecEnv> opened = java.util.Collections.synchronizedList(new ArrayList<>());
             try (Agent agent = AsyncTraining.train(AgentConfig.paperPreset(), o, i -> {
                 List<Opponent> mine = opponents.subList(i * perSampler, (i + 1) * perSampler);

@@ -119,6 +119,16 @@ class TrainTest {
                 assertEquals(27 * 16 * 16, trained.obsDim(), learner);
                 assertTrue(trained.stats().globalStep() >= 128, learner);
             }
+            // Each map's games are counted apart, per opponent too.
+            List<String> lines = Files.readAllLines(run.resolve("metrics.jsonl"));
+            JsonObject last = JsonParser.parseString(lines.get(lines.size() - 1)).getAsJsonObject();
+            JsonObject byMap = last.getAsJsonObject("by_map");
+            assertEquals(Set.of("8x8", "16x16"), byMap.keySet(), learner);
+            int games = byMap.entrySet().stream()
+                    .mapToInt(e -> e.getValue().getAsJsonObject().get("games").getAsInt()).sum();
+            assertEquals(last.get("games").getAsInt(), games, learner + ": " + byMap);
+            assertEquals(Set.of("randombiased"), last.getAsJsonObject("by_map_opponent").getAsJsonObject("16x16")
+                    .keySet(), learner);
         }
     }
 
