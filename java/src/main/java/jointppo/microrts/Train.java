@@ -85,6 +85,7 @@ public final class Train {
         List<Opponent> opponents = entries.stream().map(Entry::opponent).toList();
         List<Seat> seats = dealSeats(cl.get("seat", "both"), entries);
         List<GameMap> maps = dealMaps(mapsGiven, Seat.parse(cl.get("seat", "both"), "--seat").size(), entries);
+        unmet(opponents, maps, mapsGiven).forEach(System.err::println);
         List<String> overrides = overrides(cl, mapsGiven, envs);
         double[] rewardWeights = rewardWeights(cl.get("reward-weights", null));
         Files.createDirectories(out);
@@ -336,6 +337,26 @@ public final class Train {
      * the maps, so its {@code k}-th env plays map {@code (k / seats) mod maps}; an opponent with
      * {@code seats x maps} envs meets the agent on every map from every seat.
      */
+    /**
+     * A warning for each opponent that meets some of {@code mapsGiven} in none of its envs (it
+     * needs a multiple of seats x maps envs to meet each map from each seat), else none.
+     */
+    static List<String> unmet(List<Opponent> opponents, List<GameMap> maps, List<GameMap> mapsGiven) {
+        java.util.Map<String, java.util.Set<GameMap>> met = new java.util.LinkedHashMap<>();
+        for (int i = 0; i < opponents.size(); i++) {
+            met.computeIfAbsent(opponents.get(i).cliName(), k -> new java.util.HashSet<>()).add(maps.get(i));
+        }
+        List<String> warnings = new ArrayList<>();
+        met.forEach((opponent, seen) -> {
+            List<String> missing = mapsGiven.stream().filter(m -> !seen.contains(m)).map(GameMap::name).toList();
+            if (!missing.isEmpty()) {
+                warnings.add("warning: " + opponent + " plays no env on " + String.join(", ", missing)
+                        + " (an opponent's k-th env plays map (k / seats) mod maps: give it a multiple of seats x maps envs)");
+            }
+        });
+        return warnings;
+    }
+
     static List<GameMap> dealMaps(List<GameMap> maps, int seats, List<Entry> entries) {
         java.util.Map<Opponent, Integer> met = new java.util.HashMap<>();
         List<GameMap> dealt = new ArrayList<>();

@@ -85,6 +85,14 @@ class TrainTest {
         List<Train.Entry> entries = Train.dealEntries("passive,workerrush", 8);
         // Each opponent's 4 envs: seat 0 and 1 on the first map, then on the second.
         assertEquals(List.of(a, a, a, a, four, four, four, four), Train.dealMaps(List.of(a, four), 2, entries));
+        List<Opponent> opponents = entries.stream().map(Train.Entry::opponent).toList();
+        assertEquals(List.of(), Train.unmet(opponents, Train.dealMaps(List.of(a, four), 2, entries), List.of(a, four)));
+        // With 2 envs each, an opponent's two seats take the first map only: the warning says so.
+        List<Train.Entry> few = Train.dealEntries("passive,workerrush", 4);
+        List<String> warnings = Train.unmet(few.stream().map(Train.Entry::opponent).toList(),
+                Train.dealMaps(List.of(a, four), 2, few), List.of(a, four));
+        assertEquals(2, warnings.size(), warnings.toString());
+        assertTrue(warnings.get(0).startsWith("warning: passive plays no env on FourBasesWorkers8x8"), warnings.toString());
         Train.run(args("--out", out.toString(), "--envs", "4", "--num-steps", "16", "--steps", "128",
                 "--map", "basesWorkers8x8A,FourBasesWorkers8x8", "--network", "gridnet", "--opponent", "passive",
                 "--max-steps", "50"), out);
