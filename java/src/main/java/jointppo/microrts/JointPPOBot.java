@@ -92,7 +92,7 @@ public class JointPPOBot extends AI {
     private final Policy policy;
     /** Models for the maps they were trained on, played there in place of {@link #policy}. */
     private final Specialists specialists;
-    /** The specialists' policies loaded so far, by model file name. */
+    /** The specialists' policies loaded so far, by model file name (and moved to a map size, by both). */
     private final Map<String, Policy> specialistPolicies = new HashMap<>();
     /** The map (the game's board object) {@link #specialist} was looked up for. */
     private PhysicalGameState lookedUp;
@@ -322,17 +322,38 @@ public class JointPPOBot extends AI {
         int w = pgs.getWidth();
         if (specialist.isPresent()) {
             Specialists.Specialist s = specialist.get();
-            Policy p = specialistPolicies.computeIfAbsent(s.model(), m -> {
-                Policy loaded = Policy.load(Specialists.modelFile(s));
-                loaded.seed(seed);
-                return loaded;
-            });
-            if (p.obsDim() == ObservationEncoder.size(h, w)) {
+            Policy p = specialistFor(s, h, w);
+            if (p != null) {
                 announce(w + "x" + h + " with " + s.model() + " (the specialist for " + s.map() + ")");
                 return p;
             }
         }
         return policyFor(h, w);
+    }
+
+    /**
+     * Specialist {@code s} for an {@code h x w} map: as loaded where that is its own size, else
+     * (a gridnet trained on the canvas of several maps) its weights for this size; null where it
+     * plays neither. Kept by model and size.
+     */
+    private Policy specialistFor(Specialists.Specialist s, int h, int w) {
+        Policy loaded = specialistPolicies.computeIfAbsent(s.model(), m -> {
+            Policy p = Policy.load(Specialists.modelFile(s));
+            p.seed(seed);
+            return p;
+        });
+        if (loaded.obsDim() == ObservationEncoder.size(h, w)) {
+            return loaded;
+        }
+        return specialistPolicies.computeIfAbsent(s.model() + " at " + w + "x" + h, k -> {
+            try {
+                Policy p = loaded.forMap(h, w);
+                p.seed(seed);
+                return p;
+            } catch (IllegalArgumentException notSizeFree) {
+                return null;
+            }
+        });
     }
 
     /**

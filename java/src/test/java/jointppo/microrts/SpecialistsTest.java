@@ -22,7 +22,8 @@ import rts.units.UnitTypeTable;
 /**
  * Specialists: a map is known from inside a game by its fingerprint (size, walls, bases and
  * resources), the same at every cycle and different for each competition map; the bot plays a
- * map's specialist there and its own model or fallback elsewhere; a bad index is refused naming
+ * map's specialist there (moved to the map's size where it was trained on another) and its own
+ * model or fallback elsewhere; a bad index is refused naming
  * its line; the committed index names models that exist.
  */
 class SpecialistsTest {
@@ -70,6 +71,19 @@ class SpecialistsTest {
                     new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, one)).contains("(its own map size)"));
             assertTrue(choiceOn(special, seat, new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, Specialists.NONE))
                     .contains("the size-free fallback"), "a bot given no specialists plays none");
+        }
+    }
+
+    /** A gridnet specialist of another size (one trained on several maps' canvas) is moved to its map's. */
+    @Test
+    void aSpecialistOfAnotherSizeIsMovedToItsMap() throws Exception {
+        GameMap other = GameMap.parse("NoWhereToRun9x8");
+        Specialists index = Specialists.parse(MapFingerprint.of(load(other))
+                + " microrts-gridnet-8x8A.safetensors NoWhereToRun9x8\n", "test index");
+        Path model = BuildTree.root().orElseThrow().resolve(JointPPOBot.DEFAULT_MODEL);
+        for (Seat seat : Seat.values()) {
+            assertEquals(" with microrts-gridnet-8x8A.safetensors (the specialist for NoWhereToRun9x8)",
+                    choiceOn(other, seat, new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, index)));
         }
     }
 
