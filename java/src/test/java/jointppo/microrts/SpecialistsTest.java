@@ -59,31 +59,24 @@ class SpecialistsTest {
     @Test
     void theBotPlaysTheSpecialistOnItsMapAndItsOwnModelsElsewhere() throws Exception {
         GameMap special = GameMap.parse("basesWorkers8x8A");
+        // The same gridnet listed for a map of another size too (as one trained on several maps' canvas).
+        GameMap other = GameMap.parse("NoWhereToRun9x8");
         Specialists one = Specialists.parse(MapFingerprint.of(load(special))
-                + " microrts-gridnet-8x8A.safetensors basesWorkers8x8A  # the transfer run\n", "test index");
+                + " microrts-gridnet-8x8A.safetensors basesWorkers8x8A  # the transfer run\n"
+                + MapFingerprint.of(load(other)) + " microrts-gridnet-8x8A.safetensors NoWhereToRun9x8\n", "test index");
         Path model = BuildTree.root().orElseThrow().resolve(JointPPOBot.DEFAULT_MODEL);
         for (Seat seat : Seat.values()) {
             assertEquals(" with microrts-gridnet-8x8A.safetensors (the specialist for basesWorkers8x8A)",
                     choiceOn(special, seat, new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, one)));
+            assertEquals(" with microrts-gridnet-8x8A.safetensors (the specialist for NoWhereToRun9x8)",
+                    choiceOn(other, seat, new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, one)),
+                    "moved to its map's size");
             assertTrue(choiceOn(GameMap.parse("FourBasesWorkers8x8"), seat,
                     new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, one)).contains("the size-free fallback"));
             assertTrue(choiceOn(GameMap.parse("10x10"), seat,
                     new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, one)).contains("(its own map size)"));
             assertTrue(choiceOn(special, seat, new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, Specialists.NONE))
                     .contains("the size-free fallback"), "a bot given no specialists plays none");
-        }
-    }
-
-    /** A gridnet specialist of another size (one trained on several maps' canvas) is moved to its map's. */
-    @Test
-    void aSpecialistOfAnotherSizeIsMovedToItsMap() throws Exception {
-        GameMap other = GameMap.parse("NoWhereToRun9x8");
-        Specialists index = Specialists.parse(MapFingerprint.of(load(other))
-                + " microrts-gridnet-8x8A.safetensors NoWhereToRun9x8\n", "test index");
-        Path model = BuildTree.root().orElseThrow().resolve(JointPPOBot.DEFAULT_MODEL);
-        for (Seat seat : Seat.values()) {
-            assertEquals(" with microrts-gridnet-8x8A.safetensors (the specialist for NoWhereToRun9x8)",
-                    choiceOn(other, seat, new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, index)));
         }
     }
 
