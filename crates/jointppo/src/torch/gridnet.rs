@@ -61,7 +61,11 @@ impl Extents {
     /// (at least one), or `None` where every sample fills the map (nothing to mask).
     fn of(x: &Tensor) -> Option<Extents> {
         let size = x.size();
-        let occupied = x.ne(0.0).any_dim(1, false);
+        // A sum, not `ne(0).any`: a tenth of the time on a CPU.
+        let occupied = x
+            .abs()
+            .sum_dim_intlist([1i64].as_slice(), false, Kind::Float)
+            .gt(0.0);
         let last = |any: Tensor, n: i64| {
             let place = Tensor::arange_start(1, n + 1, (Kind::Int64, x.device()));
             (any.to_kind(Kind::Int64) * place)
@@ -92,23 +96,30 @@ impl Extents {
         }
     }
 
-    /// `[B, 1, h, w]`, true on the cells of a `h x w` layer outside each sample's extent.
-    fn outside(&self, x: &Tensor) -> Tensor {
+    /// `[B, 1, h, w]` in `x`'s kind, for `x` of `h x w` cells: 1 on each sample's own cells,
+    /// 0 beyond. Arithmetic with it keeps `x`'s channels-last strides, where `masked_fill`
+    /// would not (and the max-pool after it would take its generic kernel, 8x slower).
+    fn inside(&self, x: &Tensor) -> Tensor {
         let size = x.size();
-        let beyond = |n: &Tensor, side: i64| {
+        let within = |n: &Tensor, side: i64| {
             Tensor::arange(side, (Kind::Int64, x.device()))
                 .unsqueeze(0)
-                .ge_tensor(&n.unsqueeze(1))
+                .lt_tensor(&n.unsqueeze(1))
         };
-        let rows = beyond(&self.rows, size[2]).unsqueeze(2);
-        let columns = beyond(&self.columns, size[3]).unsqueeze(1);
-        rows.logical_or(&columns).unsqueeze(1)
+        let rows = within(&self.rows, size[2]).unsqueeze(2);
+        let columns = within(&self.columns, size[3]).unsqueeze(1);
+        rows.logical_and(&columns).unsqueeze(1).to_kind(x.kind())
     }
 
     /// `x` with zeros outside the extents: what an unpadded layer pads with (the
-    /// convolutions' zero padding; past the decoder's cells, nothing).
+    /// convolutions' zero padding; past the decoder's cells, nothing). `x` must be finite.
     fn zero_outside(&self, x: &Tensor) -> Tensor {
-        x.masked_fill(&self.outside(x), 0.0)
+        x * self.inside(x)
+    }
+
+    /// `x` with -inf outside the extents: what an unpadded max-pool pads with.
+    fn neg_inf_outside(&self, x: &Tensor) -> Tensor {
+        x + self.inside(x).log()
     }
 
     /// Cells per sample, `[B, 1]`, as `kind`.
@@ -234,8 +245,7 @@ impl Gridnet {
         for conv in &self.encoder {
             x = conv.forward(&x);
             if let Some(e) = &extents {
-                // The pool's own padding is -inf: so are the cells beyond the map.
-                x = x.masked_fill(&e.outside(&x), f64::NEG_INFINITY);
+                x = e.neg_inf_outside(&x);
             }
             x = x.max_pool2d(3, 2, 1, 1, false).relu();
             if let Some(e) = &extents {
