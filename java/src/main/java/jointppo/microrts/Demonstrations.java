@@ -38,22 +38,23 @@ public final class Demonstrations {
     private final List<int[]> actions = new ArrayList<>();
     private int skipped;
 
-    private final GameMap map;
+    private final Canvas canvas;
 
-    /** No rows yet, for {@code map}. */
-    public Demonstrations(GameMap map) {
-        this.map = map;
-        this.obsDim = ObservationEncoder.size(map.height(), map.width());
-        this.maskLen = ActionMasks.size(map.cells());
+    /** No rows yet, for maps that fit on {@code canvas} (each row laid out on it, as training lays out its maps). */
+    public Demonstrations(Canvas canvas) {
+        this.canvas = canvas;
+        this.obsDim = canvas.obsDim();
+        this.maskLen = canvas.maskLen();
     }
 
     /**
-     * Adds {@code games} games of {@code expert} in {@code seat} against {@code opponent}, each
-     * at most {@code maxCycles} cycles, the expert's actions replaced in play with probability
-     * {@code noise} (drawn from {@code seed}); returns the rows they gave.
+     * Adds {@code games} games on {@code map} of {@code expert} in {@code seat} against
+     * {@code opponent}, each at most {@code maxCycles} cycles, the expert's actions replaced in
+     * play with probability {@code noise} (drawn from {@code seed}); returns the rows they gave.
      */
-    public int record(Path micrortsHome, UnitTypeTable utt, Opponent expert, Opponent opponent, Seat seat, int games,
-            int maxCycles, double noise, long seed) throws Exception {
+    public int record(Path micrortsHome, UnitTypeTable utt, GameMap map, Opponent expert, Opponent opponent, Seat seat,
+            int games, int maxCycles, double noise, long seed) throws Exception {
+        canvas.checkFits("map " + map.name(), map.height(), map.width());
         if (!(noise >= 0 && noise <= 1)) {
             throw new IllegalArgumentException("noise must be in [0, 1], got " + noise);
         }
@@ -114,7 +115,6 @@ public final class Demonstrations {
         int w = gs.getPhysicalGameState().getWidth();
         int h = gs.getPhysicalGameState().getHeight();
         int cells = w * h;
-        Canvas canvas = new Canvas(h, w);
         int radius = utt.getMaxAttackRange() * 2 + 1;
         Set<Unit> free = ActionMasks.freeUnits(gs, player);
         if (free.isEmpty()) {
@@ -135,7 +135,8 @@ public final class Demonstrations {
                 continue;
             }
             seat.turnAction(action, cells);
-            if (!legal(mask, cells, action)) {
+            action[0] = canvas.place(action[0], w);
+            if (!legal(mask, canvas.cells(), action)) {
                 skipped++;
                 continue;
             }

@@ -76,10 +76,7 @@ public final class Train {
         }
         List<GameMap> mapsGiven = Arrays.stream(cl.get("map", "10x10").split(",")).map(String::trim)
                 .map(GameMap::parse).toList();
-        if (!GameMap.oneSize(mapsGiven) && !cl.has("resume") && !cl.get("network", "mlp").equals("gridnet")) {
-            throw new IllegalArgumentException("--map " + cl.get("map", "") + ": " + severalSizes(mapsGiven)
-                    + ", not --network " + cl.get("network", "mlp"));
-        }
+        checkSizes(cl, mapsGiven);
         int envs = cl.getInt("envs", 24);
         List<Entry> entries = dealEntries(cl.get("opponent", "coacai"), envs);
         List<Opponent> opponents = entries.stream().map(Entry::opponent).toList();
@@ -95,6 +92,17 @@ public final class Train {
             trainSerial(cl, out, mapsGiven, maps, opponents, seats, overrides, rewardWeights);
         } else {
             trainAsync(cl, out, Canvas.of(mapsGiven), maps, opponents, seats, overrides, rewardWeights);
+        }
+    }
+
+    /**
+     * Refuses maps of several sizes to a new agent of any network but the gridnet (a resumed
+     * one's network is the checkpoint's, which {@link #resume} checks).
+     */
+    static void checkSizes(CommandLine cl, List<GameMap> maps) {
+        if (!GameMap.oneSize(maps) && !cl.has("resume") && !cl.get("network", "mlp").equals("gridnet")) {
+            throw new IllegalArgumentException("--map " + cl.get("map", "") + ": " + severalSizes(maps)
+                    + ", not --network " + cl.get("network", "mlp"));
         }
     }
 
