@@ -39,9 +39,19 @@ public final class Demonstrations {
     private int skipped;
 
     private final Canvas canvas;
+    /** The most entries one Java array holds (the VMs' limit, a little under 2^31). */
+    static final long MAX_ARRAY = Integer.MAX_VALUE - 8;
+    /** The most entries {@link #masks} may hold: {@link #MAX_ARRAY}, less in tests. */
+    private final long maxEntries;
 
     /** No rows yet, for maps that fit on {@code canvas} (each row laid out on it, as training lays out its maps). */
     public Demonstrations(Canvas canvas) {
+        this(canvas, MAX_ARRAY);
+    }
+
+    /** As above, refusing more rows than {@code maxEntries} mask entries hold. */
+    Demonstrations(Canvas canvas, long maxEntries) {
+        this.maxEntries = maxEntries;
         this.canvas = canvas;
         this.obsDim = canvas.obsDim();
         this.maskLen = canvas.maskLen();
@@ -139,6 +149,11 @@ public final class Demonstrations {
             if (!legal(mask, canvas.cells(), action)) {
                 skipped++;
                 continue;
+            }
+            if ((long) (rows() + 1) * maskLen > maxEntries) {
+                throw new IllegalStateException("the demonstrations fill the most one array holds (" + rows()
+                        + " rows of " + maskLen + " mask entries on the " + canvas.width() + "x" + canvas.height()
+                        + " canvas): record fewer games, opponents or maps");
             }
             obs.add(seen);
             masks.add(mask);

@@ -97,6 +97,14 @@ class ImitateTest {
         }
         assertThrows(IllegalArgumentException.class, () -> d.record(MicrortsHome.locate(), new UnitTypeTable(),
                 GameMap.BASES_WORKERS_16X16, Opponent.PASSIVE, Opponent.PASSIVE, Seat.PLAYER_0, 1, 10, 0, 1));
+        // More rows than one array holds are refused as they come, not by an overflow at the end.
+        Demonstrations full = new Demonstrations(canvas, 10L * canvas.maskLen());
+        IllegalStateException e0 = assertThrows(IllegalStateException.class, () -> full.record(MicrortsHome.locate(),
+                new UnitTypeTable(), GameMap.BASES_WORKERS_8X8, Opponent.parse("workerrush"), Opponent.PASSIVE,
+                Seat.PLAYER_0, 1, 150, 0, 1));
+        assertTrue(e0.getMessage().contains("10 rows of " + canvas.maskLen() + " mask entries")
+                && e0.getMessage().contains("record fewer games"), e0.getMessage());
+        assertEquals(10, full.rows());
 
         Path ckpt = dir.resolve("imitated.safetensors");
         Imitate.run(new CommandLine(new String[] {"--out", ckpt.toString(), "--expert", "workerrush", "--opponent",
