@@ -43,6 +43,8 @@ public final class MicroRtsVecEnv implements AutoCloseable {
     private final List<GameMap> maps;
     private final Canvas canvas;
     private final int maxSteps;
+    /** Each env's game ends, as a draw, at this many cycles (0: no limit); see {@link #cutAtCycles}. */
+    private final int[] maxCycles;
     private final Seat[] seats;
     private final int[] players;
     private final double[] rewardWeights;
@@ -95,6 +97,7 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         this.seats = seats.toArray(new Seat[0]);
         this.players = seats.stream().mapToInt(Seat::player).toArray();
         this.gameRewards = new double[seats.size()][REWARDS.size()];
+        this.maxCycles = new int[seats.size()];
         UnitTypeTable utt = new UnitTypeTable();
         RewardFunctionInterface[] rewards = {
             new WinLossRewardFunction(), new ResourceGatherRewardFunction(),
@@ -129,6 +132,62 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         } catch (ReflectiveOperationException e) {
             throw new IllegalStateException("this microrts.jar's JNIClient has no mapPath to set: " + e, e);
         }
+    }
+
+    /**
+     * Ends each env's games, as draws cut off (truncated), once they reach {@code limit} of the
+     * env's map in game cycles, as a tournament ends a game at its cycle limit
+     * ({@link GameMap#competitionCycles}); the step limit still applies. Returns this env.
+     */
+    public MicroRtsVecEnv cutAtCycles(java.util.function.ToIntFunction<GameMap> limit) {
+        for (int i = 0; i < maxCycles.length; i++) {
+            maxCycles[i] = limit.applyAsInt(maps.get(i));
+            if (maxCycles[i] < 1) {
+                throw new IllegalArgumentException("a cycle limit must be at least 1, not " + maxCycles[i]
+                        + " (map " + maps.get(i).name() + ")");
+            }
+        }
+        return this;
+    }
+
+    /** The cycle env {@code i}'s game is at (the engine keeps its state in a field it does not expose). */
+    private int cycle(int i) {
+        try {
+            return ((rts.GameState) JNI_CLIENT_GAME.get(client.clients[i])).getTime();
+        } catch (IllegalAccessException e) {
+            throw new IllegalStateException("cannot read the game of env " + i + ": " + e, e);
+        }
+    }
+
+    private static final java.lang.reflect.Field JNI_CLIENT_GAME = jniClientGame();
+
+    private static java.lang.reflect.Field jniClientGame() {
+        try {
+            java.lang.reflect.Field gs = tests.JNIClient.class.getDeclaredField("gs");
+            gs.setAccessible(true);
+            return gs;
+        } catch (ReflectiveOperationException e) {
+            throw new IllegalStateException("this microrts.jar's JNIClient has no game state gs: " + e, e);
+        }
+    }
+
+    /**
+     * Starts a new game in each env of {@code r} whose game reached its cycle limit undecided,
+     * as {@code JNIVecClient} does at its step limit (the new game's observation in {@code r},
+     * done set); returns which.
+     */
+    private boolean[] cutAtCycleLimits(JNIVecClient.Responses r) {
+        boolean[] cut = new boolean[numEnvs()];
+        for (int i = 0; i < cut.length; i++) {
+            if (maxCycles[i] > 0 && !r.done[i][0] && cycle(i) >= maxCycles[i]) {
+                final int env = i;
+                r.observation[i] = engine(() -> client.clients[env].reset(players[env])).observation;
+                r.done[i][0] = true;
+                client.envSteps[i] = 0;
+                cut[i] = true;
+            }
+        }
+        return cut;
     }
 
     /** A copy of Gym-μRTS's reward weights, {@code {10, 1, 1, 0.2, 1, 4}}, and 0 for each of ours. */
@@ -215,6 +274,7 @@ public final class MicroRtsVecEnv implements AutoCloseable {
         }
         int[] stepsBefore = client.envSteps.clone();
         JNIVecClient.Responses r = engine(() -> client.step(actions, players));
+        boolean[] cut = cutAtCycleLimits(r);
         float[] rewards = new float[n];
         boolean[] terminated = new boolean[n];
         boolean[] truncated = new boolean[n];
@@ -231,7 +291,7 @@ public final class MicroRtsVecEnv implements AutoCloseable {
             if (r.done[i][0]) {
                 outcomes[i] = GameOutcome.fromWinLossReward(raw[0]);
                 // JNIVecClient reports its step limit as done too; undecided there means cut off.
-                truncated[i] = outcomes[i] == GameOutcome.DRAW && stepsBefore[i] + 1 >= maxSteps;
+                truncated[i] = outcomes[i] == GameOutcome.DRAW && (stepsBefore[i] + 1 >= maxSteps || cut[i]);
                 terminated[i] = !truncated[i];
                 finished[i] = gameRewards[i].clone();
                 Arrays.fill(gameRewards[i], 0);

@@ -36,12 +36,14 @@ public final class Train {
                          [--loss compound|sub-action|mix-ratio|mix-loss] [--w 0.5] [--clip 0.1]
                          [--seed 1] [--network mlp|cnn|gridnet] [--learner serial|async] [--samplers 2]
                          [--checkpoint-every 10] [--resume CKPT] [--set key.path=value ...]
-                         [--reward-weights 10,1,1,0.2,1,4,0,0]
+                         [--reward-weights 10,1,1,0.2,1,4,0,0] [--competition-cycles]
               opponents are dealt to the envs round-robin (any bot Opponent knows, by short or class name,
               or a model file, FILE.safetensors: an earlier checkpoint to play against itself);
               --seat both: each opponent's envs alternate between the agent as player 0 and as player 1;
               an entry NAME@0 or NAME@1 seats the agent as that player in all of its envs, whatever --seat says;
-              --steps counts env steps (unit actions);
+              --steps counts env steps (unit actions), --max-steps too (a game cut there is a draw);
+              --competition-cycles: a game also ends, a draw, at the competition's cycle limit for its map
+              (3000 cycles up to 8x8, 4000 to 16x16, 5000 to 24x24, 6000 to 32x32, 8000 beyond);
               --reward-weights weigh WinLoss, ResourceGather, ProduceWorker, ProduceBuilding, Attack,
               ProduceCombatUnit (Gym-μRTS's six, its weights by default), then ours: FirstBarracks (a
               barracks completed while none stands) and HitpointsLost (the hitpoints the agent's units lost;
@@ -56,6 +58,7 @@ public final class Train {
               sizes train only a gridnet (--network gridnet, or --resume of a gridnet's checkpoint): each
               map is laid out in the top-left corner of the largest height x largest width, zero-padded
               async: --envs are split over --samplers threads, --resume and checkpoints are serial only""";
+    static final Set<String> FLAGS = Set.of("competition-cycles");
     static final Set<String> OPTIONS = Set.of("out", "map", "opponent", "envs", "steps", "num-steps",
             "max-steps", "network", "loss", "w", "clip", "seed", "learner", "samplers", "checkpoint-every",
             "resume", "seat", "reward-weights");
@@ -64,7 +67,7 @@ public final class Train {
 
     public static void main(String[] args) throws Exception {
         CommandLine.run(USAGE, () -> {
-            CommandLine cl = new CommandLine(args, OPTIONS, Set.of());
+            CommandLine cl = new CommandLine(args, OPTIONS, FLAGS);
             run(cl, Path.of(cl.required("out")));
         });
     }
@@ -127,8 +130,8 @@ public final class Train {
         // Installed first and released last: shutdown waits until the agent is saved and freed.
         StopSignal stop = StopSignal.install();
         try (Agent agent = agentFor(cl, mapsGiven, overrides);
-                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), maps, Canvas.of(mapsGiven), opponents,
-                        seats, cl.getInt("max-steps", 2000), rewardWeights);
+                MicroRtsVecEnv env = cycleLimits(cl, new MicroRtsVecEnv(MicrortsHome.locate(), maps,
+                        Canvas.of(mapsGiven), opponents, seats, cl.getInt("max-steps", 2000), rewardWeights));
                 MetricsLog metrics = new MetricsLog(out.resolve("metrics.jsonl"), opponents, seats, maps,
                         agent.stats().globalStep())) {
             if (agent.numEnvs() != envs || agent.obsDim() != env.obsDim()) {
@@ -174,6 +177,11 @@ public final class Train {
         }
     }
 
+    /** {@code env}, its games cut at the competition's cycle limits where {@code --competition-cycles} says so. */
+    private static MicroRtsVecEnv cycleLimits(CommandLine cl, MicroRtsVecEnv env) {
+        return cl.has("competition-cycles") ? env.cutAtCycles(GameMap::competitionCycles) : env;
+    }
+
     /** Writes {@code checkpoint.safetensors} and a copy named by the update count. */
     private static void checkpoint(Agent agent, Path out, long updates) throws IOException {
         agent.save(out.resolve("checkpoint.safetensors"));
@@ -207,9 +215,9 @@ public final class Train {
             List<MicroRtsVecEnv> opened = java.util.Collections.synchronizedList(new ArrayList<>());
             try (Agent agent = AsyncTraining.train(AgentConfig.paperPreset(), o, i -> {
                 List<Opponent> mine = opponents.subList(i * perSampler, (i + 1) * perSampler);
-                MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(),
+                MicroRtsVecEnv env = cycleLimits(cl, new MicroRtsVecEnv(MicrortsHome.locate(),
                         maps.subList(i * perSampler, (i + 1) * perSampler), canvas, mine,
-                        seats.subList(i * perSampler, (i + 1) * perSampler), maxSteps, rewardWeights);
+                        seats.subList(i * perSampler, (i + 1) * perSampler), maxSteps, rewardWeights));
                 opened.add(env);
                 return new MicroRtsBatchEnv(env, mine, metrics);
             }, json -> {

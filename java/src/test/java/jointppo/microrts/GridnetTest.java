@@ -34,7 +34,7 @@ class GridnetTest {
     void aGridnetTrainedOnOneMapPlaysEveryMapFromEitherSeat(@TempDir Path out) throws Exception {
         Train.run(new CommandLine(new String[] {"--out", out.toString(), "--map", "8x8", "--network", "gridnet",
                 "--envs", "2", "--num-steps", "16", "--steps", "64", "--opponent", "randombiased", "--max-steps", "200",
-                "--set", "network.channels=[8, 16, 16, 16]"}, Train.OPTIONS, Set.of()), out);
+                "--set", "network.channels=[8, 16, 16, 16]"}, Train.OPTIONS, Train.FLAGS), out);
         Path model = out.resolve("final.safetensors");
         try (Agent trained = Agent.load(model)) {
             assertEquals(2, trained.stats().updates());
@@ -43,7 +43,7 @@ class GridnetTest {
         Path moved = out.resolve("on-10x10");
         Train.run(new CommandLine(new String[] {"--out", moved.toString(), "--resume", model.toString(), "--map", "10x10",
                 "--envs", "2", "--num-steps", "16", "--steps", "96", "--opponent", "randombiased", "--max-steps", "200"},
-                Train.OPTIONS, Set.of()), moved);
+                Train.OPTIONS, Train.FLAGS), moved);
         try (Agent resumed = Agent.load(moved.resolve("final.safetensors"))) {
             assertEquals(3, resumed.stats().updates());
             assertEquals(ObservationEncoder.size(10, 10), resumed.obsDim());
@@ -52,7 +52,7 @@ class GridnetTest {
         Path several = out.resolve("on-8x8-and-12x12");
         Train.run(new CommandLine(new String[] {"--out", several.toString(), "--resume", model.toString(), "--map",
                 "8x8,12x12", "--seat", "0", "--envs", "2", "--num-steps", "16", "--steps", "96", "--opponent",
-                "randombiased", "--max-steps", "200"}, Train.OPTIONS, Set.of()), several);
+                "randombiased", "--max-steps", "200"}, Train.OPTIONS, Train.FLAGS), several);
         try (Agent resumed = Agent.load(several.resolve("final.safetensors"))) {
             assertEquals(3, resumed.stats().updates());
             assertEquals(ObservationEncoder.size(12, 12), resumed.obsDim());
@@ -118,7 +118,7 @@ class GridnetTest {
         Path out = dir.resolve("moved");
         Exception refused = assertThrows(Exception.class, () -> Train.run(new CommandLine(new String[] {"--out",
                 out.toString(), "--resume", ckpt.toString(), "--map", "16x16", "--envs", "1", "--steps", "64"},
-                Train.OPTIONS, Set.of()), out));
+                Train.OPTIONS, Train.FLAGS), out));
         assertTrue(refused.getMessage().contains("only a gridnet's run moves to another map size")
                 && refused.getMessage().contains("obs_shape"), refused.getMessage());
         // The bot plays that map all the same, with the size-free fallback gridnet it ships.

@@ -44,7 +44,7 @@ class ImitateTest {
         assertTrue(Files.isRegularFile(ckpt));
         Path out = dir.resolve("train");
         Train.run(new CommandLine(new String[] {"--out", out.toString(), "--resume", ckpt.toString(), "--envs", "2",
-                "--map", "8x8", "--steps", "64", "--max-steps", "50", "--opponent", "passive"}, Train.OPTIONS, Set.of()),
+                "--map", "8x8", "--steps", "64", "--max-steps", "50", "--opponent", "passive"}, Train.OPTIONS, Train.FLAGS),
                 out);
         assertTrue(Files.isRegularFile(out.resolve("final.safetensors")));
     }

@@ -181,6 +181,38 @@ class MicroRtsVecEnvTest {
         assertTrue(e.getMessage().contains("map 10x10 (10x10) does not fit on the 12x8 canvas"), e.getMessage());
     }
 
+    /**
+     * A cycle limit ends an undecided game as a draw cut off (truncated, not terminated) at that
+     * game cycle, and the env plays on in a new game; the step limit still applies.
+     */
+    @Test
+    void aCycleLimitCutsUndecidedGamesAsDraws() throws Exception {
+        int n = 2;
+        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), GameMap.BASES_WORKERS_8X8,
+                Collections.nCopies(n, Opponent.PASSIVE), List.of(Seat.PLAYER_0, Seat.PLAYER_1), 100_000,
+                MicroRtsVecEnv.defaultRewardWeights()).cutAtCycles(map -> 40)) {
+            Step s = env.reset();
+            java.util.Random rng = new java.util.Random(3);
+            int cut = 0;
+            for (int t = 0; t < 3000 && cut < 2 * n; t++) {
+                s = env.step(Bench.randomLegal(s.masks(), n, GameMap.BASES_WORKERS_8X8.cells(), rng));
+                for (int i = 0; i < n; i++) {
+                    if (s.outcomes()[i] != null) {
+                        assertEquals(GameOutcome.DRAW, s.outcomes()[i], "env " + i + " at step " + t);
+                        assertTrue(s.truncated()[i] && !s.terminated()[i], "env " + i + ": cut off, not over");
+                        cut++;
+                    }
+                }
+            }
+            assertEquals(2 * n, cut, "each env's first two games were cut at 40 cycles");
+        }
+        try (MicroRtsVecEnv env = new MicroRtsVecEnv(MicrortsHome.locate(), GameMap.BASES_WORKERS_8X8,
+                List.of(Opponent.PASSIVE), List.of(Seat.PLAYER_0), 5, MicroRtsVecEnv.defaultRewardWeights())) {
+            IllegalArgumentException e = assertThrows(IllegalArgumentException.class, () -> env.cutAtCycles(map -> 0));
+            assertTrue(e.getMessage().contains("a cycle limit must be at least 1"), e.getMessage());
+        }
+    }
+
     /** Env {@code i}'s cells of its own map each hold one entry of every one-hot group; the rest are zero and false. */
     private static void assertOnlyItsMap(Step s, MicroRtsVecEnv env, int i, GameMap map, Canvas canvas, String what) {
         int cells = canvas.cells();

@@ -20,7 +20,7 @@ import jointppo.Agent;
 /** The training main end to end on a short run, and its refusals. */
 class TrainTest {
     private static CommandLine args(String... a) {
-        return new CommandLine(a, Train.OPTIONS, Set.of());
+        return new CommandLine(a, Train.OPTIONS, Train.FLAGS);
     }
 
     @Test
