@@ -46,11 +46,7 @@ pub struct Options {
 
 pub fn run(options: &Options) -> Result<()> {
     let (spec, spec_dir) = Spec::read(&options.spec)?;
-    let out = options
-        .out
-        .clone()
-        .or_else(|| spec.out.clone())
-        .unwrap_or_else(|| Path::new("runs/experiments").join(&spec.name));
+    let out = options.out.clone().unwrap_or_else(|| spec.runs_dir());
     let runs = spec.runs(&out);
     let started = Instant::now();
     if !options.report_only {
@@ -92,10 +88,7 @@ pub fn claims(specs: &[PathBuf], runs: Option<&Path>, doc: Option<&Path>) -> Res
             let (spec, _) = Spec::read(path)?;
             let out = match runs {
                 Some(runs) => runs.join(&spec.name),
-                None => spec
-                    .out
-                    .clone()
-                    .unwrap_or_else(|| Path::new("runs/experiments").join(&spec.name)),
+                None => spec.runs_dir(),
             };
             let grid = spec.runs(&out);
             Ok((spec, grid))

@@ -234,6 +234,13 @@ pub struct RunSpec {
 }
 
 impl Spec {
+    /// Where its runs go: `out`, else `runs/experiments/NAME`.
+    pub fn runs_dir(&self) -> PathBuf {
+        self.out
+            .clone()
+            .unwrap_or_else(|| Path::new("runs/experiments").join(&self.name))
+    }
+
     /// Reads and checks a spec; errors name the file and the key.
     pub fn read(path: &Path) -> Result<(Spec, PathBuf)> {
         let text = std::fs::read_to_string(path)
