@@ -54,6 +54,11 @@ public final class AgentConfig {
      */
     public static final String PADDED = "network.padded=true";
 
+    /** What a gridnet on {@code maps} adds after its table: {@link #PADDED} where they differ in size. */
+    public static List<String> padding(List<GameMap> maps) {
+        return GameMap.oneSize(maps) ? List.of() : List.of(PADDED);
+    }
+
     /** Overrides that fit the preset to {@code canvas} and {@code numEnvs} environments. */
     public static List<String> forMap(Canvas canvas, int numEnvs) {
         List<String> o = new ArrayList<>();

@@ -282,9 +282,7 @@ public final class Train {
         List<String> o = new ArrayList<>();
         if (cl.has("map")) {
             o.addAll(AgentConfig.mapSizes(Canvas.of(maps)));
-            if (!GameMap.oneSize(maps)) {
-                o.add(AgentConfig.PADDED);
-            }
+            o.addAll(AgentConfig.padding(maps));
         }
         o.addAll(cl.overrides());
         return o;
@@ -305,9 +303,7 @@ public final class Train {
             case "cnn" -> { }
             case "gridnet" -> {
                 o.addAll(AgentConfig.gridnet(canvas));
-                if (!GameMap.oneSize(maps)) {
-                    o.add(AgentConfig.PADDED);
-                }
+                o.addAll(AgentConfig.padding(maps));
             }
             default -> throw new IllegalArgumentException("--network must be mlp, cnn or gridnet");
         }
