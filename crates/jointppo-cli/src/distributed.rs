@@ -67,7 +67,7 @@ impl UpdateLog {
     }
 
     fn write(&mut self, agent: &Agent, update: &AsyncUpdate) -> Result<()> {
-        let line = async_metrics_line(agent, update, agent.train_seconds());
+        let line = async_metrics_line(agent, update, agent.seconds_at_update());
         self.metrics.append(&line)?;
         self.events.write(&line)?;
         self.warn(&update.notes);

@@ -168,7 +168,7 @@ fn run(mut run: Run, options: &Options) -> Result<()> {
             continue;
         }
         let updates = run.agent.stats().updates;
-        let t = run.agent.train_seconds();
+        let t = run.agent.seconds_at_update();
         let sps = (run.agent.stats().global_step - steps_at_start) as f64
             / started.elapsed().as_secs_f64().max(1e-9);
         let line = metrics_line(&run.agent, sps, t);

@@ -30,10 +30,11 @@ impl Clock {
     }
 }
 
-/// The fraction of `cfg`'s time budget that `clock` has used, at most 1; 0 without a budget.
-pub fn time_used(cfg: &Config, clock: &Clock) -> f64 {
+/// The fraction of `cfg`'s time budget that `seconds` of training use, at most 1; 0 without
+/// a budget.
+pub fn time_used(cfg: &Config, seconds: f64) -> f64 {
     match cfg.minutes {
-        Some(minutes) => (clock.seconds() / (minutes * 60.0)).min(1.0),
+        Some(minutes) => (seconds / (minutes * 60.0)).min(1.0),
         None => 0.0,
     }
 }

@@ -483,3 +483,34 @@ fn a_checkpoint_resumes_with_other_hyperparameters_but_not_other_shapes() {
         assert!(e.to_string().contains(key), "{o}: {e}");
     }
 }
+
+#[test]
+fn a_time_budget_is_judged_by_the_clock_at_the_end_of_the_last_update() {
+    // A budget of 1.2 s: the first update ends well within it.
+    let cfg = config(
+        "smoke",
+        &[
+            "minutes=0.02",
+            "num_envs=4",
+            "num_steps=8",
+            "total_timesteps=100000000",
+        ],
+    );
+    let mut envs = VecEnv::from_config(cfg.env.as_ref().unwrap(), cfg.num_envs, cfg.seed).unwrap();
+    let mut obs = envs.reset();
+    let mut agent = Agent::new(cfg).unwrap();
+    while !step(&mut agent, &mut envs, &mut obs) {}
+    let first = agent.seconds_at_update();
+    assert!(first < 1.2, "the first update ended at {first} s");
+    // The budget passes between updates: the run goes on to its next update, whose metrics
+    // line (at `seconds_at_update`) is the first to reach the budget, and stops there.
+    std::thread::sleep(std::time::Duration::from_millis(1300));
+    assert!(agent.train_seconds() >= 1.2);
+    assert!(
+        !agent.budget_spent(),
+        "stopped after an update at {first} s"
+    );
+    while !step(&mut agent, &mut envs, &mut obs) {}
+    assert!(agent.seconds_at_update() >= 1.2);
+    assert!(agent.budget_spent());
+}

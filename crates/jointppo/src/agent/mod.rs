@@ -48,6 +48,9 @@ pub struct Agent {
     training: bool,
     /// Training wall time, for a time budget (`minutes`).
     clock: Clock,
+    /// The clock's reading when the last update ended: the time its metrics line reports and
+    /// the budget is judged by, read once, so that the line and the stop never disagree.
+    seconds_at_update: f64,
 }
 
 impl Agent {
@@ -85,6 +88,7 @@ impl Agent {
             adam_step: 0,
             training: true,
             clock: Clock::resumed(0.0),
+            seconds_at_update: 0.0,
             cfg,
         })
     }
@@ -115,11 +119,20 @@ impl Agent {
         self.clock.seconds()
     }
 
-    /// Whether the run is over: its total steps observed, or its time budget (`minutes`) spent.
-    /// Time is looked at only between rollouts, so that the last one is trained on.
+    /// Training wall time when the last update ended (or the checkpoint was written, for a
+    /// loaded agent before its first update): what metrics lines report.
+    pub fn seconds_at_update(&self) -> f64 {
+        self.seconds_at_update
+    }
+
+    /// Whether the run is over: its total steps observed, or its time budget (`minutes`) spent
+    /// by the end of the last update. Time is looked at only between rollouts, so that the last
+    /// one is trained on, and only as the last update left it, so that the run stops after the
+    /// update whose metrics line first reaches the budget.
     pub fn budget_spent(&self) -> bool {
         self.stats.global_step >= self.cfg.total_timesteps
-            || (!self.holds_rollout() && budget::time_used(&self.cfg, &self.clock) >= 1.0)
+            || (!self.holds_rollout()
+                && budget::time_used(&self.cfg, self.seconds_at_update) >= 1.0)
     }
 
     /// In training mode (the default) `act` records experience, updates the normalisers and
@@ -277,7 +290,7 @@ impl Agent {
             &self.cfg,
             self.stats.updates,
             batch_size,
-            budget::time_used(&self.cfg, &self.clock),
+            budget::time_used(&self.cfg, self.clock.seconds()),
         );
         let (optimiser, rng) = (self.adam.snapshot(), self.rng.clone());
         let outcome = catch_unwind(AssertUnwindSafe(|| {
@@ -309,6 +322,7 @@ impl Agent {
         };
         self.policy.weights_changed();
         self.adam_step = self.adam.step;
+        self.seconds_at_update = self.clock.seconds();
         let s = &mut self.stats;
         s.updates += 1;
         s.last_update = stats;
@@ -457,6 +471,7 @@ impl Agent {
         }
         agent.adam.step = state.adam_step;
         agent.clock = Clock::resumed(state.train_seconds);
+        agent.seconds_at_update = state.train_seconds;
         state.restore(&mut agent);
         if complete == agent.cfg.num_steps {
             // Only a checkpoint written before updates moved into `observe` holds a full
