@@ -170,10 +170,7 @@ impl ActorCritic {
     pub fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
         match &self.body {
             Body::Layers(layers) => layers.forward(obs),
-            Body::Gridnet(gridnet) => {
-                let (features, values) = gridnet.features(obs);
-                (gridnet.cells().all(&features), values)
-            }
+            Body::Gridnet(gridnet) => gridnet.forward(obs),
         }
     }
 
@@ -193,9 +190,8 @@ impl ActorCritic {
                 (head_logits(space, &actor, actions), values)
             }
             Body::Gridnet(gridnet) => {
-                let (features, values) = gridnet.features(obs);
                 let entities = actions.narrow(1, 0, 1).squeeze_dim(1);
-                (gridnet.cells().chosen(&features, &entities), values)
+                gridnet.forward_chosen(obs, &entities)
             }
         }
     }
