@@ -4,6 +4,7 @@
 //! distributions in plain Rust, for acting without libtorch.
 
 pub mod distributions;
+mod entity_head;
 pub mod gridnet;
 mod init;
 pub mod network;
