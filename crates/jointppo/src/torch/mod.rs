@@ -4,7 +4,6 @@
 //! distributions in plain Rust, for acting without libtorch.
 
 pub mod distributions;
-mod entity_head;
 pub mod gridnet;
 mod init;
 pub mod network;

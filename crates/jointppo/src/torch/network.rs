@@ -8,12 +8,9 @@ use tch::nn::{self, Module};
 use tch::Tensor;
 
 use super::distributions::head_logits;
-use super::entity_head::chosen_logits;
 use super::gridnet::Gridnet;
 use super::init::{linear, orthogonal_4d};
 
-/// An MLP's hidden layers and its last layer, apart: the actor's last layer is evaluated on
-/// its own in training (see [`entity_head`](super::entity_head)).
 fn mlp(
     p: &nn::Path,
     inputs: usize,
@@ -21,7 +18,7 @@ fn mlp(
     act: Activation,
     outputs: usize,
     gain: f64,
-) -> (nn::Sequential, nn::Linear) {
+) -> nn::Sequential {
     let mut seq = nn::seq();
     let mut width = inputs;
     for (i, &h) in hidden.iter().enumerate() {
@@ -32,8 +29,7 @@ fn mlp(
         };
         width = h;
     }
-    let last = linear(p / hidden.len().to_string(), width, outputs, gain);
-    (seq, last)
+    seq.add(linear(p / hidden.len().to_string(), width, outputs, gain))
 }
 
 /// The Gym-microRTS trunk, from `[B, C*H*W]` to `[B, 256]`.
@@ -78,18 +74,15 @@ enum Body {
 /// The MLPs and the CNN.
 #[derive(Debug)]
 struct Layers {
-    /// The actor's layers before its last one.
     actor: nn::Sequential,
-    /// The actor's last layer, to its outputs.
-    actor_out: nn::Linear,
     critic: nn::Sequential,
     /// Shared trunk applied before both heads (the shared-critic CNN).
     trunk: Option<nn::Sequential>,
 }
 
 impl Layers {
-    /// The actor's last hidden features and the values.
-    fn hidden(&self, obs: &Tensor) -> (Tensor, Tensor) {
+    /// The actor's outputs and the values.
+    fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
         match &self.trunk {
             Some(trunk) => {
                 let features = trunk.forward(obs);
@@ -103,12 +96,6 @@ impl Layers {
                 self.critic.forward(obs).squeeze_dim(1),
             ),
         }
-    }
-
-    /// The actor's outputs and the values.
-    fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
-        let (hidden, values) = self.hidden(obs);
-        (self.actor_out.forward(&hidden), values)
     }
 
     fn value(&self, obs: &Tensor) -> Tensor {
@@ -130,24 +117,18 @@ impl ActorCritic {
     ) -> Self {
         let actor_gain = 0.01;
         let body = match cfg {
-            NetworkConfig::Mlp { hidden, activation } => {
-                let (actor, actor_out) = mlp(
+            NetworkConfig::Mlp { hidden, activation } => Body::Layers(Layers {
+                actor: mlp(
                     &(root / "actor"),
                     obs_dim,
                     hidden,
                     *activation,
                     n_outputs,
                     actor_gain,
-                );
-                let (critic, critic_out) =
-                    mlp(&(root / "critic"), obs_dim, hidden, *activation, 1, 1.0);
-                Body::Layers(Layers {
-                    actor,
-                    actor_out,
-                    critic: critic.add(critic_out),
-                    trunk: None,
-                })
-            }
+                ),
+                critic: mlp(&(root / "critic"), obs_dim, hidden, *activation, 1, 1.0),
+                trunk: None,
+            }),
             NetworkConfig::Cnn {
                 obs_shape,
                 shared_critic,
@@ -157,16 +138,14 @@ impl ActorCritic {
                 let critic_head = linear(root / "critic_head", 256, 1, 1.0);
                 if *shared_critic {
                     Body::Layers(Layers {
-                        actor: nn::seq(),
-                        actor_out: actor_head,
+                        actor: nn::seq().add(actor_head),
                         critic: nn::seq().add(critic_head),
                         trunk: Some(actor_trunk),
                     })
                 } else {
                     let critic_trunk = cnn_trunk(&(root / "critic_trunk"), *obs_shape);
                     Body::Layers(Layers {
-                        actor: actor_trunk,
-                        actor_out: actor_head,
+                        actor: actor_trunk.add(actor_head),
                         critic: critic_trunk.add(critic_head),
                         trunk: None,
                     })
@@ -196,9 +175,9 @@ impl ActorCritic {
     }
 
     /// The logits the heads of `space` read for the stored `actions` (`[B, K]` int64), `[B,
-    /// n_logits]`, and values `[B]`: `head_logits` of [`ActorCritic::forward`]'s outputs. On a
-    /// per-entity space every network computes only those, the other entities' logits of the
-    /// later heads never (the same values, a fraction of the work of its widest layer).
+    /// n_logits]`, and values `[B]`: `head_logits` of [`ActorCritic::forward`]'s outputs. The
+    /// gridnet computes only those, its other cells' logits of the later heads never (the
+    /// same values, a fraction of the work of its widest layer).
     pub fn forward_heads(
         &self,
         obs: &Tensor,
@@ -206,11 +185,6 @@ impl ActorCritic {
         actions: &Tensor,
     ) -> (Tensor, Tensor) {
         match &self.body {
-            Body::Layers(layers) if space.per_entity_logits => {
-                let (hidden, values) = layers.hidden(obs);
-                let logits = chosen_logits(&layers.actor_out, &hidden, space, actions);
-                (logits, values)
-            }
             Body::Layers(layers) => {
                 let (actor, values) = layers.forward(obs);
                 (head_logits(space, &actor, actions), values)

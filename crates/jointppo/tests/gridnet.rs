@@ -1,13 +1,11 @@
-//! The training path of a per-entity action space ([`ActorCritic::forward_heads`], which
-//! computes only the chosen cell's logits of the later heads) against the full outputs read
-//! through `head_logits`: the same logits and the same parameter gradients, for the gridnet,
-//! the MLP and the CNN (its critic shared or not), on maps the gridnet's decoder crops and on
-//! one it fills, square or not, with chosen cells at the corners and edges and one cell chosen
-//! by more samples than the MLP's and CNN's chunks hold.
+//! The gridnet's training path ([`ActorCritic::forward_heads`], which computes only the chosen
+//! cell's logits of the later heads) against its full outputs read through `head_logits`: the
+//! same logits and the same parameter gradients, on maps its decoder crops and on one it fills,
+//! square or not, with chosen cells at the corners and edges.
 
 use jointppo::torch::distributions::head_logits;
 use jointppo::torch::network::ActorCritic;
-use jointppo_policy::network::{Activation, NetworkConfig};
+use jointppo_policy::network::NetworkConfig;
 use jointppo_policy::rng::Rng;
 use jointppo_policy::space::DiscreteSpace;
 use tch::{nn, Device, Kind, Tensor};
@@ -35,62 +33,34 @@ fn zero_grads(vs: &nn::VarStore) {
     }
 }
 
-/// The networks of an `h x w` map of 5 planes (the CNN's convolutions need 5 cells a side).
-fn networks(h: usize, w: usize) -> Vec<NetworkConfig> {
-    let mut networks = vec![
-        NetworkConfig::Gridnet {
-            obs_shape: [5, h, w],
-            channels: vec![4, 8, 8],
-            padded: false,
-        },
-        NetworkConfig::Mlp {
-            hidden: vec![16, 16],
-            activation: Activation::Relu,
-        },
-    ];
-    if h >= 5 && w >= 5 {
-        for shared_critic in [false, true] {
-            networks.push(NetworkConfig::Cnn {
-                obs_shape: [5, h, w],
-                shared_critic,
-            });
-        }
-    }
-    networks
-}
-
 #[test]
 fn the_training_path_gives_the_heads_logits_of_the_full_outputs() {
     let mut rng = Rng::new(4);
-    let maps = [(10, 10), (16, 16), (8, 12), (5, 3)];
-    for (cfg, (h, w)) in maps
-        .iter()
-        .flat_map(|&(h, w)| networks(h, w).into_iter().map(move |cfg| (cfg, (h, w))))
-    {
+    for (h, w) in [(10, 10), (16, 16), (8, 12), (5, 3)] {
         let space = DiscreteSpace {
             heads: vec![h * w, 6, 4, 7],
             autoregressive: true,
             per_entity_logits: true,
             active_when: Vec::new(),
         };
+        let cfg = NetworkConfig::Gridnet {
+            obs_shape: [5, h, w],
+            channels: vec![4, 8, 8],
+            padded: false,
+        };
         tch::manual_seed(7);
         let vs = nn::VarStore::new(Device::Cpu);
         let net = ActorCritic::new(&vs.root(), &cfg, 5 * h * w, space.n_outputs(), false);
-        let batch = 80;
+        let batch = 40;
         let obs: Vec<f32> = (0..batch * 5 * h * w)
             .map(|_| rng.normal() as f32)
             .collect();
         let obs = Tensor::from_slice(&obs).view([batch as i64, (5 * h * w) as i64]);
-        // Every corner and edge cell, then one cell 40 times, then random ones; random later
-        // choices.
+        // Every corner and edge cell, then random ones; random later choices.
         let corners = [0, w - 1, (h - 1) * w, h * w - 1, w / 2, (h / 2) * w];
         let actions: Vec<i64> = (0..batch)
             .flat_map(|b| {
-                let cell = match b {
-                    b if b < corners.len() => corners[b],
-                    b if b < corners.len() + 40 => h * w / 3,
-                    _ => rng.below(h * w),
-                };
+                let cell = corners.get(b).copied().unwrap_or_else(|| rng.below(h * w));
                 [
                     cell as i64,
                     rng.below(6) as i64,
@@ -113,12 +83,12 @@ fn the_training_path_gives_the_heads_logits_of_the_full_outputs() {
         let reference_grads = grads(&vs);
 
         let (fast, values_fast) = net.forward_heads(&obs, &space, &actions);
-        assert_eq!(fast.size(), reference.size(), "{cfg:?} {h}x{w}");
+        assert_eq!(fast.size(), reference.size(), "{h}x{w}");
         let diff = (&fast - &reference).abs().max().double_value(&[]);
         let scale = reference.abs().max().double_value(&[]);
         assert!(
             diff <= 1e-5 * scale.max(1.0),
-            "{cfg:?} {h}x{w}: logits differ by {diff} (scale {scale})"
+            "{h}x{w}: logits differ by {diff} (scale {scale})"
         );
         assert_eq!(
             Vec::<f32>::try_from(values_fast.detach()).unwrap(),
@@ -131,7 +101,7 @@ fn the_training_path_gives_the_heads_logits_of_the_full_outputs() {
             for (i, (x, y)) in a.iter().zip(b).enumerate() {
                 assert!(
                     (x - y).abs() <= 1e-4 * scale,
-                    "{cfg:?} {h}x{w}: gradient of {name}[{i}]: {x} vs {y}"
+                    "{h}x{w}: gradient of {name}[{i}]: {x} vs {y}"
                 );
             }
         }
