@@ -98,6 +98,8 @@ public class JointPPOBot extends AI {
     private PhysicalGameState lookedUp;
     /** The specialist playing the game on {@link #lookedUp}, if there is one. */
     private Optional<Specialists.Specialist> specialist = Optional.empty();
+    /** The temperature of the model playing: a specialist's own, else {@link #temperature}. */
+    private float playing;
     /** The seed of {@link #seed}, which a specialist loaded later starts from too. */
     private long seed;
     /** A gridnet for the map size being played, where that is not {@link #policy}'s own. */
@@ -114,9 +116,13 @@ public class JointPPOBot extends AI {
     /** What the last forward pass took (a pass that would end past the budget is not started). */
     private long passNanos;
 
-    /** The bot as tournaments build it: the shipped model, its fallback and its specialists. */
+    /**
+     * The bot as tournaments build it: the shipped model, its fallback and its specialists (each
+     * at its own temperature, unless the system property sets one for all).
+     */
     public JointPPOBot(UnitTypeTable utt) {
-        this(utt, defaultModel(), defaultTemperature(), defaultStallBreak(), Specialists.shipped());
+        this(utt, defaultModel(), defaultTemperature(), defaultStallBreak(), temperatureProperty() == null
+                ? Specialists.shipped() : Specialists.shipped().withoutTemperatures());
     }
 
     /**
@@ -142,13 +148,11 @@ public class JointPPOBot extends AI {
 
     /** As above, playing {@code specialists} on the maps they were trained for. */
     public JointPPOBot(UnitTypeTable utt, Path model, float temperature, StallBreak stall, Specialists specialists) {
-        if (!(temperature == 0 || (temperature >= 1e-4f && temperature <= 1e4f))) {
-            throw new IllegalArgumentException(
-                    "temperature must be 0 (the most likely actions) or between 1e-4 and 1e4, got " + temperature);
-        }
+        checkTemperature(temperature);
         this.utt = utt;
         this.checkpoint = model;
         this.temperature = temperature;
+        this.playing = temperature;
         this.stall = stall;
         this.stallWatch = stall.watch();
         this.policy = Policy.load(model);
@@ -166,10 +170,24 @@ public class JointPPOBot extends AI {
         specialistPolicies.values().forEach(p -> p.seed(seed));
     }
 
+    /** Refuses what is not a temperature to sample at: 0 (the most likely actions), or 1e-4 to 1e4. */
+    static void checkTemperature(float temperature) {
+        if (!(temperature == 0 || (temperature >= 1e-4f && temperature <= 1e4f))) {
+            throw new IllegalArgumentException(
+                    "temperature must be 0 (the most likely actions) or between 1e-4 and 1e4, got " + temperature);
+        }
+    }
+
+    /** The temperature system property, null where it is not set. */
+    private static String temperatureProperty() {
+        String property = System.getProperty(TEMPERATURE_PROPERTY);
+        return property == null || property.isBlank() ? null : property;
+    }
+
     /** The temperature of a bot built by name: the system property, else {@link #DEFAULT_TEMPERATURE}. */
     static float defaultTemperature() {
-        String property = System.getProperty(TEMPERATURE_PROPERTY);
-        if (property == null || property.isBlank()) {
+        String property = temperatureProperty();
+        if (property == null) {
             return DEFAULT_TEMPERATURE;
         }
         try {
@@ -248,7 +266,7 @@ public class JointPPOBot extends AI {
         int cells = w * h;
         Canvas canvas = new Canvas(h, w);
         Policy acting = policyFor(gs.getPhysicalGameState());
-        float t = stallWatch.stalled(gs) ? stall.temperature() : temperature;
+        float t = stallWatch.stalled(gs) ? stall.temperature() : playing;
         if (t > 0) {
             acting.setTemperature(t);
         }
@@ -324,10 +342,13 @@ public class JointPPOBot extends AI {
             Specialists.Specialist s = specialist.get();
             Policy p = specialistFor(s, h, w);
             if (p != null) {
-                announce(w + "x" + h + " with " + s.model() + " (the specialist for " + s.map() + ")");
+                playing = s.temperature().orElse(temperature);
+                announce(w + "x" + h + " with " + s.model() + " (the specialist for " + s.map()
+                        + s.temperature().map(t -> ", at temperature " + t).orElse("") + ")");
                 return p;
             }
         }
+        playing = temperature;
         return policyFor(h, w);
     }
 
@@ -397,6 +418,11 @@ public class JointPPOBot extends AI {
             fallback = Policy.load(file);
         }
         return fallback;
+    }
+
+    /** The temperature the model playing the game samples at (a specialist's own, else the bot's). */
+    float playingTemperature() {
+        return playing;
     }
 
     /** The model choice of the game being played, as the log gave it (null before its first cycle). */

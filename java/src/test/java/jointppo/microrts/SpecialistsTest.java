@@ -8,6 +8,7 @@ import static org.junit.jupiter.api.Assertions.assertTrue;
 import java.nio.file.Files;
 import java.nio.file.Path;
 import java.util.HashSet;
+import java.util.Optional;
 import java.util.Set;
 
 import org.junit.jupiter.api.Test;
@@ -23,8 +24,9 @@ import rts.units.UnitTypeTable;
  * Specialists: a map is known from inside a game by its fingerprint (size, walls, bases and
  * resources), the same at every cycle and different for each competition map; the bot plays a
  * map's specialist there (moved to the map's size where it was trained on another) and its own
- * model or fallback elsewhere; a bad index is refused naming
- * its line; the committed index names models that exist.
+ * model or fallback elsewhere, each at its own temperature where the index gives one (unless the
+ * system property sets one for all); a bad index is refused naming its line; the committed
+ * index names models that exist.
  */
 class SpecialistsTest {
     private static final UnitTypeTable UTT = new UnitTypeTable();
@@ -80,6 +82,26 @@ class SpecialistsTest {
         }
     }
 
+    @Test
+    void aSpecialistPlaysAtItsOwnTemperatureUnlessThePropertySetsOne() throws Exception {
+        GameMap special = GameMap.parse("basesWorkers8x8A");
+        String line = MapFingerprint.of(load(special)) + " microrts-gridnet-8x8A.safetensors basesWorkers8x8A temperature=0.5";
+        Specialists hot = Specialists.parse(line + "\n", "test index");
+        assertEquals(Optional.of(0.5f), hot.forMap(MapFingerprint.of(load(special))).orElseThrow().temperature());
+        Path model = BuildTree.root().orElseThrow().resolve(JointPPOBot.DEFAULT_MODEL);
+        JointPPOBot bot = new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, hot);
+        assertEquals(" with microrts-gridnet-8x8A.safetensors (the specialist for basesWorkers8x8A, at temperature 0.5)",
+                choiceOn(special, Seat.PLAYER_0, bot));
+        assertEquals(0.5f, bot.playingTemperature());
+        JointPPOBot elsewhere = new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, hot);
+        choiceOn(GameMap.parse("10x10"), Seat.PLAYER_0, elsewhere);
+        assertEquals(0.2f, elsewhere.playingTemperature(), "the bot's own model plays at the bot's temperature");
+        JointPPOBot one = new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, hot.withoutTemperatures());
+        assertEquals(" with microrts-gridnet-8x8A.safetensors (the specialist for basesWorkers8x8A)",
+                choiceOn(special, Seat.PLAYER_1, one));
+        assertEquals(0.2f, one.playingTemperature());
+    }
+
     /** What the bot said plays a short game on {@code map}, after "playing WxH". */
     private static String choiceOn(GameMap map, Seat seat, JointPPOBot bot) throws Exception {
         try {
@@ -98,7 +120,7 @@ class SpecialistsTest {
     void aBadIndexIsRefusedNamingItsLine() {
         IllegalArgumentException e = assertThrows(IllegalArgumentException.class,
                 () -> Specialists.parse("# fine\n8x8-0123456789ab model.safetensors\n", "idx"));
-        assertTrue(e.getMessage().startsWith("idx line 2: expected `FINGERPRINT MODEL.safetensors MAP_NAME`"),
+        assertTrue(e.getMessage().startsWith("idx line 2: expected `FINGERPRINT MODEL.safetensors MAP_NAME [temperature=T]`"),
                 e.getMessage());
         e = assertThrows(IllegalArgumentException.class, () -> Specialists.parse(
                 "8x8-0123456789ab a.safetensors m\n8x8-0123456789ab b.safetensors m\n", "idx"));
@@ -106,6 +128,12 @@ class SpecialistsTest {
                 e.getMessage());
         assertThrows(IllegalArgumentException.class,
                 () -> Specialists.parse("8x8-0123456789ab ../x.safetensors m\n", "idx"));
+        for (String bad : new String[] {"temperature=hot", "temperature=-1", "temperature=NaN", "temp=0.5"}) {
+            e = assertThrows(IllegalArgumentException.class,
+                    () -> Specialists.parse("8x8-0123456789ab a.safetensors m " + bad + "\n", "idx"), bad);
+            assertTrue(e.getMessage().startsWith("idx line 1: "), e.getMessage());
+            assertTrue(e.getMessage().contains("temperature"), e.getMessage());
+        }
     }
 
     @Test
