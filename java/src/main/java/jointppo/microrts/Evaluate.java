@@ -74,7 +74,11 @@ public final class Evaluate {
         float temperature = cl.has("greedy") ? 0f : cl.getFloat("temperature", JointPPOBot.DEFAULT_TEMPERATURE);
         StallBreak stall = StallBreak.parse(cl.get("stall", StallBreak.DEFAULT.text()), "--stall");
         UnitTypeTable utt = new UnitTypeTable();
-        JointPPOBot bot = loadBot(utt, checkpoint, temperature, stall, shipped ? Specialists.shipped() : Specialists.NONE);
+        // A temperature given sets one for every model, as the system property does for a bot built by name.
+        boolean oneTemperature = cl.has("greedy") || cl.has("temperature");
+        Specialists specialists = !shipped ? Specialists.NONE
+                : oneTemperature ? Specialists.shipped().withoutTemperatures() : Specialists.shipped();
+        JointPPOBot bot = loadBot(utt, checkpoint, temperature, stall, specialists);
         List<Long> nanos = new ArrayList<>();
         try {
             bot.prepareFor(map.height(), map.width());
