@@ -58,7 +58,8 @@ class AnyMapTest {
                 String size = map.width() + "x" + map.height();
                 String expected = specialists.forMap(MapFingerprint.of(PhysicalGameState.load(
                         MicrortsHome.locate().resolve(map.path()).toString(), utt)))
-                        .map(s -> "playing " + size + " with " + s.model() + " (the specialist for " + s.map() + ")")
+                        .map(s -> "playing " + size + " with " + s.model() + " (the specialist for " + s.map()
+                                + s.temperature().map(t -> ", at temperature " + t).orElse("") + ")")
                         .orElse("playing " + size + " with microrts-gridnet-10x10.safetensors (the size-free fallback");
                 assertTrue(said.contains(expected), what + ": " + said);
                 assertEquals(1, said.split("JointPPOBot: playing", -1).length - 1, what + ": said once: " + said);
