@@ -76,8 +76,7 @@ public final class Evaluate {
         UnitTypeTable utt = new UnitTypeTable();
         // A temperature given sets one for every model, as the system property does for a bot built by name.
         boolean oneTemperature = cl.has("greedy") || cl.has("temperature");
-        Specialists specialists = !shipped ? Specialists.NONE
-                : oneTemperature ? Specialists.shipped().withoutTemperatures() : Specialists.shipped();
+        Specialists specialists = shipped ? Specialists.shipped(oneTemperature) : Specialists.NONE;
         JointPPOBot bot = loadBot(utt, checkpoint, temperature, stall, specialists);
         List<Long> nanos = new ArrayList<>();
         try {

@@ -121,8 +121,8 @@ public class JointPPOBot extends AI {
      * at its own temperature, unless the system property sets one for all).
      */
     public JointPPOBot(UnitTypeTable utt) {
-        this(utt, defaultModel(), defaultTemperature(), defaultStallBreak(), temperatureProperty() == null
-                ? Specialists.shipped() : Specialists.shipped().withoutTemperatures());
+        this(utt, defaultModel(), defaultTemperature(), defaultStallBreak(),
+                Specialists.shipped(temperatureProperty() != null));
     }
 
     /**

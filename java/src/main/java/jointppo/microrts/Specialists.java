@@ -96,6 +96,15 @@ public final class Specialists {
         return new Specialists(Map.copyOf(entries));
     }
 
+    /**
+     * {@link #shipped()}, its models each at its own temperature, or all at the bot's where
+     * {@code oneTemperature} (a temperature was set for every model).
+     */
+    public static Specialists shipped(boolean oneTemperature) {
+        Specialists index = shipped();
+        return oneTemperature ? index.withoutTemperatures() : index;
+    }
+
     /** The bot jar's index, else this checkout's, else none. */
     public static Specialists shipped() {
         try (InputStream in = Specialists.class.getResourceAsStream(INDEX_RESOURCE)) {
