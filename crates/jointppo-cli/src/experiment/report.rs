@@ -62,6 +62,18 @@ fn eval_returns(d: &RunData) -> Vec<f64> {
         .collect()
 }
 
+/// What the runs' training cost in seconds, from the `time_s` of each run's last line
+/// (`timed`; `runs` the runs read): runs written before their metrics recorded it are counted
+/// apart, so that a partial sum never reads as the whole.
+fn training_time(timed: &[f64], runs: usize) -> String {
+    let total: f64 = timed.iter().sum();
+    match timed.len() {
+        0 => "the runs record no training time".to_string(),
+        n if n == runs => format!("the runs' training took {total:.0} s in all"),
+        n => format!("{n} of the {runs} runs record their training time, {total:.0} s in all"),
+    }
+}
+
 /// The machine, in a line.
 fn hardware() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
@@ -125,10 +137,10 @@ pub fn write(
         ));
     }
 
-    let training_s: f64 = data
+    let timed: Vec<f64> = data
         .iter()
         .filter_map(|d| d.lines.last().and_then(|l| lookup(l, "time_s")))
-        .sum();
+        .collect();
     let mut md = String::new();
     let title = if spec.title.is_empty() {
         &spec.name
@@ -143,11 +155,7 @@ pub fn write(
         spec.steps,
         spec.seeds,
         hardware(),
-        if training_s > 0.0 {
-            format!("the runs' training took {training_s:.0} s in all")
-        } else {
-            "the runs record no training time".to_string()
-        },
+        training_time(&timed, data.len()),
         wall_s
     );
     let scored = if window == 0 {
@@ -259,4 +267,22 @@ pub(super) fn replace_section(doc: &Path, name: &str, body: &str) -> Result<()> 
     std::fs::write(&tmp, new)?;
     std::fs::rename(&tmp, doc)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::training_time;
+
+    #[test]
+    fn training_time_says_when_only_some_runs_record_it() {
+        assert_eq!(training_time(&[], 3), "the runs record no training time");
+        assert_eq!(
+            training_time(&[100.4, 200.0], 2),
+            "the runs' training took 300 s in all"
+        );
+        assert_eq!(
+            training_time(&[100.0], 3),
+            "1 of the 3 runs record their training time, 100 s in all"
+        );
+    }
 }

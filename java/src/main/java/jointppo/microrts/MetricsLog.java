@@ -24,13 +24,16 @@ import jointppo.Stats;
  * the last {@value #RECENT_GAMES} games, overall, per opponent, per seat and per opponent and
  * seat (an opponent can be far harder from one seat than from the other), per map and per map
  * and opponent (a run on several maps learns them at its own pace each), each opponent's raw
- * rewards per game over its last {@value #RECENT_GAMES} games ({@link RecentRewards}), and the
- * learner's statistics.
+ * rewards per game over its last {@value #RECENT_GAMES} games ({@link RecentRewards}), the
+ * seconds trained (summed over the sessions of a resumed run, so that an experiment's report
+ * says what its budget cost), and the learner's statistics.
  */
 final class MetricsLog implements Closeable {
     static final int RECENT_GAMES = 100;
     /** The start of a line {@link #update} writes. */
     private static final Pattern GLOBAL_STEP = Pattern.compile("\\{\"global_step\": (\\d+),");
+    /** The training time a line {@link #update} writes records. */
+    private static final Pattern TIME_S = Pattern.compile("\"time_s\": ([0-9.]+)");
 
     private final PrintWriter out;
     private final GameRecord all = new GameRecord(RECENT_GAMES);
@@ -42,11 +45,14 @@ final class MetricsLog implements Closeable {
     private final Map<String, Map<String, GameRecord>> byMapOpponent = new LinkedHashMap<>();
     private final long startStep;
     private final long startNanos = System.nanoTime();
+    /** The seconds the run had trained before this log opened (its last kept line's time_s). */
+    private final double priorSeconds;
 
     /** Env {@code i} plays {@code opponents.get(i)} on {@code maps.get(i)}, the agent in {@code seats.get(i)}. */
     MetricsLog(Path file, List<Opponent> opponents, List<Seat> seats, List<GameMap> maps, long startStep)
             throws IOException {
         keepLinesUpTo(file, startStep);
+        this.priorSeconds = lastTrainingSeconds(file);
         this.out = new PrintWriter(Files.newBufferedWriter(file, StandardCharsets.UTF_8,
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND));
         opponents.forEach(o -> byOpponent.putIfAbsent(o.cliName(), new GameRecord(RECENT_GAMES)));
@@ -82,6 +88,22 @@ final class MetricsLog implements Closeable {
     }
 
     /**
+     * The {@code time_s} of the last line of {@code file}, 0 where there is none (a fresh run, or
+     * lines written before they recorded it), so that a resumed run's clock goes on from there.
+     */
+    static double lastTrainingSeconds(Path file) throws IOException {
+        if (!Files.exists(file)) {
+            return 0;
+        }
+        List<String> lines = Files.readAllLines(file, StandardCharsets.UTF_8);
+        if (lines.isEmpty()) {
+            return 0;
+        }
+        Matcher m = TIME_S.matcher(lines.get(lines.size() - 1));
+        return m.find() ? Double.parseDouble(m.group(1)) : 0;
+    }
+
+    /**
      * Records a finished game against {@code opponent} on {@code map}, the agent in {@code seat},
      * with its raw rewards summed over the game (any thread).
      */
@@ -97,7 +119,8 @@ final class MetricsLog implements Closeable {
 
     /** Writes the line of the update {@code s} ends; {@code extra} is more JSON fields or "". */
     void update(Stats s, String extra) {
-        double sps = (s.globalStep() - startStep) / ((System.nanoTime() - startNanos) / 1e9);
+        double seconds = (System.nanoTime() - startNanos) / 1e9;
+        double sps = (s.globalStep() - startStep) / seconds;
         String perOpponent = records(byOpponent);
         String perSeat = records(keyedBySeat(bySeat));
         String perOpponentSeat = nested(byOpponentSeat.entrySet().stream()
@@ -106,11 +129,11 @@ final class MetricsLog implements Closeable {
         out.printf(Locale.ROOT,
                 "{\"global_step\": %d, \"update\": %d, \"win_rate\": %s, \"recent_games\": %d, \"games\": %d,"
                         + " \"wins\": %d, \"losses\": %d, \"draws\": %d, \"episodic_return_mean\": %s,"
-                        + " \"env_steps_per_s\": %.1f, \"by_opponent\": %s, \"by_seat\": %s, \"by_opponent_seat\": %s,"
+                        + " \"env_steps_per_s\": %.1f, \"time_s\": %.1f, \"by_opponent\": %s, \"by_seat\": %s, \"by_opponent_seat\": %s,"
                         + " \"by_map\": %s, \"by_map_opponent\": %s,"
                         + " \"game_rewards_by_opponent\": %s, %s\"learner\": %s}%n",
                 s.globalStep(), s.updates(), json(all.winRate()), all.recentCount(), all.total(), all.wins(),
-                all.losses(), all.draws(), json(s.episodicReturnMean()), sps, perOpponent, perSeat, perOpponentSeat,
+                all.losses(), all.draws(), json(s.episodicReturnMean()), sps, priorSeconds + seconds, perOpponent, perSeat, perOpponentSeat,
                 records(byMap), nested(byMapOpponent), rewards(rewardsByOpponent),
                 extra.isEmpty() ? "" : extra + ", ", s.json());
         out.flush();
