@@ -565,6 +565,13 @@ pub struct AsyncConfig {
     pub queue_capacity: usize,
     /// The trainer gives up when no experience arrives for this long (seconds).
     pub idle_timeout_s: f64,
+    /// Take each update's ratios to the policy at the update's start (the proximal policy)
+    /// rather than to the parameters that acted, each sample weighted by the ratio of the two
+    /// (decoupled PPO: the trust region around the current policy, however old the segment;
+    /// true). False takes them to the behaviour policy, as PPO's own ratio does.
+    pub proximal: bool,
+    /// The cap on a sample's proximal-over-behaviour weight (`proximal`), at least 1 (2).
+    pub proximal_weight_max: f64,
 }
 
 impl Default for AsyncConfig {
@@ -576,6 +583,8 @@ impl Default for AsyncConfig {
             max_policy_lag: 4,
             queue_capacity: 0,
             idle_timeout_s: 60.0,
+            proximal: true,
+            proximal_weight_max: 2.0,
         }
     }
 }
@@ -599,6 +608,12 @@ impl AsyncConfig {
             return Err(Error::config(
                 format!("{path}.idle_timeout_s"),
                 "must be > 0",
+            ));
+        }
+        if !(self.proximal_weight_max.is_finite() && self.proximal_weight_max >= 1.0) {
+            return Err(Error::config(
+                format!("{path}.proximal_weight_max"),
+                "must be a number >= 1 (a cap below 1 would down-weight the current policy's own samples)",
             ));
         }
         Ok(())

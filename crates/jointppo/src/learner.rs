@@ -74,7 +74,10 @@ struct Gathered {
 }
 
 impl Gathered {
-    /// Copies `rows` of the rollout, normalising the advantages when `norm_adv`.
+    /// Copies `rows` of the rollout, normalising the advantages when `norm_adv`, then weighting
+    /// each by its sample's weight where the rollout has them (every loss kind's policy loss
+    /// scales with a positive factor on the advantage, so this weights the sample's policy
+    /// loss alone).
     fn gather(
         &mut self,
         buffer: &RolloutBuffer,
@@ -112,6 +115,11 @@ impl Gathered {
             let std = var.sqrt() + 1e-8;
             for a in &mut self.adv {
                 *a = ((*a as f64 - mean) / std) as f32;
+            }
+        }
+        if !buffer.sample_weights.is_empty() {
+            for (a, &r) in self.adv.iter_mut().zip(rows) {
+                *a *= buffer.sample_weights[r];
             }
         }
     }
@@ -291,5 +299,6 @@ pub fn update(
         lr,
         w: loss_cfg.w,
         epochs,
+        proximal: None,
     })
 }

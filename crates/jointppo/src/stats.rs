@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
+use crate::experience::proximal::Rebased;
 use crate::loss::{LossKind, Unclipped};
 
 /// Monitoring counters and the latest update's statistics.
@@ -64,6 +65,10 @@ pub struct UpdateStats {
     pub w: f32,
     /// Epochs actually run (fewer than configured when `target_kl` stopped them).
     pub epochs: usize,
+    /// What re-basing an asynchronous batch on its proximal policy measured
+    /// (`async.proximal`); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub proximal: Option<Rebased>,
 }
 
 /// Reads `unclipped_by_kind` as a map by kind name, or as the `[name, value]` pairs that

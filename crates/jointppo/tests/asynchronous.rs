@@ -240,3 +240,56 @@ fn segments_are_normalised_with_the_statistics_they_were_acted_with() {
         stats.clip_frac
     );
 }
+
+/// The second update of a run whose second batch was acted by the first version (lag 1), one
+/// epoch of one minibatch so that its statistics are those of the forward before any step.
+fn update_on_a_stale_batch(extra: &[&str]) -> jointppo::UpdateStats {
+    let mut overrides = vec!["ppo.update_epochs=1", "ppo.num_minibatches=1"];
+    overrides.extend(extra);
+    let (_, store, mut trainer, mut sampler) = small_run(&overrides);
+    for _ in 0..16 {
+        store.push(&sampler.collect().unwrap()).unwrap();
+    }
+    assert_eq!(trainer.step(&mut |_, _| Ok(())).unwrap().lag_max, 0);
+    let update = trainer.step(&mut |_, _| Ok(())).unwrap();
+    assert_eq!((update.segments, update.lag_min, update.lag_max), (8, 1, 1));
+    trainer.agent().stats().last_update.clone()
+}
+
+/// With `async.proximal` (the default) a stale batch's ratios are taken to the policy at the update's start,
+/// so its first minibatch starts at ratio 1 (no KL, nothing clipped) where the ratio to the
+/// behaviour policy has already moved; what the lag cost is measured as the behaviour KL, and
+/// the weights respect their cap.
+#[test]
+fn a_proximal_update_clips_a_stale_batch_around_the_current_policy() {
+    let behaviour = update_on_a_stale_batch(&["async.proximal=false"]);
+    assert!(behaviour.proximal.is_none());
+    assert!(
+        behaviour.approx_kl > 1e-7,
+        "the first version's update moved nothing (approx_kl {}): the test shows nothing",
+        behaviour.approx_kl
+    );
+
+    let rebased = update_on_a_stale_batch(&[]);
+    let measured = rebased
+        .proximal
+        .expect("a proximal update reports its re-basing");
+    assert!(
+        rebased.approx_kl.abs() < 1e-10 && rebased.clip_frac == 0.0,
+        "the ratio to the proximal policy moved before any step: approx_kl {}, clip_frac {}",
+        rebased.approx_kl,
+        rebased.clip_frac
+    );
+    assert!(
+        measured.behaviour_kl > 1e-7 && measured.weight_mean > 0.5 && measured.weight_mean <= 2.0,
+        "{measured:?}"
+    );
+
+    let capped = update_on_a_stale_batch(&["async.proximal_weight_max=1"])
+        .proximal
+        .unwrap();
+    assert!(
+        capped.capped_frac > 0.0 && capped.weight_mean <= 1.0,
+        "with the cap at 1 some weight is cut and none is above it: {capped:?}"
+    );
+}

@@ -23,6 +23,7 @@ use crate::config::Config;
 use crate::error::{check_finite, check_len, panic_message, Error, Result};
 use crate::experience::buffer::RolloutBuffer;
 use crate::experience::columns::Widths;
+use crate::experience::proximal;
 use crate::experience::segment::Segment;
 use crate::experience::Experience;
 use crate::learner::{update, Schedule};
@@ -542,7 +543,7 @@ impl Agent {
         segments: &[Segment],
         acted_with: impl Fn(u64) -> Option<&'a ObsNormalizer>,
     ) -> Result<()> {
-        let built = self
+        let mut built = self
             .experience
             .from_segments(segments, acted_with, &self.policy)?;
         self.stats.global_step += built.steps;
@@ -551,10 +552,16 @@ impl Agent {
             .rollout
             .validate()
             .map_err(|e| Error::arg("rollout", e))?;
+        let a = &self.cfg.asynchronous;
+        let rebased = a
+            .proximal
+            .then(|| proximal::rebase_on(&self.policy, &mut built.rollout, a.proximal_weight_max));
         self.update_on(
             &built.rollout,
             &built.last_values,
             self.cfg.async_batch_size(),
-        )
+        )?;
+        self.stats.last_update.proximal = rebased;
+        Ok(())
     }
 }

@@ -29,6 +29,10 @@ pub struct RolloutBuffer {
     pub values: Vec<f32>,
     /// `[T, N]`: the value of the final observation of a truncated step (else the step's own).
     pub truncated_values: Vec<f32>,
+    /// `[T, N]`: each sample's weight in the policy loss ([`super::proximal`]); empty, every
+    /// weight 1, but for an asynchronous batch re-based on its proximal policy. Not kept in
+    /// checkpoints: only the agent's own rollout is.
+    pub sample_weights: Vec<f32>,
 }
 
 /// The critic's columns, beside the [`StepColumns`]: a rollout's, not a segment's.

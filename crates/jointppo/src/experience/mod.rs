@@ -6,6 +6,7 @@
 
 pub mod buffer;
 pub mod columns;
+pub mod proximal;
 pub mod segment;
 
 use std::collections::BTreeMap;
