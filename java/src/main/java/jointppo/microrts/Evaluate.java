@@ -78,7 +78,10 @@ public final class Evaluate {
         boolean oneTemperature = cl.has("greedy") || cl.has("temperature");
         Specialists specialists = shipped ? Specialists.shipped(oneTemperature) : Specialists.NONE;
         JointPPOBot bot = loadBot(utt, checkpoint, temperature, stall, specialists);
+        // Each game's first call apart: it may choose and load the map's model (a tournament
+        // without pre-game analysis gives it the first move's budget, not a cycle's).
         List<Long> nanos = new ArrayList<>();
+        List<Long> firstCalls = new ArrayList<>();
         try {
             bot.prepareFor(map.height(), map.width());
             bot.seed(cl.getLong("seed", 0));
@@ -97,7 +100,11 @@ public final class Evaluate {
                                 + ": the bot failed at cycle " + r.cycles() + ": " + r.crash(), r.crash());
                     }
                     GameOutcome o = r.outcomeFor(seat.player());
-                    nanos.addAll(r.getActionNanos().get(seat.player()));
+                    List<Long> calls = r.getActionNanos().get(seat.player());
+                    if (!calls.isEmpty()) {
+                        firstCalls.add(calls.get(0));
+                        nanos.addAll(calls.subList(1, calls.size()));
+                    }
                     record.record(o);
                     String how = r.crashed() >= 0 ? " (" + opponent.cliName() + " crashed: " + r.crash() + ")" : "";
                     opponentCrashes += r.crashed() >= 0 ? 1 : 0;
@@ -114,6 +121,8 @@ public final class Evaluate {
             bot.close();
         }
         System.out.println(timing(nanos));
+        firstCalls.stream().mapToLong(Long::longValue).max().ifPresent(max -> System.out.printf(Locale.ROOT,
+                "first getAction of each game, over %d games: max %.2f ms%n", firstCalls.size(), max / 1e6));
     }
 
     /** The bot of {@code checkpoint}, or why it cannot be read (missing, not a policy) as bad input. */
@@ -143,7 +152,7 @@ public final class Evaluate {
         return String.join(" | ", players);
     }
 
-    /** "getAction over N calls: p50 .. ms, p99 .. ms, max .. ms". */
+    /** "getAction over N calls: p50 .. ms, p99 .. ms, max .. ms" (each game's first call left out). */
     static String timing(List<Long> nanos) {
         long[] sorted = nanos.stream().mapToLong(Long::longValue).sorted().toArray();
         if (sorted.length == 0) {

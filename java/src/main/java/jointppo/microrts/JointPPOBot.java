@@ -327,6 +327,16 @@ public class JointPPOBot extends AI {
     }
 
     /**
+     * Chooses and loads the model for the game on {@code gs} before it starts (a tournament that
+     * allows pre-game analysis calls this with its time budget; a specialist's file takes a few
+     * hundred milliseconds to load), so that the first {@code getAction} only plays.
+     */
+    @Override
+    public void preGameAnalysis(GameState gs, long milliseconds) {
+        policyFor(gs.getPhysicalGameState());
+    }
+
+    /**
      * The policy for the map of {@code pgs}: its specialist where there is one (looked up once per
      * game, by the board object; a partially observable game, which hides the other side's base,
      * finds none), else {@link #policyFor(int, int)} by size.

@@ -25,6 +25,7 @@ class EvaluateTest {
         assertTrue(out.contains("game 1 as player 0:") && out.contains("game 1 as player 1:"), out);
         assertTrue(out.contains("vs passive on maps/10x10/basesWorkers10x10.xml as player 1, 1 games:"), out);
         assertTrue(out.contains("getAction over") && out.contains("p99"), out);
+        assertTrue(out.contains("first getAction of each game, over 2 games: max "), out);
         assertTrue(out.contains("sampling at temperature " + JointPPOBot.DEFAULT_TEMPERATURE + ", stalls broken at 300:3.0"),
                 out);
         String off = printed(() -> Evaluate.run(new String[] {"--checkpoint", MODEL, "--opponent", "passive",

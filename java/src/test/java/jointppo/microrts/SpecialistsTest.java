@@ -18,6 +18,7 @@ import jointppo.BuildTree;
 import rts.GameState;
 import rts.PhysicalGameState;
 import rts.PlayerAction;
+import rts.ResourceUsage;
 import rts.units.UnitTypeTable;
 
 /**
@@ -100,6 +101,27 @@ class SpecialistsTest {
         assertEquals(" with microrts-gridnet-8x8A.safetensors (the specialist for basesWorkers8x8A)",
                 choiceOn(special, Seat.PLAYER_1, one));
         assertEquals(0.2f, one.playingTemperature());
+    }
+
+    @Test
+    void preGameAnalysisChoosesAndLoadsTheModelBeforeTheFirstCycle() throws Exception {
+        GameMap special = GameMap.parse("basesWorkers8x8A");
+        Specialists one = Specialists.parse(MapFingerprint.of(load(special))
+                + " microrts-gridnet-8x8A.safetensors basesWorkers8x8A\n", "test index");
+        Path model = BuildTree.root().orElseThrow().resolve(JointPPOBot.DEFAULT_MODEL);
+        JointPPOBot bot = new JointPPOBot(UTT, model, 0.2f, StallBreak.DEFAULT, one);
+        try {
+            GameState gs = new GameState(load(special), UTT);
+            assertEquals(null, bot.choice());
+            bot.preGameAnalysis(gs, 1000);
+            String chosen = "8x8 with microrts-gridnet-8x8A.safetensors (the specialist for basesWorkers8x8A)";
+            assertEquals(chosen, bot.choice());
+            PlayerAction first = bot.getAction(0, gs);
+            assertTrue(first.consistentWith(new ResourceUsage(), gs), "the first cycle gives a legal action");
+            assertEquals(chosen, bot.choice(), "the first cycle plays the model chosen before it");
+        } finally {
+            bot.close();
+        }
     }
 
     /** What the bot said plays a short game on {@code map}, after "playing WxH". */
