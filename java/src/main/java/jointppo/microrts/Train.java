@@ -260,17 +260,43 @@ public final class Train {
 
     /** The agent of {@code --resume}, moved to the canvas of {@code maps} where {@code --map} is given. */
     private static Agent resume(CommandLine cl, List<GameMap> maps) {
+        Path file = Path.of(cl.required("resume"));
         try {
-            return Agent.load(Path.of(cl.required("resume")), resumeOverrides(cl, maps).toArray(new String[0]));
+            return Agent.load(file, resumeOverrides(cl, maps).toArray(new String[0]));
         } catch (IllegalArgumentException | jointppo.JointPpoException e) {
             if (!cl.has("map")) {
                 throw new IllegalArgumentException("--resume " + cl.required("resume") + ": " + e.getMessage(), e);
+            }
+            if (GameMap.oneSize(maps)) {
+                Agent own = onItsOwnSize(file, cl, maps.get(0));
+                if (own != null) {
+                    return own;
+                }
             }
             String why = !GameMap.oneSize(maps) ? severalSizes(maps)
                     : "only a gridnet's run moves to another map size";
             throw new IllegalArgumentException("--resume " + cl.required("resume") + " --map " + cl.get("map", "")
                     + ": " + why + ", and from a checkpoint written at an update (" + e.getMessage() + ")", e);
         }
+    }
+
+    /**
+     * The agent of {@code file} with {@code --set} alone where it already plays {@code map}'s
+     * size (a network that reads one map size, the MLP or the CNN, resumed on its own map:
+     * nothing to move), else null.
+     */
+    private static Agent onItsOwnSize(Path file, CommandLine cl, GameMap map) {
+        Agent agent;
+        try {
+            agent = Agent.load(file, cl.overrides().toArray(new String[0]));
+        } catch (IllegalArgumentException | jointppo.JointPpoException e) {
+            return null;
+        }
+        if (agent.obsDim() == ObservationEncoder.size(map.height(), map.width())) {
+            return agent;
+        }
+        agent.close();
+        return null;
     }
 
     /**

@@ -160,6 +160,26 @@ class TrainTest {
         assertTrue(e.getMessage().contains("maps of several sizes (10x10 10x10, 16x16 16x16)")
                 && e.getMessage().contains("only the gridnet trains on several sizes"), e.getMessage());
         assertTrue(Files.notExists(out.resolve("metrics.jsonl")), "refused before anything ran");
+        // On another size alone it is refused too, saying why.
+        e = assertThrows(IllegalArgumentException.class, () -> Train.run(args("--out", out.toString(), "--resume",
+                TestAgents.committedModel().toString(), "--map", "8x8", "--envs", "2", "--steps", "64"), out));
+        assertTrue(e.getMessage().contains("only a gridnet's run moves to another map size"), e.getMessage());
+    }
+
+    /** An MLP run resumed with its own map named (as `jointppo experiment` resumes a run) goes on. */
+    @Test
+    void anMlpRunResumesWhenItsOwnMapIsNamed(@TempDir Path out) throws Exception {
+        Path first = out.resolve("first");
+        Train.run(args("--out", first.toString(), "--map", "8x8", "--envs", "2", "--num-steps", "16", "--steps", "32",
+                "--opponent", "passive"), first);
+        Path resumed = out.resolve("resumed");
+        Train.run(args("--out", resumed.toString(), "--map", "8x8", "--resume",
+                first.resolve("final.safetensors").toString(), "--envs", "2", "--num-steps", "16", "--steps", "64",
+                "--opponent", "passive"), resumed);
+        try (Agent trained = Agent.load(resumed.resolve("final.safetensors"))) {
+            assertEquals(64, trained.stats().globalStep(), "the resumed run went on to its budget");
+            assertEquals(2, trained.stats().updates());
+        }
     }
 
     /** The agent config a checkpoint holds (its safetensors header's {@code config}). */
