@@ -51,8 +51,7 @@ final class MetricsLog implements Closeable {
     /** Env {@code i} plays {@code opponents.get(i)} on {@code maps.get(i)}, the agent in {@code seats.get(i)}. */
     MetricsLog(Path file, List<Opponent> opponents, List<Seat> seats, List<GameMap> maps, long startStep)
             throws IOException {
-        keepLinesUpTo(file, startStep);
-        this.priorSeconds = lastTrainingSeconds(file);
+        this.priorSeconds = trainingSeconds(keepLinesUpTo(file, startStep));
         this.out = new PrintWriter(Files.newBufferedWriter(file, StandardCharsets.UTF_8,
                 StandardOpenOption.CREATE, StandardOpenOption.APPEND));
         opponents.forEach(o -> byOpponent.putIfAbsent(o.cliName(), new GameRecord(RECENT_GAMES)));
@@ -71,11 +70,11 @@ final class MetricsLog implements Closeable {
     /**
      * Drops the lines of {@code file} past {@code startStep} (the updates after the checkpoint a
      * run resumes from, written before it was killed) and a last line a kill tore, so that a
-     * resumed run has each update once.
+     * resumed run has each update once. Returns the lines kept (none for a fresh run).
      */
-    static void keepLinesUpTo(Path file, long startStep) throws IOException {
+    static List<String> keepLinesUpTo(Path file, long startStep) throws IOException {
         if (!Files.exists(file)) {
-            return;
+            return List.of();
         }
         List<String> lines = Files.readAllLines(file, StandardCharsets.UTF_8);
         List<String> kept = lines.stream().takeWhile(l -> {
@@ -85,17 +84,15 @@ final class MetricsLog implements Closeable {
         if (kept.size() < lines.size()) {
             Files.write(file, kept, StandardCharsets.UTF_8);
         }
+        return kept;
     }
 
     /**
-     * The {@code time_s} of the last line of {@code file}, 0 where there is none (a fresh run, or
-     * lines written before they recorded it), so that a resumed run's clock goes on from there.
+     * The {@code time_s} of the last of a run's {@code lines}, 0 where there is none (a fresh
+     * run, or lines written before they recorded it), so that a resumed run's clock goes on
+     * from there.
      */
-    static double lastTrainingSeconds(Path file) throws IOException {
-        if (!Files.exists(file)) {
-            return 0;
-        }
-        List<String> lines = Files.readAllLines(file, StandardCharsets.UTF_8);
+    static double trainingSeconds(List<String> lines) {
         if (lines.isEmpty()) {
             return 0;
         }

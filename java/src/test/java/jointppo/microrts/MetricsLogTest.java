@@ -58,6 +58,6 @@ class MetricsLogTest {
         double seconds = Double.parseDouble(m.group(1));
         // The second line's 20.5 s, not the dropped third's 30.5, plus this log's fraction of a second.
         assertTrue(seconds >= 20.5 && seconds < 25, lines.get(2));
-        assertEquals(0, MetricsLog.lastTrainingSeconds(dir.resolve("absent.jsonl")));
+        assertEquals(0, MetricsLog.trainingSeconds(MetricsLog.keepLinesUpTo(dir.resolve("absent.jsonl"), 0)));
     }
 }
